@@ -1,0 +1,80 @@
+"""Shared helpers for the benchmarks: timing, result records and the results table."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import jax
+
+from hgr_mjx.runtime import versions
+
+RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results')
+
+
+def git_revision() -> str:
+    """The repo's HEAD (with '+dirty' when the tree has changes), or 'unknown' outside git."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        rev = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=root, capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'], cwd=root,
+                               capture_output=True, text=True).stdout.strip()
+        return rev + ('+dirty' if dirty else '')
+    except (OSError, subprocess.CalledProcessError):
+        return os.environ.get('HGR_MJX_GIT_REV', 'unknown')
+
+
+def timed(fn, *args):
+    """(result, seconds) of fn(*args), blocking on the result."""
+    start = time.perf_counter()
+    out = fn(*args)
+    jax.block_until_ready(out)
+    return out, time.perf_counter() - start
+
+
+def compile_seconds(jitted, *args) -> tuple[object, float]:
+    """AOT-compile `jitted` for these arguments; returns (compiled, seconds of lower + compile)."""
+    start = time.perf_counter()
+    compiled = jitted.lower(*args).compile()
+    return compiled, time.perf_counter() - start
+
+
+def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir: str | None = None) -> str:
+    """Write benchmarks/results/{name}.json (or into out_dir) with device, command and revision."""
+    record = dict(
+        benchmark=name,
+        command=' '.join([os.path.basename(sys.executable)] + sys.argv),
+        git_revision=git_revision(),
+        time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
+        versions=versions(),
+        rows=rows,
+    )
+    record.update(extra or {})
+    out_dir = out_dir or RESULTS_DIR
+    os.makedirs(out_dir, exist_ok=True)
+    device = record['versions']['device'].replace(' ', '_')
+    path = os.path.join(out_dir, f'{name}_{device}.json')
+    with open(path + '.tmp', 'w') as f:
+        json.dump(record, f, indent=2)
+    os.replace(path + '.tmp', path)
+    return path
+
+
+def print_table(rows: list[dict], columns: list[str]) -> None:
+    """A plain fixed-width table of `columns` from `rows`."""
+    widths = [max(len(c), *(len(_fmt(r.get(c))) for r in rows)) for c in columns]
+    print('  '.join(c.ljust(w) for c, w in zip(columns, widths)))
+    for r in rows:
+        print('  '.join(_fmt(r.get(c)).ljust(w) for c, w in zip(columns, widths)))
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f'{v:,.1f}' if abs(v) >= 10 else f'{v:.3g}'
+    if isinstance(v, int):
+        return f'{v:,}'
+    return str(v)

@@ -1,0 +1,88 @@
+"""Time to generate a dataset pair (train + val) with the batched MJX collectors, compile included.
+
+  python benchmarks/datagen.py --dataset pointmaze-medium-navigate-v0
+
+`--ogbench-episodes K` also times OGBench's own generator loop (its CPU gymnasium env and BFS
+oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it) for K
+episodes and extrapolates to the recipe's N + N // 10; it needs `pip install ogbench`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from benchmarks.common import print_table, write_result
+from hgr_mjx import tasks
+from hgr_mjx.data.generate import generate_dataset
+from hgr_mjx.envs.mazes import maze_tables
+
+
+def ogbench_loop_seconds(recipe: tasks.DatasetRecipe, episodes: int) -> float:
+    """Seconds for `episodes` episodes of OGBench's generator loop (point mazes, navigate/stitch)."""
+    import gymnasium
+    import ogbench.locomaze  # noqa: F401  (registers the envs)
+
+    env = gymnasium.make(recipe.env_name, terminate_at_goal=False, max_episode_steps=recipe.episode_length)
+    u = env.unwrapped
+    tables = maze_tables(recipe.maze_type)
+    free = [tuple(int(v) for v in c) for c in tables.free_cells]
+    vertex = [tuple(int(v) for v in c) for c in tables.vertex_cells]
+    start = time.perf_counter()
+    for _ in range(episodes):
+        init_ij = free[np.random.randint(len(free))]
+        goal_ij = vertex[np.random.randint(len(vertex))]
+        env.reset(options=dict(task_info=dict(init_ij=init_ij, goal_ij=goal_ij)))
+        done = False
+        while not done:
+            sub, _ = u.get_oracle_subgoal(u.get_xy(), u.cur_goal_xy)
+            d = sub - u.get_xy()
+            d = d / (np.linalg.norm(d) + 1e-6)
+            a = np.clip(d + np.random.normal(0, recipe.noise, 2), -1, 1)
+            _, _, term, trunc, info = env.step(a)
+            done = term or trunc
+            if info['success'] and recipe.dataset_type == 'navigate':
+                u.set_goal(vertex[np.random.randint(len(vertex))])
+    return time.perf_counter() - start
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--dataset', default='pointmaze-medium-navigate-v0')
+    p.add_argument('--episodes', type=int, default=None, help="training episodes (default: the recipe's N)")
+    p.add_argument('--chunk-steps', type=int, default=1001)
+    p.add_argument('--ogbench-episodes', type=int, default=0)
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+
+    recipe = tasks.dataset_recipe(args.dataset)
+    n = recipe.num_episodes if args.episodes is None else args.episodes
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, f'{recipe.name}.npz')
+        start = time.perf_counter()
+        info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps)
+        total = time.perf_counter() - start
+        size_mb = (os.path.getsize(path) + os.path.getsize(path[:-4] + '-val.npz')) / 2**20
+    steps = (n + max(n // 10, 1)) * recipe.episode_length
+    rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, env_steps=steps,
+                 seconds_total=round(total, 2), seconds_collect=info['generation_seconds'],
+                 env_steps_per_s=round(steps / total, 1), files_mb=round(size_mb, 1),
+                 success_steps_per_episode=info['success_steps_per_episode'])]
+    if args.ogbench_episodes:
+        s = ogbench_loop_seconds(recipe, args.ogbench_episodes)
+        per_ep = s / args.ogbench_episodes
+        rows.append(dict(generator='OGBench loop (CPU, sequential), extrapolated', dataset=recipe.name,
+                         episodes=n, env_steps=steps, seconds_total=round(per_ep * (n + n // 10), 1),
+                         measured_episodes=args.ogbench_episodes,
+                         env_steps_per_s=round(recipe.episode_length / per_ep, 1)))
+    out = write_result('datagen', rows, out_dir=args.out)
+    print(f'\nwrote {out}\n')
+    print_table(rows, ['generator', 'dataset', 'episodes', 'seconds_total', 'env_steps_per_s'])
+
+
+if __name__ == '__main__':
+    main()

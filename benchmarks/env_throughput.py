@@ -1,0 +1,97 @@
+"""Env steps/s and compile time of PointMaze in MJX against batch size.
+
+Variants (each a full env step: qpos += 0.2 a, qvel = 0, 5 RK4 substeps, success, masks):
+  naive      substeps unrolled in Python, one contact slot per candidate pair (MJX default);
+  scan       substeps in `lax.fori_loop`, default contact slots;
+  scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (hgr_mjx's default; exact, see
+             `hgr_mjx/envs/mjcf.py`).
+A rollout is one jitted `lax.scan` of `--steps` env steps over a vmapped batch with uniform
+random actions drawn in-graph. The max |qpos| difference between `scan+pairs` and `naive` after
+the same rollout is reported as a parity check of the contact budget.
+
+  python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx.envs.core import EnvState
+from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
+
+
+class NaivePointMaze(PointMaze):
+    """The faithful but naive stepping: five `mjx.step` calls unrolled in the graph."""
+
+    def physics_step(self, data, action):
+        data = data.replace(qpos=data.qpos + ACTION_SCALE * action, qvel=jnp.zeros_like(data.qvel))
+        for _ in range(SUBSTEPS):
+            data = mjx.step(self.model, data)
+        return data
+
+
+def make_rollout(env: PointMaze, batch: int, steps: int):
+    def rollout(key):
+        k_reset, k_act = jax.random.split(key)
+        tasks = jnp.arange(batch) % env.num_tasks + 1
+        state: EnvState = jax.vmap(env.reset)(jax.random.split(k_reset, batch), tasks)
+
+        def body(s, k):
+            a = jax.random.uniform(k, (batch, 2), minval=-1.0, maxval=1.0)
+            return jax.vmap(env.step)(s, a), None
+
+        state, _ = jax.lax.scan(body, state, jax.random.split(k_act, steps))
+        return state.data.qpos
+
+    return jax.jit(rollout)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--mazes', nargs='+', default=['medium', 'giant'])
+    p.add_argument('--batches', nargs='+', type=int, default=[1024, 8192, 32768, 65536])
+    p.add_argument('--naive-batches', nargs='+', type=int, default=[1024, 8192],
+                   help='batches for the slow variants (naive, scan)')
+    p.add_argument('--steps', type=int, default=100, help='env steps per timed rollout')
+    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+
+    rows = []
+    for maze in args.mazes:
+        variants = {
+            'naive': NaivePointMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
+            'scan': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
+            'scan+pairs': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4),
+        }
+        finals = {}
+        for name, env in variants.items():
+            batches = args.batches if name == 'scan+pairs' else args.naive_batches
+            for batch in batches:
+                fn = make_rollout(env, batch, args.steps)
+                key = jax.random.PRNGKey(0)
+                compiled, c_s = compile_seconds(fn, key)
+                qpos, _ = timed(compiled, key)  # warm-up
+                finals[(name, batch)] = qpos
+                best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
+                row = dict(maze=maze, variant=name, batch=batch, compile_s=round(c_s, 2),
+                           env_steps_per_s=round(batch * args.steps / best, 1),
+                           physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1))
+                rows.append(row)
+                print(row, flush=True)
+        for batch in args.naive_batches:
+            if ('naive', batch) in finals and ('scan+pairs', batch) in finals:
+                diff = float(jnp.max(jnp.abs(finals[('naive', batch)] - finals[('scan+pairs', batch)])))
+                rows.append(dict(maze=maze, variant='parity naive vs scan+pairs', batch=batch, max_abs_qpos_diff=diff))
+    path = write_result('env_throughput', rows, out_dir=args.out)
+    print(f'\nwrote {path}\n')
+    print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])
+
+
+if __name__ == '__main__':
+    main()

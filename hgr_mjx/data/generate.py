@@ -1,0 +1,71 @@
+"""Generate an OGBench-format dataset pair (train + `-val`) with the batched collectors."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from typing import Callable
+
+import jax
+import numpy as np
+
+import hgr_mjx
+from hgr_mjx import tasks
+from hgr_mjx.data import collect, locate
+from hgr_mjx.data.dataset import save_stored
+
+
+def _write_json_atomic(path: str, obj: dict) -> None:
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
+    with os.fdopen(fd, 'w') as f:
+        json.dump(obj, f, indent=2)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
+                     chunk_steps: int = 100, progress: Callable[[int], None] | None = None) -> dict:
+    """Collect `name`'s recipe, write `out_path` and its `-val` file plus a JSON sidecar.
+
+    `num_episodes` overrides the recipe's N (for tests and smoke runs; the sidecar records it).
+    Files appear only once complete: each is written to a temporary name and renamed.
+    Returns the sidecar dict.
+    """
+    recipe = tasks.dataset_recipe(name)
+    n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
+    n_val = max(n_train // 10, 1)
+    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    start = time.time()
+    rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress)
+    seconds = time.time() - start
+    goals = rows.pop('goals_reached')
+    split = n_train * recipe.episode_length
+    train = {k: v[:split] for k, v in rows.items()}
+    val = {k: v[split:] for k, v in rows.items()}
+    vpath = locate.val_path(out_path)
+    try:
+        save_stored(out_path, train)
+        save_stored(vpath, val)
+    except BaseException:
+        for p in (out_path, vpath):
+            if os.path.exists(p):
+                os.remove(p)
+        raise
+    sidecar = dict(
+        dataset=recipe.name,
+        recipe={k: getattr(recipe, k) for k in recipe.__dataclass_fields__},
+        num_train_episodes=n_train,
+        num_val_episodes=n_val,
+        seed=seed,
+        hgr_mjx_version=hgr_mjx.__version__,
+        jax_version=jax.__version__,
+        device=str(jax.devices()[0].device_kind),
+        generation_seconds=round(seconds, 2),
+        # Steps that ended at the goal; for navigate, each one draws a new goal (= goals reached).
+        success_steps_per_episode=float(np.mean(goals[:n_train])),
+        files=[os.path.basename(out_path), os.path.basename(vpath)],
+    )
+    _write_json_atomic(out_path[: -len('.npz')] + '.json', sidecar)
+    return sidecar

@@ -1,0 +1,87 @@
+"""Builds the MuJoCo models of OGBench's maze tasks.
+
+The point agent is written here as MJCF with the same physics as OGBench's `point.xml`
+(`tests/test_pointmaze_parity.py` proves the compiled models equal field by field). Walls are
+added exactly as OGBench's `update_tree` adds them: one box per wall cell on the world body,
+centre (4j - 4, 4i - 4, 1), half-size (2, 2, 1), contype = conaffinity = 1; the floor is moved
+to the maze centre and resized. Purely visual geoms (goal marker, teleport pads) are left out:
+they have contype = conaffinity = 0 and cannot change the physics.
+"""
+
+from __future__ import annotations
+
+import mujoco
+
+from hgr_mjx.envs.mazes import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
+
+# The point agent: a sphere of radius 0.7 on two slide joints, two (never driven) motors.
+_POINT_AGENT = """
+<mujoco model="hgr_mjx_pointmaze">
+  <compiler inertiafromgeom="true" angle="degree" coordinate="local"/>
+  <option timestep="0.02" integrator="RK4"/>
+  {custom}
+  <default>
+    <joint limited="false" armature="0" damping="0"/>
+    <geom condim="3" conaffinity="0" margin="0" friction="1 0.5 0.5" density="100" rgba=".7 .5 .3 1"/>
+  </default>
+  <worldbody>
+    <light directional="true" pos="0 0 1.3" dir="0 0 -1.3" diffuse="1 1 1"/>
+    <geom name="floor" type="plane" pos="{floor_pos}" size="{floor_size}" conaffinity="1" condim="3" rgba=".1 .14 .2 1"/>
+    <body name="torso" pos="0 0 0">
+      <geom name="pointbody" type="sphere" size="0.7" pos="0 0 0.7"/>
+      <joint name="ballx" type="slide" axis="1 0 0" pos="0 0 0"/>
+      <joint name="bally" type="slide" axis="0 1 0" pos="0 0 0"/>
+    </body>
+    {walls}
+  </worldbody>
+  <actuator>
+    <motor joint="ballx" ctrlrange="-1 1" ctrllimited="true"/>
+    <motor joint="bally" ctrlrange="-1 1" ctrllimited="true"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def wall_geoms_xml(maze_type: str) -> str:
+    """OGBench's wall boxes for a maze, as MJCF geoms on the world body."""
+    walls = maze_map(maze_type)
+    half = MAZE_UNIT / 2
+    z = MAZE_HEIGHT / 2 * MAZE_UNIT
+    geoms = []
+    for i in range(walls.shape[0]):
+        for j in range(walls.shape[1]):
+            if walls[i, j] == 1:
+                x, y = j * MAZE_UNIT - OFFSET, i * MAZE_UNIT - OFFSET
+                geoms.append(
+                    f'<geom name="block_{i}_{j}" type="box" pos="{x} {y} {z}" size="{half} {half} {z}" '
+                    f'contype="1" conaffinity="1" rgba="1 1 1 1"/>'
+                )
+    return '\n    '.join(geoms)
+
+
+def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None) -> str:
+    """MJCF text of a point maze.
+
+    Args:
+      maze_type: one of the OGBench maze types.
+      max_geom_pairs: if set, MJX keeps only this many sphere-box candidate pairs per step (the
+        nearest by bounding sphere). With boxes on a 4 m grid, at most 4 box centres lie within
+        3.82 m of any point, and a box the sphere touches has its centre within 2.7 m on each
+        axis (3.82 m away), so 4 pairs never drop a touching wall: the physics is unchanged.
+    """
+    walls = maze_map(maze_type)
+    rows, cols = walls.shape
+    custom = ''
+    if max_geom_pairs is not None:
+        custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
+    return _POINT_AGENT.format(
+        custom=custom,
+        floor_pos=f'{2 * (cols - 3)} {2 * (rows - 3)} 0',
+        floor_size=f'{2 * cols} {2 * rows} 0.2',
+        walls=wall_geoms_xml(maze_type),
+    )
+
+
+def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None) -> mujoco.MjModel:
+    """Compiled C MuJoCo model of a point maze (see `pointmaze_xml`)."""
+    return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs))

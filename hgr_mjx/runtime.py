@@ -1,0 +1,32 @@
+"""Process-level JAX settings the entry points share (never applied at import time)."""
+
+from __future__ import annotations
+
+import os
+
+import jax
+
+
+def enable_compilation_cache(path: str | None = None) -> str:
+    """Turn on JAX's persistent compilation cache ($HGR_MJX_JAX_CACHE or ~/.cache/hgr_mjx/jax)."""
+    path = path or os.path.expanduser(os.environ.get('HGR_MJX_JAX_CACHE', os.path.join('~', '.cache', 'hgr_mjx', 'jax')))
+    os.makedirs(path, exist_ok=True)
+    jax.config.update('jax_compilation_cache_dir', path)
+    jax.config.update('jax_persistent_cache_min_compile_time_secs', 1.0)
+    jax.config.update('jax_persistent_cache_min_entry_size_bytes', -1)
+    return path
+
+
+def versions() -> dict:
+    """Versions and device to record with every result."""
+    import mujoco
+
+    import hgr_mjx
+
+    return dict(
+        hgr_mjx=hgr_mjx.__version__,
+        jax=jax.__version__,
+        mujoco=mujoco.__version__,
+        device=jax.devices()[0].device_kind,
+        platform=jax.devices()[0].platform,
+    )

@@ -59,6 +59,8 @@ def main():
                    help='batches for the slow variants (naive, scan)')
     p.add_argument('--steps', type=int, default=100, help='env steps per timed rollout')
     p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs'],
+                   choices=['naive', 'scan', 'scan+pairs'])
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
@@ -70,7 +72,8 @@ def main():
             'scan+pairs': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4),
         }
         finals = {}
-        for name, env in variants.items():
+        for name in args.variants:
+            env = variants[name]
             batches = args.batches if name == 'scan+pairs' else args.naive_batches
             for batch in batches:
                 fn = make_rollout(env, batch, args.steps)
@@ -84,6 +87,7 @@ def main():
                            physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1))
                 rows.append(row)
                 print(row, flush=True)
+                write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
         for batch in args.naive_batches:
             if ('naive', batch) in finals and ('scan+pairs', batch) in finals:
                 diff = float(jnp.max(jnp.abs(finals[('naive', batch)] - finals[('scan+pairs', batch)])))

@@ -17,6 +17,7 @@ Nothing in OGBench is seeded, so only the statistics can match OGBench's files.
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import chex
@@ -64,8 +65,9 @@ def _random_direction(key: jax.Array) -> jax.Array:
     return d / (jnp.linalg.norm(d) + 1e-6)
 
 
+@functools.lru_cache(maxsize=None)
 def make_collector(env: PointMaze, recipe: DatasetRecipe) -> tuple[Callable, Callable]:
-    """Return (init_fn, chunk_fn) for batched collection.
+    """Return (init_fn, chunk_fn) for batched collection (cached: one compile per env and recipe).
 
     init_fn(keys (B, 2)) -> CollectorState batch.
     chunk_fn(state, t0, num_steps) -> (state, rows) runs steps t0 .. t0 + num_steps - 1 and
@@ -100,7 +102,7 @@ def make_collector(env: PointMaze, recipe: DatasetRecipe) -> tuple[Callable, Cal
             new_goal = env.noisy_cell_xy(k_goal_noise, vertex[jax.random.randint(k_goal, (), 0, vertex.shape[0])])
             goal_xy = jnp.where(success, new_goal, goal_xy)
         row = dict(observations=c.obs, actions=action, terminals=t == length - 1,
-                   qpos=c.data.qpos, qvel=c.data.qvel, success=success)
+                   qpos=c.data.qpos, qvel=c.data.qvel, success=success, direction=direction, goal=c.goal_xy)
         new = CollectorState(data=data, obs=next_obs, goal_xy=goal_xy, direction=direction, key=key,
                              goals_reached=c.goals_reached + (success & (t < length)).astype(jnp.int32))
         return new, row
@@ -121,7 +123,8 @@ def collect(env: PointMaze, recipe: DatasetRecipe, key: jax.Array, num_episodes:
             chunk_steps: int = 100, progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
     """Collect `num_episodes` episodes of `recipe.episode_length` rows (stored format + stats).
 
-    Returns the stored-format arrays (episode-major rows) plus 'goals_reached' per episode.
+    Returns the stored-format arrays (episode-major rows), plus per row the oracle 'direction'
+    before noise and the 'goal' it aimed at, and 'goals_reached' per episode.
     `progress(n)` is called after each chunk with the number of env steps done in it.
     """
     chex.assert_shape(key, (2,))
@@ -136,7 +139,8 @@ def collect(env: PointMaze, recipe: DatasetRecipe, key: jax.Array, num_episodes:
     for c in range(num_chunks):
         state, rows = chunk_fn(state, jnp.int32(c * n), n)
         for k, v in rows.items():
-            pieces.setdefault(k, []).append(np.asarray(v))
+            if k != 'success':
+                pieces.setdefault(k, []).append(np.asarray(v))
         if progress is not None:
             progress(min(n, length - c * n) * num_episodes)
     out = {}
@@ -144,7 +148,6 @@ def collect(env: PointMaze, recipe: DatasetRecipe, key: jax.Array, num_episodes:
         arr = np.concatenate(chunks, axis=0)[:length]  # (L, B, ...)
         arr = np.swapaxes(arr, 0, 1)  # (B, L, ...)
         out[k] = arr.reshape((num_episodes * length,) + arr.shape[2:])
-    out.pop('success')
     for k in ('observations', 'actions'):
         if not np.all(np.isfinite(out[k])):
             raise FloatingPointError(f'collection produced non-finite {k}')

@@ -41,6 +41,8 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress)
     seconds = time.time() - start
     goals = rows.pop('goals_reached')
+    for k in ('direction', 'goal'):
+        rows.pop(k)
     split = n_train * recipe.episode_length
     train = {k: v[:split] for k, v in rows.items()}
     val = {k: v[split:] for k, v in rows.items()}

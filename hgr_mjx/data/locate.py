@@ -30,17 +30,18 @@ def find_dataset(name: str, user_path: str | None = None) -> tuple[str | None, s
     `user_path` may be a file or a directory holding `{name}.npz`. source is 'user', 'ogbench'
     or 'cache'; path is None (source 'cache', the path it would be generated at) if none exists.
     """
-    candidates = []
-    if user_path is not None:
+    if user_path is not None:  # a path the user named must exist: never fall back silently
         p = os.path.expanduser(user_path)
-        candidates.append((os.path.join(p, f'{name}.npz') if os.path.isdir(p) else p, 'user'))
+        p = os.path.join(p, f'{name}.npz') if os.path.isdir(p) else p
+        if not os.path.exists(p):
+            raise FileNotFoundError(f'{p}: no such dataset file')
+        return p, 'user'
+    candidates = []
     candidates.append((os.path.join(ogbench_dir(), f'{name}.npz'), 'ogbench'))
     candidates.append((os.path.join(cache_dir(), f'{name}.npz'), 'cache'))
     for path, source in candidates:
         if os.path.exists(path):
             return path, source
-    if user_path is not None:
-        raise FileNotFoundError(f'{candidates[0][0]}: no such dataset file')
     return None, 'cache'
 
 

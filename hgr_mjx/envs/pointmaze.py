@@ -108,6 +108,22 @@ class PointMaze:
         noise = jax.random.uniform(key, (2,), minval=-mazes.CELL_NOISE, maxval=mazes.CELL_NOISE)
         return mazes.ij_to_xy(jnp.asarray(ij)) + noise * mazes.MAZE_UNIT / 4
 
+    def state_at(self, key: jax.Array, qpos: jax.Array, qvel: jax.Array, goal_xy: jax.Array) -> EnvState:
+        """A fresh episode state at a given physics state and goal point."""
+        chex.assert_shape([qpos, qvel, goal_xy], (2,))
+        data = self.make_data(qpos, qvel)
+        goal_xy = jnp.asarray(goal_xy, jnp.float32)
+        return EnvState(
+            data=data,
+            obs=data.qpos,
+            goal=goal_xy,
+            target=goal_xy,
+            t=jnp.zeros((), jnp.int32),
+            done=jnp.zeros((), bool),
+            success=jnp.zeros((), bool),
+            key=key,
+        )
+
     def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
         """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
         k_init, k_goal, k_vel, k_next = jax.random.split(key, 4)
@@ -117,17 +133,7 @@ class PointMaze:
             goal_xy = self.noisy_cell_xy(k_goal, goal_ij)
         # reset_model draws qvel = 0.1 N(0, 1); set_xy keeps it. (It is zeroed by every step.)
         qvel = 0.1 * jax.random.normal(k_vel, (2,))
-        data = self.make_data(init_xy, qvel)
-        return EnvState(
-            data=data,
-            obs=data.qpos,
-            goal=goal_xy,
-            target=goal_xy,
-            t=jnp.zeros((), jnp.int32),
-            done=jnp.zeros((), bool),
-            success=jnp.zeros((), bool),
-            key=k_next,
-        )
+        return self.state_at(k_next, init_xy, qvel, goal_xy)
 
     def reset(self, key: jax.Array, task_id: jax.Array) -> EnvState:
         """Evaluation reset for task `task_id` in 1..num_tasks (OGBench's `options['task_id']`)."""

@@ -3,11 +3,12 @@
 Variants (each a full env step: qpos += 0.2 a, qvel = 0, 5 RK4 substeps, success, masks):
   naive      substeps unrolled in Python, one contact slot per candidate pair (MJX default);
   scan       substeps in `lax.fori_loop`, default contact slots;
-  scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (hgr_mjx's default; exact, see
-             `hgr_mjx/envs/mjcf.py`).
+  scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (exact, see `hgr_mjx/envs/mjcf.py`);
+  scan+pairs+ls  as scan+pairs, with the solver's line search capped at 8 iterations instead of 50
+             (hgr_mjx's default; exact, see `hgr_mjx/envs/mjcf.py`).
 A rollout is one jitted `lax.scan` of `--steps` env steps over a vmapped batch with uniform
-random actions drawn in-graph. The max |qpos| difference between `scan+pairs` and `naive` after
-the same rollout is reported as a parity check of the contact budget.
+random actions drawn in-graph. The max |qpos| difference of each variant from `naive` after the
+same rollout is reported as a parity check of the contact budget and the line-search cap.
 
   python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
 """
@@ -59,22 +60,24 @@ def main():
                    help='batches for the slow variants (naive, scan)')
     p.add_argument('--steps', type=int, default=100, help='env steps per timed rollout')
     p.add_argument('--repeats', type=int, default=3)
-    p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs'],
-                   choices=['naive', 'scan', 'scan+pairs'])
+    p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'],
+                   choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'])
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
     for maze in args.mazes:
         variants = {
-            'naive': NaivePointMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
-            'scan': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
-            'scan+pairs': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4),
+            'naive': NaivePointMaze(maze, terminate_at_goal=False, max_geom_pairs=None, ls_iterations=None),
+            'scan': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=None, ls_iterations=None),
+            'scan+pairs': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=None),
+            'scan+pairs+ls': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=8),
         }
+        fast = ('scan+pairs', 'scan+pairs+ls')
         finals = {}
         for name in args.variants:
             env = variants[name]
-            batches = args.batches if name == 'scan+pairs' else args.naive_batches
+            batches = args.batches if name in fast else args.naive_batches
             for batch in batches:
                 fn = make_rollout(env, batch, args.steps)
                 key = jax.random.PRNGKey(0)
@@ -89,9 +92,11 @@ def main():
                 print(row, flush=True)
                 write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
         for batch in args.naive_batches:
-            if ('naive', batch) in finals and ('scan+pairs', batch) in finals:
-                diff = float(jnp.max(jnp.abs(finals[('naive', batch)] - finals[('scan+pairs', batch)])))
-                rows.append(dict(maze=maze, variant='parity naive vs scan+pairs', batch=batch, max_abs_qpos_diff=diff))
+            for name in args.variants:
+                if name != 'naive' and ('naive', batch) in finals and (name, batch) in finals:
+                    diff = float(jnp.max(jnp.abs(finals[('naive', batch)] - finals[(name, batch)])))
+                    rows.append(dict(maze=maze, variant=f'parity naive vs {name}', batch=batch,
+                                     max_abs_qpos_diff=diff))
     path = write_result('env_throughput', rows, out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])

@@ -71,10 +71,11 @@ def test_trajectories_match_ogbench_with_wall_contacts(maze, jitted_env):
     assert max(errs) < TOL, f'max |qpos| error {max(errs):.2e}'
 
 
-def test_contact_budget_is_exact(jitted_env):
-    """max_geom_pairs = 4 gives the same trajectory as one slot per pair."""
+def test_contact_budget_and_line_search_cap_are_exact(jitted_env):
+    """max_geom_pairs = 4 and ls_iterations = 8 give the trajectory of MuJoCo's defaults."""
     env, _, physics = jitted_env('medium')
-    full = PointMaze('medium', max_geom_pairs=None)
+    assert env.max_geom_pairs == 4 and env.ls_iterations == 8
+    full = PointMaze('medium', max_geom_pairs=None, ls_iterations=None)
     full_physics = jax.jit(full.physics_step)
     rng = np.random.default_rng(2)
     d1 = env.make_data(jnp.array([0.0, 0.0]), jnp.zeros(2))
@@ -82,7 +83,7 @@ def test_contact_budget_is_exact(jitted_env):
     for a in _wall_seeking_actions(rng, 200):
         a = jnp.asarray(a, jnp.float32)
         d1, d2 = physics(d1, a), full_physics(d2, a)
-    np.testing.assert_allclose(d1.qpos, d2.qpos, atol=1e-6)
+        np.testing.assert_allclose(d1.qpos, d2.qpos, atol=1e-6)
 
 
 @pytest.mark.parametrize('maze', ['medium', 'large', 'giant', 'teleport'])

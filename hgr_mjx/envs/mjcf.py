@@ -18,7 +18,7 @@ from hgr_mjx.envs.mazes import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
 _POINT_AGENT = """
 <mujoco model="hgr_mjx_pointmaze">
   <compiler inertiafromgeom="true" angle="degree" coordinate="local"/>
-  <option timestep="0.02" integrator="RK4"/>
+  <option timestep="0.02" integrator="RK4"{solver}/>
   {custom}
   <default>
     <joint limited="false" armature="0" damping="0"/>
@@ -59,7 +59,7 @@ def wall_geoms_xml(maze_type: str) -> str:
     return '\n    '.join(geoms)
 
 
-def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None) -> str:
+def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None) -> str:
     """MJCF text of a point maze.
 
     Args:
@@ -68,20 +68,27 @@ def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None) -> str:
         nearest by bounding sphere). With boxes on a 4 m grid, at most 4 box centres lie within
         3.82 m of any point, and a box the sphere touches has its centre within 2.7 m on each
         axis (3.82 m away), so 4 pairs never drop a touching wall: the physics is unchanged.
+      ls_iterations: if set, the solver's line-search cap (MuJoCo's default is 50). MJX runs
+        its line search as a fixed-length scan, so under `vmap` every lane pays for all 50
+        iterations; the point's line search converges in far fewer, and a cap it never
+        reaches leaves the result unchanged (tests/test_pointmaze_parity.py checks both).
     """
     walls = maze_map(maze_type)
     rows, cols = walls.shape
     custom = ''
     if max_geom_pairs is not None:
         custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
+    solver = '' if ls_iterations is None else f' ls_iterations="{int(ls_iterations)}"'
     return _POINT_AGENT.format(
         custom=custom,
+        solver=solver,
         floor_pos=f'{2 * (cols - 3)} {2 * (rows - 3)} 0',
         floor_size=f'{2 * cols} {2 * rows} 0.2',
         walls=wall_geoms_xml(maze_type),
     )
 
 
-def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None) -> mujoco.MjModel:
+def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None,
+                    ls_iterations: int | None = None) -> mujoco.MjModel:
     """Compiled C MuJoCo model of a point maze (see `pointmaze_xml`)."""
-    return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs))
+    return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs, ls_iterations))

@@ -42,6 +42,7 @@ class PointMaze:
         collectors use False, as OGBench's generators do).
       add_noise_to_goal: U(-1, 1) noise on the goal point (True for goal-conditioned tasks).
       max_geom_pairs: MJX contact-pair budget (see `mjcf.pointmaze_xml`); None = one slot per pair.
+      ls_iterations: solver line-search cap (see `mjcf.pointmaze_xml`); None = MuJoCo's 50.
     """
 
     maze_type: str = 'medium'
@@ -49,10 +50,11 @@ class PointMaze:
     terminate_at_goal: bool = True
     add_noise_to_goal: bool = True
     max_geom_pairs: int | None = 4
+    ls_iterations: int | None = 8
 
     def __post_init__(self):
         tables = mazes.maze_tables(self.maze_type)  # raises on an unknown maze type
-        mj_model = mjcf.pointmaze_model(self.maze_type, self.max_geom_pairs)
+        mj_model = mjcf.pointmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations)
         object.__setattr__(self, 'tables', tables)
         object.__setattr__(self, 'mj_model', mj_model)
         object.__setattr__(self, 'model', mjx.put_model(mj_model))

@@ -1,0 +1,1 @@
+"""Agents as pure functions: each module has Config, init, sample_batch, update and act."""

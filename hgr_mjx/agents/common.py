@@ -1,0 +1,90 @@
+"""What every agent shares: the AgentState pytree, the optimiser, losses, Polyak averaging.
+
+Static hyperparameters (shapes, widths, batch size, subgoal steps) live in each agent's frozen
+`Config`. Traced ones (alpha, expectile, discount, tau, learning rate) are copied into
+`AgentState.hparams` as arrays at `init`, so a sweep over them is a `vmap`, like seeds.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+AWR_CLIP = 100.0
+
+
+@struct.dataclass
+class AgentState:
+    """Parameters (targets included), optimiser state, step, RNG and traced hyperparameters."""
+
+    params: Any
+    opt_state: Any
+    step: jax.Array
+    key: jax.Array
+    hparams: dict
+
+
+OPTIMIZER = optax.scale_by_adam()  # Adam's direction with default betas and eps; the lr is traced
+
+
+def new_state(key: jax.Array, params, hparams: dict) -> AgentState:
+    """A fresh AgentState; `hparams` must hold 'lr' and whatever the agent's losses read."""
+    hparams = {k: jnp.asarray(v, jnp.float32) for k, v in hparams.items()}
+    return AgentState(params=params, opt_state=OPTIMIZER.init(params), step=jnp.zeros((), jnp.int32), key=key,
+                      hparams=hparams)
+
+
+def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[str, ...] = ()
+                    ) -> tuple[AgentState, Any, dict]:
+    """One Adam step on loss_fn(params, batch, hparams, key) -> (loss, metrics).
+
+    This is `optax.adam(lr)` with lr read from `state.hparams`. Top-level entries named in
+    `frozen` (target networks, frozen encoders) get no update, so they stay bit-identical.
+    Returns (state with new params, the pre-update params, metrics).
+    """
+    key, k_loss = jax.random.split(state.key)
+    grads, metrics = jax.grad(loss_fn, has_aux=True)(state.params, batch, state.hparams, k_loss)
+    direction, opt_state = OPTIMIZER.update(grads, state.opt_state, state.params)
+    lr = state.hparams['lr']
+    params = {k: v if k in frozen else jax.tree_util.tree_map(lambda p, d: p - lr * d, v, direction[k])
+              for k, v in state.params.items()}
+    trained = [g for k, v in grads.items() if k not in frozen for g in jax.tree_util.tree_leaves(v)]
+    metrics['grad_norm'] = jnp.sqrt(sum(jnp.sum(g**2) for g in trained))
+    new = state.replace(params=params, opt_state=opt_state, step=state.step + 1, key=key)
+    return new, state.params, metrics
+
+
+def polyak(online, target, tau):
+    """target <- tau * online + (1 - tau) * target."""
+    return jax.tree_util.tree_map(lambda p, t: p * tau + t * (1 - tau), online, target)
+
+
+def expectile_loss(adv: jax.Array, diff: jax.Array, expectile) -> jax.Array:
+    """IQL's asymmetric square: weight tau where adv >= 0 and 1 - tau elsewhere, times diff^2."""
+    return jnp.where(adv >= 0, expectile, 1 - expectile) * diff**2
+
+
+def awr_weights(adv: jax.Array, alpha) -> jax.Array:
+    """min(exp(alpha * adv), 100): OGBench's advantage weights."""
+    return jnp.minimum(jnp.exp(adv * alpha), AWR_CLIP)
+
+
+def check_batch(batch: dict, obs_dim: int, keys: tuple[str, ...]) -> None:
+    """Shapes at the module boundary; NaNs are checked with `assert_finite_batch` where concrete."""
+    for k in keys:
+        chex.assert_axis_dimension(batch[k], -1, obs_dim)
+    chex.assert_equal_shape_prefix([batch[k] for k in keys] + [batch['actions']], 1)
+
+
+def assert_finite_batch(batch: dict) -> None:
+    """Raise on NaN/inf in a concrete (host-visible) batch, naming the key."""
+    for k, v in batch.items():
+        if isinstance(v, jax.core.Tracer) or not jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating):
+            continue
+        if not bool(jnp.all(jnp.isfinite(v))):
+            raise FloatingPointError(f'batch[{k!r}] contains NaN or inf')

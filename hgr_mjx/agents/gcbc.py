@@ -1,0 +1,68 @@
+"""GCBC: goal-conditioned behavioural cloning (OGBench `impls/agents/gcbc.py`).
+
+L = -E log pi(a | s, g); g is uniform over the future of the same trajectory; pi sees [s, g].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.agents import nets
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, new_state
+from hgr_mjx.data import sampling
+from hgr_mjx.data.dataset import Dataset
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Defaults are OGBench's `get_config()`."""
+
+    lr: float = 3e-4  # Adam learning rate (traced)
+    batch_size: int = 1024
+    actor_hidden_dims: tuple[int, ...] = (512, 512, 512)
+    discount: float = 0.99  # only used by geometric goal sampling
+    actor_p_curgoal: float = 0.0
+    actor_p_trajgoal: float = 1.0
+    actor_p_randomgoal: float = 0.0
+    actor_geom_sample: bool = False  # False = uniform over the trajectory's future
+
+
+def actor_net(cfg: Config, act_dim: int) -> nets.GaussianActor:
+    return nets.GaussianActor(cfg.actor_hidden_dims, act_dim)
+
+
+def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:
+    k_actor, k_state = jax.random.split(key)
+    params = {'actor': actor_net(cfg, act_dim).init(k_actor, jnp.zeros((1, 2 * obs_dim)))}
+    return new_state(k_state, params, dict(lr=cfg.lr))
+
+
+def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
+    mix = sampling.GoalMix(cfg.actor_p_curgoal, cfg.actor_p_trajgoal, cfg.actor_p_randomgoal, cfg.actor_geom_sample)
+    return sampling.gc_batch(key, ds, cfg.batch_size, mix, mix, cfg.discount)
+
+
+def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
+    del hparams, key
+    mean = actor_net(cfg, act_dim).apply(params['actor'], jnp.concatenate([batch['observations'], batch['actor_goals']], -1))
+    log_prob = nets.gaussian_log_prob(mean, batch['actions'])
+    actor_loss = -log_prob.mean()
+    return actor_loss, {'actor/loss': actor_loss, 'actor/bc_log_prob': log_prob.mean(),
+                        'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
+
+
+def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    check_batch(batch, batch['observations'].shape[-1], ('observations', 'actor_goals'))
+    act_dim = batch['actions'].shape[-1]
+    state, _, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch)
+    return state, metrics
+
+
+def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
+    """Sample from pi(. | s, g) at `temperature` (0 = the mean), clipped to [-1, 1]."""
+    act_dim = params['actor']['params']['Dense_0']['kernel'].shape[-1]
+    mean = actor_net(cfg, act_dim).apply(params['actor'], jnp.concatenate([obs, goal], -1))
+    return jnp.clip(nets.gaussian_sample(key, mean, temperature), -1.0, 1.0)

@@ -1,0 +1,103 @@
+"""Networks shared by the agents, written after OGBench's `impls/utils/networks.py` definitions.
+
+  * MLP: Dense -> GELU (tanh approximation, `jax.nn.gelu`'s default) -> optional LayerNorm
+    (eps 1e-6, after the activation) per hidden layer; last layer linear unless `activate_final`.
+    Kernels Xavier-uniform (variance_scaling(1, fan_avg, uniform)), biases 0.
+  * ValueEnsemble: `num_heads` independent MLPs with LayerNorm, scalar output each.
+  * GaussianActor: MLP with `activate_final`, no LayerNorm, mean head with init scale 0.01,
+    constant std 1 (times the temperature), no tanh.
+  * length_normalize: x -> sqrt(d) x / ||x||.
+Every module is used as a plain function of (params, inputs) through `.apply`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+
+def default_init(scale: float = 1.0):
+    return nn.initializers.variance_scaling(scale, 'fan_avg', 'uniform')
+
+
+def length_normalize(x: jax.Array) -> jax.Array:
+    """sqrt(d) * x / ||x|| over the last axis (HIQL's goal representation normalisation)."""
+    return x / jnp.linalg.norm(x, axis=-1, keepdims=True) * jnp.sqrt(x.shape[-1])
+
+
+class MLP(nn.Module):
+    hidden_dims: Sequence[int]
+    activate_final: bool = False
+    layer_norm: bool = False
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        for i, size in enumerate(self.hidden_dims):
+            x = nn.Dense(size, kernel_init=default_init())(x)
+            if i + 1 < len(self.hidden_dims) or self.activate_final:
+                x = nn.gelu(x)
+                if self.layer_norm:
+                    x = nn.LayerNorm(epsilon=1e-6)(x)
+        return x
+
+
+class Encoder(nn.Module):
+    """MLP(hidden..., out_dim) with LayerNorm, optionally length-normalised (phi, psi, HIQL's goal rep)."""
+
+    hidden_dims: Sequence[int]
+    out_dim: int
+    normalize: bool = True
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        z = MLP((*self.hidden_dims, self.out_dim), activate_final=False, layer_norm=True)(x)
+        return length_normalize(z) if self.normalize else z
+
+
+class ValueEnsemble(nn.Module):
+    """`num_heads` independent value MLPs on the same input; output (num_heads, ...batch)."""
+
+    hidden_dims: Sequence[int]
+    num_heads: int = 2
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        heads = nn.vmap(
+            MLP,
+            variable_axes={'params': 0},
+            split_rngs={'params': True},
+            in_axes=None,
+            out_axes=0,
+            axis_size=self.num_heads,
+        )((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)
+        return heads(x)[..., 0]
+
+
+class GaussianActor(nn.Module):
+    """Mean of a constant-std Gaussian policy (OGBench's GCActor with const_std, no tanh)."""
+
+    hidden_dims: Sequence[int]
+    action_dim: int
+    layer_norm: bool = False
+    final_init_scale: float = 1e-2
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        h = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm)(x)
+        return nn.Dense(self.action_dim, kernel_init=default_init(self.final_init_scale))(h)
+
+
+def gaussian_log_prob(mean: jax.Array, x: jax.Array, std: float | jax.Array = 1.0) -> jax.Array:
+    """log N(x; mean, std^2 I), summed over the last axis."""
+    d = mean.shape[-1]
+    z = (x - mean) / std
+    return -0.5 * jnp.sum(z**2, axis=-1) - d * jnp.log(std) - 0.5 * d * jnp.log(2 * jnp.pi)
+
+
+def gaussian_sample(key: jax.Array, mean: jax.Array, temperature: float | jax.Array) -> jax.Array:
+    """mean + temperature * N(0, I): std 1 scaled by the temperature; exactly the mean at 0."""
+    return mean + temperature * jax.random.normal(key, mean.shape)

@@ -1,0 +1,84 @@
+"""Agent names -> modules and resolved configs, and the fused training scan they all share."""
+
+from __future__ import annotations
+
+import dataclasses
+from types import ModuleType
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.agents import contrastive, gcbc, gcivl, hiql
+from hgr_mjx.data.dataset import Dataset
+
+MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'hiql': hiql, 'hiql-contrastive': hiql}
+AGENT_NAMES = tuple(MODULES)
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSpec:
+    """A resolved agent: its module, its Config and (hiql-contrastive) the pre-training Config."""
+
+    name: str
+    module: ModuleType
+    config: Any
+    pretrain: contrastive.Config | None = None
+
+
+def _replace_checked(cfg, overrides: dict, what: str):
+    fields = {f.name: f for f in dataclasses.fields(cfg)}
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ValueError(f'unknown {what} keys {unknown}; valid keys: {", ".join(sorted(fields))}')
+    coerced = {}
+    for k, v in overrides.items():
+        default = getattr(cfg, k)
+        coerced[k] = tuple(v) if isinstance(default, tuple) else type(default)(v) if default is not None else v
+    return dataclasses.replace(cfg, **coerced)
+
+
+def make_agent(name: str, overrides: dict | None = None, pretrain_overrides: dict | None = None) -> AgentSpec:
+    """Resolve an agent by name with config overrides; unknown names or keys raise ValueError."""
+    if name not in MODULES:
+        raise ValueError(f'Unknown agent {name!r}. Valid agents: {", ".join(AGENT_NAMES)}')
+    module = MODULES[name]
+    pretrain = None
+    cfg = module.Config()
+    if name == 'hiql-contrastive':
+        pretrain = _replace_checked(contrastive.Config(), pretrain_overrides or {}, 'pretrain')
+        cfg = dataclasses.replace(cfg, **contrastive.hiql_overrides(pretrain))
+    elif pretrain_overrides:
+        raise ValueError(f'agent {name!r} has no pre-training; pretrain overrides {sorted(pretrain_overrides)} '
+                         f'apply only to hiql-contrastive')
+    cfg = _replace_checked(cfg, overrides or {}, f'{name} config')
+    if pretrain is not None:
+        clash = {k: (getattr(cfg, k), v) for k, v in contrastive.hiql_overrides(pretrain).items() if getattr(cfg, k) != v}
+        if clash:
+            raise ValueError(f'hiql-contrastive: {sorted(clash)} must match the pre-training config; set them '
+                             f'there (pretrain keys rep_dim, hidden_dims, normalize)')
+    for prefix in ('value', 'actor'):
+        ps = [getattr(cfg, f'{prefix}_p_{k}', None) for k in ('curgoal', 'trajgoal', 'randomgoal')]
+        if None not in ps and abs(sum(ps) - 1.0) > 1e-6 and not (name.startswith('hiql') and prefix == 'actor'):
+            raise ValueError(f'{name}: {prefix}_p_curgoal/trajgoal/randomgoal = {ps} must sum to 1')
+    return AgentSpec(name=name, module=module, config=cfg, pretrain=pretrain)
+
+
+def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int):
+    """`num_steps` updates in one `lax.scan`, sampling on device; returns (state, mean metrics).
+
+    Jit it with `static_argnums` for (module, cfg, num_steps) and the dataset as an argument, so
+    the data is not baked into the program.
+    """
+
+    def body(s, _):
+        key, k_batch = jax.random.split(s.key)
+        batch = module.sample_batch(k_batch, ds, cfg)
+        s, metrics = module.update(s.replace(key=key), batch, cfg)
+        return s, metrics
+
+    state, metrics = jax.lax.scan(body, state, None, length=num_steps)
+    return state, jax.tree_util.tree_map(jnp.mean, metrics)
+
+
+train_steps_jit = jax.jit(train_steps, static_argnums=(0, 1, 4), donate_argnums=(2,))

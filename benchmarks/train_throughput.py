@@ -1,0 +1,88 @@
+"""Gradient steps/s of each agent at OGBench's sizes (512x3 networks, batch 1024), sampling on device.
+
+Each timed call is one jitted `lax.scan` of `--scan-steps` updates (sample a batch from the
+on-device Dataset, update), with the dataset passed as an argument. The dataset is a synthetic
+random walk in OGBench's layout (1000 episodes x 1001 rows); its observation size is
+`--obs-dim` (2 = PointMaze, 29 = AntMaze). Compile time is reported apart from steady state,
+and so is the peak device memory where the backend reports it.
+
+  python benchmarks/train_throughput.py --agents gcbc gcivl hiql hiql-contrastive contrastive
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx.agents import contrastive, registry
+from hgr_mjx.data.dataset import compact
+
+
+def random_walk_dataset(episodes: int, length: int, obs_dim: int, act_dim: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(size=(episodes, length, obs_dim)).astype(np.float32) * 0.1
+    obs = np.cumsum(steps, axis=1).reshape(-1, obs_dim)
+    terminals = np.zeros((episodes, length), bool)
+    terminals[:, -1] = True
+    return compact(dict(observations=obs, actions=rng.uniform(-1, 1, (episodes * length, act_dim)).astype(np.float32),
+                        terminals=terminals.reshape(-1)))
+
+
+def peak_memory_gb() -> float | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    peak = stats.get('peak_bytes_in_use')
+    return None if peak is None else round(peak / 2**30, 3)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--agents', nargs='+', default=['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'])
+    p.add_argument('--obs-dim', type=int, default=2)
+    p.add_argument('--act-dim', type=int, default=2)
+    p.add_argument('--scan-steps', type=int, default=1000)
+    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--episodes', type=int, default=1000)
+    p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+
+    ds = random_walk_dataset(args.episodes, 1001, args.obs_dim, args.act_dim)
+    small = dict(actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32), batch_size=64)
+    small_pre = dict(hidden_dims=(32, 32), batch_size=64)
+    rows = []
+    for name in args.agents:
+        if name == 'contrastive':
+            module, cfg = contrastive, contrastive.Config(**(small_pre if args.small else {}))
+            state = contrastive.init(jax.random.PRNGKey(0), args.obs_dim, cfg)
+        else:
+            over = small if args.small else {}
+            if name == 'gcbc':
+                over = {k: v for k, v in over.items() if k != 'value_hidden_dims'}
+            spec = registry.make_agent(name, over, small_pre if (args.small and name == 'hiql-contrastive') else None)
+            module, cfg = spec.module, spec.config
+            state = module.init(jax.random.PRNGKey(0), args.obs_dim, args.act_dim, cfg)
+        fn = jax.jit(registry.train_steps, static_argnums=(0, 1, 4), donate_argnums=(2,))
+        compiled, c_s = compile_seconds(fn, module, cfg, state, ds, args.scan_steps)
+        (state, metrics), _ = timed(compiled, state, ds)  # warm-up
+        best = float('inf')
+        for _ in range(args.repeats):
+            (state, metrics), dt = timed(compiled, state, ds)
+            best = min(best, dt)
+        count = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
+        row = dict(agent=name, obs_dim=args.obs_dim, batch=cfg.batch_size, params=int(count),
+                   compile_s=round(c_s, 2), steps_per_s=round(args.scan_steps / best, 1),
+                   peak_mem_gb=peak_memory_gb(), finite=bool(all(np.isfinite(float(v)) for v in metrics.values())))
+        rows.append(row)
+        print(row, flush=True)
+        write_result('train_throughput', rows, extra=dict(matmul_precision=str(jax.config.jax_default_matmul_precision)),
+                     out_dir=args.out)
+    print()
+    print_table(rows, ['agent', 'obs_dim', 'batch', 'params', 'compile_s', 'steps_per_s', 'peak_mem_gb'])
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,41 @@
+"""Orbax checkpoints of a run's full state (agent params and targets, optimiser, RNG, step).
+
+Orbax writes each step to a temporary directory and renames it when complete, so a kill leaves
+the last finished checkpoint intact. The resolved config and the evaluation history are JSON
+files beside it, written atomically too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+import orbax.checkpoint as ocp
+
+
+def manager(run_dir: str, max_to_keep: int = 2) -> ocp.CheckpointManager:
+    return ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, 'checkpoints')),
+                                 options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
+
+
+def save(mgr: ocp.CheckpointManager, step: int, state) -> None:
+    mgr.save(step, args=ocp.args.StandardSave(state))
+    mgr.wait_until_finished()
+
+
+def restore(mgr: ocp.CheckpointManager, like) -> tuple[int | None, object]:
+    """(step, state) of the latest checkpoint, shaped like `like`; (None, like) if there is none."""
+    step = mgr.latest_step()
+    if step is None:
+        return None, like
+    return step, mgr.restore(step, args=ocp.args.StandardRestore(like))
+
+
+def write_json(path: str, obj) -> None:
+    """Write JSON atomically (temporary file in the same directory, then rename)."""
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
+    with os.fdopen(fd, 'w') as f:
+        json.dump(obj, f, indent=2)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)

@@ -1,0 +1,157 @@
+"""The whole run as pure functions: pre-training -> training with in-graph evaluation points.
+
+`run(key, ...)` is one jittable function (vmap it over keys for seeds). The CLI drives the same
+pieces in chunks (`init_run`, `train_chunk`, `evaluate_policy`) only to show progress and write
+checkpoints; both use the same key derivation, so they give the same numbers for the same seed.
+
+Key derivation per seed key: (k_pretrain, k_agent, k_eval) = split(key, 3); the i-th evaluation
+uses fold_in(k_eval, i), so evaluation never perturbs the training RNG stream.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from hgr_mjx.agents import contrastive, registry
+from hgr_mjx.agents.common import AgentState
+from hgr_mjx.data.dataset import Dataset
+from hgr_mjx.evaluate import EvalResult, evaluate
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Schedule of a run (OGBench's protocol by default).
+
+    Attributes:
+      steps: training steps after pre-training (OGBench: 1M).
+      eval_interval: steps between evaluation points; the first point is before training
+        (OGBench evaluates at step 1 and every 100k).
+      eval_episodes: episodes per task at each point (OGBench: 50).
+      report_steps: the points averaged into the reported number (OGBench: 800k, 900k, 1M).
+      chunk_steps: updates per compiled call when driven by the CLI (divides eval_interval).
+    """
+
+    steps: int = 1_000_000
+    eval_interval: int = 100_000
+    eval_episodes: int = 50
+    report_steps: tuple[int, ...] = (800_000, 900_000, 1_000_000)
+    chunk_steps: int = 10_000
+
+    def __post_init__(self):
+        if self.steps % self.eval_interval or self.eval_interval % self.chunk_steps:
+            raise ValueError(f'need chunk_steps | eval_interval | steps, got {self.chunk_steps}, '
+                             f'{self.eval_interval}, {self.steps}')
+
+    @property
+    def eval_steps(self) -> tuple[int, ...]:
+        return tuple(range(0, self.steps + 1, self.eval_interval))
+
+
+@struct.dataclass
+class RunResult:
+    """Final agent state and, per evaluation point, per-task success and episode lengths."""
+
+    state: AgentState
+    eval_success: jax.Array  # (num_points, T, E)
+    eval_length: jax.Array  # (num_points, T, E)
+    pretrain_metrics: dict
+    train_metrics: dict  # mean over each evaluation period, (num_points - 1,)
+
+
+def pretrain_init(key: jax.Array, spec: registry.AgentSpec, obs_dim: int) -> AgentState | None:
+    """The contrastive pre-training state of a run (None for agents without pre-training)."""
+    if spec.pretrain is None:
+        return None
+    return contrastive.init(jax.random.split(key, 3)[0], obs_dim, spec.pretrain)
+
+
+def agent_init(key: jax.Array, spec: registry.AgentSpec, obs_dim: int, act_dim: int,
+               pretrained: AgentState | None = None) -> AgentState:
+    """The agent's initial state; hiql-contrastive takes the (trained) pre-training state's encoders."""
+    k_agent = jax.random.split(key, 3)[1]
+    if spec.pretrain is None:
+        return spec.module.init(k_agent, obs_dim, act_dim, spec.config)
+    encoders = {'phi': pretrained.params['phi'], 'psi': pretrained.params['psi']}
+    return spec.module.init(k_agent, obs_dim, act_dim, spec.config, encoders=encoders)
+
+
+def init_run(key: jax.Array, spec: registry.AgentSpec, ds: Dataset, obs_dim: int, act_dim: int,
+             chunk_steps: int) -> tuple[AgentState, dict]:
+    """Pre-train (in chunks of `chunk_steps`, as the CLI does) when needed, then initialise the agent."""
+    pstate, metrics = pretrain_init(key, spec, obs_dim), {}
+    if pstate is not None:
+        steps = spec.pretrain.steps
+        if steps % chunk_steps:
+            raise ValueError(f'pre-training steps {steps} must be a multiple of chunk_steps {chunk_steps}')
+
+        def chunk(s, _):
+            return registry.train_steps(contrastive, spec.pretrain, s, ds, chunk_steps)
+
+        pstate, metrics = jax.lax.scan(chunk, pstate, None, length=steps // chunk_steps)
+        metrics = jax.tree_util.tree_map(lambda m: m[-1], metrics)
+    return agent_init(key, spec, obs_dim, act_dim, pstate), metrics
+
+
+def policy_fn(spec: registry.AgentSpec):
+    """act_fn(params, obs, goal, key, temperature) for `evaluate`."""
+    return functools.partial(_act, spec.module, spec.config)
+
+
+def _act(module, cfg, params, obs, goal, key, temperature):
+    return module.act(params, obs, goal, key, temperature, cfg)
+
+
+def evaluate_policy(env, spec: registry.AgentSpec, params, key: jax.Array, point: int, episodes: int,
+                    record: bool = False) -> EvalResult:
+    """Evaluation point `point` of a run whose evaluation key is `key` (k_eval)."""
+    return evaluate(env, policy_fn(spec), params, jax.random.fold_in(key, point), episodes, record_trajectories=record)
+
+
+def eval_key(key: jax.Array) -> jax.Array:
+    return jax.random.split(key, 3)[2]
+
+
+def run(key: jax.Array, spec: registry.AgentSpec, env, ds: Dataset, rc: RunConfig) -> RunResult:
+    """The whole run in one graph: pre-train, then (evaluate, train eval_interval steps) x N, evaluate.
+
+    `spec`, `env` and `rc` are static; jit with them bound (functools.partial) and `ds` as an argument.
+    """
+    obs_dim, act_dim = ds.obs_dim, ds.action_dim
+    state, pre_metrics = init_run(key, spec, ds, obs_dim, act_dim, min(rc.chunk_steps, spec.pretrain.steps)
+                                  if spec.pretrain is not None else rc.chunk_steps)
+    k_eval = eval_key(key)
+    first = evaluate_policy(env, spec, state.params, k_eval, 0, rc.eval_episodes)
+    chunks = rc.eval_interval // rc.chunk_steps
+
+    def period(carry, point):
+        s = carry
+
+        def chunk(s, _):
+            return registry.train_steps(spec.module, spec.config, s, ds, rc.chunk_steps)
+
+        s, metrics = jax.lax.scan(chunk, s, None, length=chunks)
+        res = evaluate_policy(env, spec, s.params, k_eval, point, rc.eval_episodes)
+        return s, (res.success, res.length, jax.tree_util.tree_map(jnp.mean, metrics))
+
+    points = jnp.arange(1, len(rc.eval_steps))
+    state, (succ, length, metrics) = jax.lax.scan(period, state, points)
+    return RunResult(
+        state=state,
+        eval_success=jnp.concatenate([first.success[None], succ]),
+        eval_length=jnp.concatenate([first.length[None], length]),
+        pretrain_metrics=pre_metrics,
+        train_metrics=metrics,
+    )
+
+
+def reported_success(eval_success: jax.Array, rc: RunConfig) -> jax.Array:
+    """OGBench's number per seed: the mean overall success over `report_steps` (last axes (T, E))."""
+    idx = [rc.eval_steps.index(s) for s in rc.report_steps if s in rc.eval_steps]
+    if not idx:
+        idx = [len(rc.eval_steps) - 1]
+    return eval_success[..., jnp.asarray(idx), :, :].mean(axis=(-1, -2, -3))

@@ -1,0 +1,114 @@
+"""End-to-end CLI runs on the CPU (smoke preset): outputs, kill/resume, single-graph equality, errors."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from hgr_mjx import checkpoint, pipeline, tasks, train
+
+BASE = ['--preset', 'smoke', '--agent', 'hiql-contrastive', '--seed', '3']
+
+
+@pytest.fixture(scope='module')
+def dataset_path(generated):
+    return generated('stitch')[0]
+
+
+@pytest.fixture(scope='module')
+def full_run(tmp_path_factory, dataset_path):
+    out = tmp_path_factory.mktemp('full')
+    assert train.main(BASE + ['--dataset', dataset_path, '--out', str(out)]) == 0
+    return out
+
+
+def _final_params(out):
+    args = train.build_parser().parse_args(BASE)
+    _, spec, _, _ = train.resolve(args, [])
+    env = tasks.make_env('pointmaze-medium-v0', max_episode_steps=50)
+    keys = jax.random.split(jax.random.PRNGKey(3), 1)
+    like = jax.vmap(lambda k: pipeline.agent_init(k, spec, 2, 2, pipeline.pretrain_init(k, spec, 2)))(keys)
+    step, state = checkpoint.restore(checkpoint.manager(str(out)), like)
+    return step, state, spec, env
+
+
+def test_run_directory_contents(full_run):
+    cfg = json.loads((full_run / 'config.json').read_text())
+    assert cfg['agent'] == 'hiql-contrastive' and cfg['agent_config']['rep_mode'] == 'contrastive'
+    assert cfg['pretrain_config']['steps'] == 20 and cfg['run_config']['steps'] == 40
+    assert {'jax', 'mujoco', 'device'} <= set(cfg['versions'])
+    lines = [json.loads(l) for l in (full_run / 'metrics.jsonl').read_text().splitlines()]
+    assert [l['step'] for l in lines] == [10, 20, 30, 40]
+    assert all(np.isfinite(l['value/loss']) and l['steps_per_s'] > 0 for l in lines)
+    ev = json.loads((full_run / 'eval.json').read_text())
+    assert [p['step'] for p in ev['points']] == [0, 20, 40]
+    assert np.array(ev['points'][-1]['task_success']).shape == (1, 5)
+    assert 0.0 <= ev['reported_mean'] <= 1.0
+    for png in ('success.png', 'trajectories.png'):
+        assert (full_run / png).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert (full_run / 'checkpoints').is_dir()
+
+
+def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
+    # The "killed" run stops after its step-20 checkpoint; --resume then continues to step 40.
+    assert train.main(BASE + ['--dataset', dataset_path, '--out', str(tmp_path), '--steps', '20']) == 0
+    assert train.main(BASE + ['--dataset', dataset_path, '--out', str(tmp_path)]) == 2  # refuses without --resume
+    assert train.main(BASE + ['--dataset', dataset_path, '--out', str(tmp_path), '--resume']) == 0
+    a_step, a, _, _ = _final_params(full_run)
+    b_step, b, _, _ = _final_params(tmp_path)
+    assert a_step == b_step == 40
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(x, y)
+    ea = json.loads((full_run / 'eval.json').read_text())['points']
+    eb = json.loads((tmp_path / 'eval.json').read_text())['points']
+    assert ea == eb
+    steps = [json.loads(l)['step'] for l in (tmp_path / 'metrics.jsonl').read_text().splitlines()]
+    assert steps == [10, 20, 30, 40]
+
+
+def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
+    """pipeline.run (one jit, vmapped over seeds) gives the CLI's parameters and evaluations."""
+    step, cli_state, spec, env = _final_params(full_run)
+    from hgr_mjx.data.dataset import from_npz
+
+    ds = from_npz(dataset_path)
+    rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=2, chunk_steps=10, report_steps=(40,))
+    keys = jax.random.split(jax.random.PRNGKey(3), 1)
+    result = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))(keys, ds)
+    for x, y in zip(jax.tree_util.tree_leaves(result.state.params), jax.tree_util.tree_leaves(cli_state.params)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+    ev = json.loads((full_run / 'eval.json').read_text())['points']
+    np.testing.assert_allclose(np.asarray(result.eval_success).mean(-1)[0], [p['task_success'][0] for p in ev])
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--task', 'pointmaze-tiny-navigate'], 'Valid tasks'),
+    (['--agent.high_alpah=3'], 'unknown hiql-contrastive config keys .*high_alpah'),
+    (['--bogus'], 'unrecognised argument'),
+    (['--pretrain.horizon=5', '--agent', 'hiql'], 'only to hiql-contrastive'),
+])
+def test_bad_arguments_get_clear_errors(argv, message, capsys):
+    assert train.main(['--preset', 'smoke'] + argv) == 2
+    import re
+
+    assert re.search(message, capsys.readouterr().err)
+
+
+def test_unknown_agent_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        train.main(['--agent', 'sac'])
+    assert 'invalid choice' in capsys.readouterr().err
+
+
+def test_dataset_that_does_not_fit_the_task(tmp_path, capsys):
+    bad = tmp_path / 'ant.npz'
+    n = 20
+    terminals = np.zeros(n, bool)
+    terminals[9::10] = True
+    np.savez_compressed(bad, observations=np.zeros((n, 29), np.float32), actions=np.zeros((n, 8), np.float32),
+                        terminals=terminals)
+    assert train.main(['--preset', 'smoke', '--dataset', str(bad), '--out', str(tmp_path / 'run')]) == 2
+    assert 'dimension 29, the env expects 2' in capsys.readouterr().err

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -10,6 +9,7 @@ import time
 
 import jax
 
+from hgr_mjx.files import write_json
 from hgr_mjx.runtime import versions
 
 RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results')
@@ -58,9 +58,7 @@ def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir
     os.makedirs(out_dir, exist_ok=True)
     device = record['versions']['device'].replace(' ', '_')
     path = os.path.join(out_dir, f'{name}_{device}.json')
-    with open(path + '.tmp', 'w') as f:
-        json.dump(record, f, indent=2)
-    os.replace(path + '.tmp', path)
+    write_json(path, record)
     return path
 
 

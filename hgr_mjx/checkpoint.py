@@ -2,14 +2,12 @@
 
 Orbax writes each step to a temporary directory and renames it when complete, so a kill leaves
 the last finished checkpoint intact. The resolved config and the evaluation history are JSON
-files beside it, written atomically too.
+files beside it, written atomically too (`hgr_mjx.files.write_json`).
 """
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 
 import orbax.checkpoint as ocp
 
@@ -30,12 +28,3 @@ def restore(mgr: ocp.CheckpointManager, like) -> tuple[int | None, object]:
     if step is None:
         return None, like
     return step, mgr.restore(step, args=ocp.args.StandardRestore(like))
-
-
-def write_json(path: str, obj) -> None:
-    """Write JSON atomically (temporary file in the same directory, then rename)."""
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
-    with os.fdopen(fd, 'w') as f:
-        json.dump(obj, f, indent=2)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)

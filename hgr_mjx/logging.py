@@ -50,7 +50,7 @@ def plot_success(path: str, steps: list[int], overall: np.ndarray, title: str) -
     ax.set_xlabel('training step')
     ax.set_ylabel('success (%)')
     ax.set_ylim(-2, 102)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path + '.tmp.png', dpi=120)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import sys
 import time
@@ -27,9 +28,9 @@ PRESETS = {
     # evaluation every 100k steps with 50 episodes per task. Meant for a GPU.
     'ogbench': ({}, {}, dict(steps=1_000_000, eval_interval=100_000, eval_episodes=50, chunk_steps=10_000), None),
     # Small enough for a 2-core CPU in under 10 minutes, data generation included.
-    'cpu': (dict(actor_hidden_dims=(256, 256), value_hidden_dims=(256, 256), batch_size=256),
-            dict(hidden_dims=(256, 256), batch_size=256, steps=2_000),
-            dict(steps=20_000, eval_interval=5_000, eval_episodes=10, chunk_steps=1_000), None),
+    'cpu': (dict(actor_hidden_dims=(64, 64), value_hidden_dims=(64, 64), batch_size=128),
+            dict(hidden_dims=(64, 64), batch_size=128, steps=2_000),
+            dict(steps=75_000, eval_interval=25_000, eval_episodes=10, chunk_steps=5_000), None),
     # Seconds-long plumbing check (tests): tiny networks, short episodes (not OGBench's protocol).
     'smoke': (dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32),
               dict(hidden_dims=(16, 16), batch_size=32, steps=20),
@@ -99,6 +100,8 @@ def resolve(args, extra: list[str]):
     run_kw.setdefault('report_steps', (run_kw['steps'],))
     run_kw['report_steps'] = tuple(s for s in run_kw['report_steps'] if s <= run_kw['steps']) or (run_kw['steps'],)
     rc = RunConfig(**run_kw)
+    if spec.pretrain is not None and spec.pretrain.steps % min(rc.chunk_steps, spec.pretrain.steps):
+        raise ValueError(f'pre-training steps {spec.pretrain.steps} must be a multiple of chunk steps {rc.chunk_steps}')
     env_kw = {} if ep_limit is None else dict(max_episode_steps=ep_limit)
     return doc, spec, rc, env_kw
 
@@ -141,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     from hgr_mjx import checkpoint, pipeline, tasks
     from hgr_mjx.agents import contrastive
     from hgr_mjx.data.dataset import DatasetError
+    from hgr_mjx.files import write_json
     from hgr_mjx.logging import MetricsWriter, plot_success, plot_trajectories
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
@@ -168,15 +172,17 @@ def main(argv: list[str] | None = None) -> int:
                     run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                     versions=versions(), matmul_precision=str(jax.config.jax_default_matmul_precision),
                     command=' '.join(['python -m hgr_mjx.train'] + (argv if argv is not None else sys.argv[1:])))
-    checkpoint.write_json(os.path.join(out, 'config.json'), resolved)
+    write_json(os.path.join(out, 'config.json'), resolved)
 
     keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
     k_evals = jax.vmap(pipeline.eval_key)(keys)
     obs_dim, act_dim = env.observation_size, env.action_size
     train_chunk = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, spec.config, s, d, rc.chunk_steps),
                                    in_axes=(0, None)), donate_argnums=0)
-    eval_fn = jax.jit(jax.vmap(lambda p, k, i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes),
-                               in_axes=(0, 0, None)))
+    # One compiled evaluation serves every point; it records trajectories (kept for the last plot).
+    eval_fn = jax.jit(jax.vmap(lambda p, k, i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes,
+                                                                        record=True), in_axes=(0, 0, None)))
+    last_eval = {}
 
     # ---- pre-training (hiql-contrastive) and initialisation ----------------------------------
     pstate = None
@@ -199,8 +205,6 @@ def main(argv: list[str] | None = None) -> int:
         if step is not None:
             start = step
             if os.path.exists(os.path.join(out, 'eval.json')):
-                import json
-
                 with open(os.path.join(out, 'eval.json')) as f:
                     evals = [e for e in json.load(f)['points'] if e['step'] <= start]
             print(f'resume: continuing from step {start}')
@@ -208,10 +212,14 @@ def main(argv: list[str] | None = None) -> int:
 
     def record_eval(step: int, params):
         res = eval_fn(params, k_evals, rc.eval_steps.index(step))
+        last_eval['result'] = res
+        if not np.all(np.isfinite(np.asarray(res.trajectories[..., -1, :]))):
+            raise FloatingPointError(f'evaluation at step {step}: the policy drove the env to non-finite states '
+                                     f'(NaN actions); the last checkpoint is intact')
         task = np.asarray(res.success.mean(-1))  # (seeds, T)
         evals.append(dict(step=step, task_success=task.tolist(), overall=task.mean(-1).tolist(),
                           mean_length=float(np.asarray(res.length).mean())))
-        checkpoint.write_json(os.path.join(out, 'eval.json'), dict(points=evals, eval_episodes=rc.eval_episodes))
+        write_json(os.path.join(out, 'eval.json'), dict(points=evals, eval_episodes=rc.eval_episodes))
         return task.mean()
 
     if start == 0 and not any(e['step'] == 0 for e in evals):
@@ -231,7 +239,11 @@ def main(argv: list[str] | None = None) -> int:
         if step == start + 2 * rc.chunk_steps or (first and step == rc.steps):
             print(f'\nETA: {rate:,.0f} steps/s after compilation -> about {(rc.steps - step) / rate / 60:.1f} min '
                   f'of training left (evaluations extra)', flush=True)
-        writer.write(dict(step=step, steps_per_s=rate, **{k: float(jnp.mean(v)) for k, v in m.items()}))
+        means = {k: float(jnp.mean(v)) for k, v in m.items()}
+        bad = sorted(k for k, v in means.items() if not np.isfinite(v))
+        if bad:
+            raise FloatingPointError(f'non-finite training metrics {bad} at step {step}; the last checkpoint is intact')
+        writer.write(dict(step=step, steps_per_s=rate, **means))
         bar.update(rc.chunk_steps)
         keys_shown = [k for k in ('value/loss', 'actor/loss', 'actor/low/loss') if k in m]
         bar.set_postfix({k.split('/')[-2] if k.count('/') == 2 else k.split('/')[0]: f'{float(jnp.mean(m[k])):.3f}'
@@ -243,8 +255,9 @@ def main(argv: list[str] | None = None) -> int:
     bar.close()
 
     # ---- final outputs -----------------------------------------------------------------------
-    final = jax.jit(jax.vmap(lambda p, k: pipeline.evaluate_policy(env, spec, p, k, len(rc.eval_steps) - 1,
-                                                                   rc.eval_episodes, record=True)))(state.params, k_evals)
+    final = last_eval.get('result')
+    if final is None:  # resumed after the last point was evaluated: evaluate it again (same key, same result)
+        final = eval_fn(state.params, k_evals, len(rc.eval_steps) - 1)
     steps_done = [e['step'] for e in evals]
     overall = np.array([e['overall'] for e in evals])  # (points, seeds)
     report_idx = [steps_done.index(s) for s in rc.report_steps if s in steps_done]
@@ -252,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = dict(points=evals, eval_episodes=rc.eval_episodes, report_steps=list(rc.report_steps),
                    reported_per_seed=reported.tolist(), reported_mean=float(reported.mean()),
                    reported_std=float(reported.std()))
-    checkpoint.write_json(os.path.join(out, 'eval.json'), summary)
+    write_json(os.path.join(out, 'eval.json'), summary)
     title = f'{name}, {args.agent}, {args.seeds} seed(s), preset {args.preset}'
     plot_success(os.path.join(out, 'success.png'), steps_done, overall, title)
     goals = np.asarray(jax.vmap(lambda k: _eval_goals(env, k, len(rc.eval_steps) - 1, rc.eval_episodes))(k_evals))

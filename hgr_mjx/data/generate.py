@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 import time
 from typing import Callable
 
@@ -15,14 +13,7 @@ import hgr_mjx
 from hgr_mjx import tasks
 from hgr_mjx.data import collect, locate
 from hgr_mjx.data.dataset import save_stored
-
-
-def _write_json_atomic(path: str, obj: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix='.tmp')
-    with os.fdopen(fd, 'w') as f:
-        json.dump(obj, f, indent=2)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+from hgr_mjx.files import write_json
 
 
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
@@ -69,5 +60,5 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
         success_steps_per_episode=float(np.mean(goals[:n_train])),
         files=[os.path.basename(out_path), os.path.basename(vpath)],
     )
-    _write_json_atomic(out_path[: -len('.npz')] + '.json', sidecar)
+    write_json(out_path[: -len('.npz')] + '.json', sidecar)
     return sidecar

@@ -14,7 +14,6 @@ Compact semantics (OGBench's `compact_dataset=True`, used by its agents and by h
 from __future__ import annotations
 
 import os
-import tempfile
 import zipfile
 
 import chex
@@ -22,6 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+
+from hgr_mjx.files import atomic_output
 
 REQUIRED_KEYS = ('observations', 'actions', 'terminals')
 OPTIONAL_KEYS = ('qpos', 'qvel')
@@ -118,18 +119,8 @@ def save_stored(path: str, arrays: dict[str, np.ndarray]) -> None:
     out = {}
     for k, v in arrays.items():
         out[k] = np.asarray(v, dtype=bool if k == 'terminals' else np.float32)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path) + '.', suffix='.tmp.npz')
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix='.tmp.npz') as tmp:  # np.savez adds .npz to other names
         np.savez_compressed(tmp, **out)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def compact(arrays: dict[str, np.ndarray]) -> Dataset:

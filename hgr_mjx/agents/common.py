@@ -75,7 +75,8 @@ def awr_weights(adv: jax.Array, alpha) -> jax.Array:
 
 
 def check_batch(batch: dict, obs_dim: int, keys: tuple[str, ...]) -> None:
-    """Shapes at the module boundary; NaNs are checked with `assert_finite_batch` where concrete."""
+    """Shapes at the module boundary, and NaNs wherever the batch is concrete (eager calls)."""
+    assert_finite_batch(batch)
     for k in keys:
         chex.assert_axis_dimension(batch[k], -1, obs_dim)
     chex.assert_equal_shape_prefix([batch[k] for k in keys] + [batch['actions']], 1)

@@ -41,7 +41,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> 
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
-    mix = sampling.GoalMix(cfg.actor_p_curgoal, cfg.actor_p_trajgoal, cfg.actor_p_randomgoal, cfg.actor_geom_sample)
+    mix = sampling.GoalMix.from_config(cfg, 'actor')
     return sampling.gc_batch(key, ds, cfg.batch_size, mix, mix, cfg.discount)
 
 

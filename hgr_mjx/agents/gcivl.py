@@ -12,7 +12,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from hgr_mjx.agents import nets
+from hgr_mjx.agents import gcbc, nets
 from hgr_mjx.agents.common import AgentState, apply_gradients, awr_weights, check_batch, expectile_loss, new_state, polyak
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
@@ -56,8 +56,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> 
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
-    vmix = sampling.GoalMix(cfg.value_p_curgoal, cfg.value_p_trajgoal, cfg.value_p_randomgoal, cfg.value_geom_sample)
-    amix = sampling.GoalMix(cfg.actor_p_curgoal, cfg.actor_p_trajgoal, cfg.actor_p_randomgoal, cfg.actor_geom_sample)
+    vmix, amix = sampling.GoalMix.from_config(cfg, 'value'), sampling.GoalMix.from_config(cfg, 'actor')
     return sampling.gc_batch(key, ds, cfg.batch_size, vmix, amix, cfg.discount, cfg.gc_negative)
 
 
@@ -105,6 +104,5 @@ def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[Agen
 
 
 def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
-    act_dim = params['actor']['params']['Dense_0']['kernel'].shape[-1]
-    mean = nets.GaussianActor(cfg.actor_hidden_dims, act_dim).apply(params['actor'], jnp.concatenate([obs, goal], -1))
-    return jnp.clip(nets.gaussian_sample(key, mean, temperature), -1.0, 1.0)
+    """The same flat goal-conditioned actor as GCBC's (it reads only `actor_hidden_dims`)."""
+    return gcbc.act(params, obs, goal, key, temperature, cfg)

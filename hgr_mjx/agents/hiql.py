@@ -113,7 +113,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(), enc
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
-    vmix = sampling.GoalMix(cfg.value_p_curgoal, cfg.value_p_trajgoal, cfg.value_p_randomgoal, cfg.value_geom_sample)
+    vmix = sampling.GoalMix.from_config(cfg, 'value')
     return sampling.hierarchical_batch(key, ds, cfg.batch_size, vmix, cfg.actor_p_randomgoal, cfg.actor_geom_sample,
                                        cfg.subgoal_steps, cfg.discount, cfg.gc_negative)
 

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import contrastive, gcbc, gcivl, hiql
+from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
 MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'hiql': hiql, 'hiql-contrastive': hiql}
@@ -57,10 +58,12 @@ def make_agent(name: str, overrides: dict | None = None, pretrain_overrides: dic
         if clash:
             raise ValueError(f'hiql-contrastive: {sorted(clash)} must match the pre-training config; set them '
                              f'there (pretrain keys rep_dim, hidden_dims, normalize)')
-    for prefix in ('value', 'actor'):
-        ps = [getattr(cfg, f'{prefix}_p_{k}', None) for k in ('curgoal', 'trajgoal', 'randomgoal')]
-        if None not in ps and abs(sum(ps) - 1.0) > 1e-6 and not (name.startswith('hiql') and prefix == 'actor'):
-            raise ValueError(f'{name}: {prefix}_p_curgoal/trajgoal/randomgoal = {ps} must sum to 1')
+    for prefix in ('value', 'actor'):  # HIQL reads only actor_p_randomgoal, as OGBench does
+        if hasattr(cfg, f'{prefix}_p_curgoal') and not (name.startswith('hiql') and prefix == 'actor'):
+            try:
+                sampling.GoalMix.from_config(cfg, prefix)
+            except ValueError as e:
+                raise ValueError(f'{name}: {prefix}_p_curgoal/trajgoal/randomgoal: {e}') from e
     return AgentSpec(name=name, module=module, config=cfg, pretrain=pretrain)
 
 

@@ -34,7 +34,13 @@ class GoalMix:
         total = self.p_cur + self.p_traj + self.p_rand
         if abs(total - 1.0) > 1e-6 or min(self.p_cur, self.p_traj, self.p_rand) < 0:
             raise ValueError(f'goal probabilities cur/traj/rand = {self.p_cur}/{self.p_traj}/{self.p_rand} '
-                             f'must be non-negative and sum to 1 (they sum to {total})')
+                             f'must sum to 1 and be non-negative (they sum to {total})')
+
+    @classmethod
+    def from_config(cls, cfg, prefix: str) -> 'GoalMix':
+        """The mix named by an agent Config's `{prefix}_p_curgoal/trajgoal/randomgoal` and `{prefix}_geom_sample`."""
+        return cls(getattr(cfg, f'{prefix}_p_curgoal'), getattr(cfg, f'{prefix}_p_trajgoal'),
+                   getattr(cfg, f'{prefix}_p_randomgoal'), getattr(cfg, f'{prefix}_geom_sample'))
 
 
 def random_rows(key: jax.Array, ds: Dataset, n: int) -> jax.Array:

@@ -5,10 +5,12 @@ Variants (each a full env step: qpos += 0.2 a, qvel = 0, 5 RK4 substeps, success
   scan       substeps in `lax.fori_loop`, default contact slots;
   scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (exact, see `hgr_mjx/envs/mjcf.py`);
   scan+pairs+ls  as scan+pairs, with the solver's line search capped at 8 iterations instead of 50
-             (hgr_mjx's default; exact, see `hgr_mjx/envs/mjcf.py`).
+             (hgr_mjx's default; exact, see `hgr_mjx/envs/mjcf.py`);
+  scan+pairs+ls+it4  as scan+pairs+ls, with the solver's iterations capped at 4 instead of 100.
 A rollout is one jitted `lax.scan` of `--steps` env steps over a vmapped batch with uniform
 random actions drawn in-graph. The max |qpos| difference of each variant from `naive` after the
-same rollout is reported as a parity check of the contact budget and the line-search cap.
+same rollout is reported as a parity check of the contact budget and the solver caps (against
+the first variant listed, `naive` by default).
 
   python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
 """
@@ -16,6 +18,7 @@ same rollout is reported as a parity check of the contact budget and the line-se
 from __future__ import annotations
 
 import argparse
+import os
 
 import jax
 import jax.numpy as jnp
@@ -61,19 +64,22 @@ def main():
     p.add_argument('--steps', type=int, default=100, help='env steps per timed rollout')
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'],
-                   choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'])
+                   choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4'])
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
     for maze in args.mazes:
+        exact = dict(terminate_at_goal=False, solver_iterations=None)
         variants = {
-            'naive': NaivePointMaze(maze, terminate_at_goal=False, max_geom_pairs=None, ls_iterations=None),
-            'scan': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=None, ls_iterations=None),
-            'scan+pairs': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=None),
-            'scan+pairs+ls': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=8),
+            'naive': NaivePointMaze(maze, max_geom_pairs=None, ls_iterations=None, **exact),
+            'scan': PointMaze(maze, max_geom_pairs=None, ls_iterations=None, **exact),
+            'scan+pairs': PointMaze(maze, max_geom_pairs=4, ls_iterations=None, **exact),
+            'scan+pairs+ls': PointMaze(maze, max_geom_pairs=4, ls_iterations=8, **exact),
+            'scan+pairs+ls+it4': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=8,
+                                           solver_iterations=4),
         }
-        fast = ('scan+pairs', 'scan+pairs+ls')
+        fast = ('scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4')
         finals = {}
         for name in args.variants:
             env = variants[name]
@@ -90,14 +96,14 @@ def main():
                            physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1))
                 rows.append(row)
                 print(row, flush=True)
-                write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
-        for batch in args.naive_batches:
-            for name in args.variants:
-                if name != 'naive' and ('naive', batch) in finals and (name, batch) in finals:
-                    diff = float(jnp.max(jnp.abs(finals[('naive', batch)] - finals[(name, batch)])))
-                    rows.append(dict(maze=maze, variant=f'parity naive vs {name}', batch=batch,
-                                     max_abs_qpos_diff=diff))
-    path = write_result('env_throughput', rows, out_dir=args.out)
+                write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
+                             out_dir=args.out)  # keep what is done if killed
+        ref = args.variants[0]  # parity reference: the first variant listed (naive by default)
+        for (name, batch), qpos in finals.items():
+            if name != ref and (ref, batch) in finals:
+                diff = float(jnp.max(jnp.abs(finals[(ref, batch)] - qpos)))
+                rows.append(dict(maze=maze, variant=f'parity {ref} vs {name}', batch=batch, max_abs_qpos_diff=diff))
+    path = write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')), out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])
 

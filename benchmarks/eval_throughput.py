@@ -71,26 +71,31 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--run', default=None, help='run directory of python -m hgr_mjx.train (default: fresh policy)')
     p.add_argument('--agent', default='hiql', help='agent of the fresh policy when --run is not given')
-    p.add_argument('--episodes', type=int, default=1000, help='batched episodes per task')
+    p.add_argument('--episodes', nargs='+', type=int, default=[1000],
+                   help='batched episodes per task; several values time several batch sizes')
     p.add_argument('--sequential-episodes', type=int, default=5, help='OGBench-loop episodes per task (0 = skip)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     spec, params = load_policy(args.run, args.agent)
     env = tasks.make_env('pointmaze-medium-v0')
-    fn = jax.jit(lambda prm, k: evaluate(env, pipeline.policy_fn(spec), prm, k, args.episodes))
-    compiled, c_s = compile_seconds(fn, params, jax.random.PRNGKey(0))
-    res, secs = timed(compiled, params, jax.random.PRNGKey(0))
-    n = 5 * args.episodes
-    rows = [dict(evaluator='hgr_mjx batched MJX', episodes=n, seconds=round(secs, 3), compile_s=round(c_s, 2),
-                 episodes_per_s=round(n / secs, 1), success=round(float(res.overall_success), 4))]
+    rows = []
+    for episodes in args.episodes:
+        fn = jax.jit(lambda prm, k, e=episodes: evaluate(env, pipeline.policy_fn(spec), prm, k, e))
+        compiled, c_s = compile_seconds(fn, params, jax.random.PRNGKey(0))
+        res, secs = timed(compiled, params, jax.random.PRNGKey(0))
+        n = 5 * episodes
+        rows.append(dict(evaluator='hgr_mjx batched MJX', episodes=n, seconds=round(secs, 3), compile_s=round(c_s, 2),
+                         episodes_per_s=round(n / secs, 1), success=round(float(res.overall_success), 4)))
+        print(rows[-1], flush=True)
     if args.sequential_episodes:
         s_secs, s_succ = sequential_ogbench(spec, params, args.sequential_episodes)
         m = 5 * args.sequential_episodes
         rows.append(dict(evaluator='OGBench sequential (CPU env, batch-1 jitted policy)', episodes=m,
                          seconds=round(s_secs, 3), episodes_per_s=round(m / s_secs, 2), success=round(s_succ, 4)))
         rows.append(dict(evaluator='ratio (episodes/s)', episodes_per_s=round((n / secs) / (m / s_secs), 1)))
-    path = write_result('eval_throughput', rows, extra=dict(policy_run=args.run, agent=spec.name), out_dir=args.out)
+    path = write_result('eval_throughput', rows, extra=dict(policy_run=args.run, agent=spec.name,
+                                                                    xla_flags=os.environ.get('XLA_FLAGS', '')), out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['evaluator', 'episodes', 'seconds', 'compile_s', 'episodes_per_s', 'success'])
 

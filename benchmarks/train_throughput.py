@@ -4,7 +4,8 @@ Each timed call is one jitted `lax.scan` of `--scan-steps` updates (sample a bat
 on-device Dataset, update), with the dataset passed as an argument. The dataset is a synthetic
 random walk in OGBench's layout (1000 episodes x 1001 rows); its observation size is
 `--obs-dim` (2 = PointMaze, 29 = AntMaze). Compile time is reported apart from steady state,
-and so is the peak device memory where the backend reports it.
+and so is the peak device memory where the backend reports it. `--seeds 1 4 8` times the same
+scan vmapped over independent agent states (seeds side by side, as the runs train them).
 
   python benchmarks/train_throughput.py --agents gcbc gcivl hiql hiql-contrastive contrastive
 """
@@ -12,7 +13,7 @@ and so is the peak device memory where the backend reports it.
 from __future__ import annotations
 
 import argparse
-import time
+import os
 
 import jax
 import numpy as np
@@ -44,6 +45,7 @@ def main():
     p.add_argument('--obs-dim', type=int, default=2)
     p.add_argument('--act-dim', type=int, default=2)
     p.add_argument('--scan-steps', type=int, default=1000)
+    p.add_argument('--seeds', nargs='+', type=int, default=[1], help='seed counts to time (vmapped states)')
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--episodes', type=int, default=1000)
     p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
@@ -57,31 +59,37 @@ def main():
     for name in args.agents:
         if name == 'contrastive':
             module, cfg = contrastive, contrastive.Config(**(small_pre if args.small else {}))
-            state = contrastive.init(jax.random.PRNGKey(0), args.obs_dim, cfg)
+            init = lambda k: contrastive.init(k, args.obs_dim, cfg)  # noqa: E731
         else:
             over = small if args.small else {}
             if name == 'gcbc':
                 over = {k: v for k, v in over.items() if k != 'value_hidden_dims'}
             spec = registry.make_agent(name, over, small_pre if (args.small and name == 'hiql-contrastive') else None)
             module, cfg = spec.module, spec.config
-            state = module.init(jax.random.PRNGKey(0), args.obs_dim, args.act_dim, cfg)
-        fn = jax.jit(registry.train_steps, static_argnums=(0, 1, 4), donate_argnums=(2,))
-        compiled, c_s = compile_seconds(fn, module, cfg, state, ds, args.scan_steps)
-        (state, metrics), _ = timed(compiled, state, ds)  # warm-up
-        best = float('inf')
-        for _ in range(args.repeats):
-            (state, metrics), dt = timed(compiled, state, ds)
-            best = min(best, dt)
-        count = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
-        row = dict(agent=name, obs_dim=args.obs_dim, batch=cfg.batch_size, params=int(count),
-                   compile_s=round(c_s, 2), steps_per_s=round(args.scan_steps / best, 1),
-                   peak_mem_gb=peak_memory_gb(), finite=bool(all(np.isfinite(float(v)) for v in metrics.values())))
-        rows.append(row)
-        print(row, flush=True)
-        write_result('train_throughput', rows, extra=dict(matmul_precision=str(jax.config.jax_default_matmul_precision)),
-                     out_dir=args.out)
+            init = lambda k: module.init(k, args.obs_dim, args.act_dim, cfg)  # noqa: E731
+        for seeds in args.seeds:
+            state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), seeds))
+            steps = jax.vmap(lambda s, d: registry.train_steps(module, cfg, s, d, args.scan_steps), in_axes=(0, None))
+            fn = jax.jit(steps, donate_argnums=(0,))
+            compiled, c_s = compile_seconds(fn, state, ds)
+            (state, metrics), _ = timed(compiled, state, ds)  # warm-up
+            best = float('inf')
+            for _ in range(args.repeats):
+                (state, metrics), dt = timed(compiled, state, ds)
+                best = min(best, dt)
+            count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
+            row = dict(agent=name, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
+                       compile_s=round(c_s, 2), steps_per_s=round(args.scan_steps / best, 1),
+                       seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
+                       minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), peak_mem_gb=peak_memory_gb(),
+                       finite=bool(all(np.all(np.isfinite(np.asarray(v))) for v in metrics.values())))
+            rows.append(row)
+            print(row, flush=True)
+            write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
+                         out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'obs_dim', 'batch', 'params', 'compile_s', 'steps_per_s', 'peak_mem_gb'])
+    print_table(rows, ['agent', 'seeds', 'params', 'compile_s', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+                       'peak_mem_gb'])
 
 
 if __name__ == '__main__':

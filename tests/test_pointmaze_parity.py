@@ -71,11 +71,11 @@ def test_trajectories_match_ogbench_with_wall_contacts(maze, jitted_env):
     assert max(errs) < TOL, f'max |qpos| error {max(errs):.2e}'
 
 
-def test_contact_budget_and_line_search_cap_are_exact(jitted_env):
-    """max_geom_pairs = 4 and ls_iterations = 8 give the trajectory of MuJoCo's defaults."""
+def test_contact_budget_and_solver_caps_are_exact(jitted_env):
+    """max_geom_pairs = 4, ls_iterations = 8 and solver_iterations = 4 give the trajectory of MuJoCo's defaults."""
     env, _, physics = jitted_env('medium')
-    assert env.max_geom_pairs == 4 and env.ls_iterations == 8
-    full = PointMaze('medium', max_geom_pairs=None, ls_iterations=None)
+    assert env.max_geom_pairs == 4 and env.ls_iterations == 8 and env.solver_iterations == 4
+    full = PointMaze('medium', max_geom_pairs=None, ls_iterations=None, solver_iterations=None)
     full_physics = jax.jit(full.physics_step)
     rng = np.random.default_rng(2)
     d1 = env.make_data(jnp.array([0.0, 0.0]), jnp.zeros(2))

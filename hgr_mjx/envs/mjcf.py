@@ -59,7 +59,8 @@ def wall_geoms_xml(maze_type: str) -> str:
     return '\n    '.join(geoms)
 
 
-def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None) -> str:
+def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                  solver_iterations: int | None = None) -> str:
     """MJCF text of a point maze.
 
     Args:
@@ -72,6 +73,10 @@ def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iteratio
         its line search as a fixed-length scan, so under `vmap` every lane pays for all 50
         iterations; the point's line search converges in far fewer, and a cap it never
         reaches leaves the result unchanged (tests/test_pointmaze_parity.py checks both).
+      solver_iterations: if set, the solver's iteration cap (MuJoCo's default is 100). MJX's
+        solver is a `while_loop` that stops at convergence; under `vmap` it runs until the
+        slowest lane converges. The point converges within 4 Newton iterations, so a cap of 4
+        gives the same trajectories as the default (3 iterations do not: 2.5e-4 off).
     """
     walls = maze_map(maze_type)
     rows, cols = walls.shape
@@ -79,6 +84,7 @@ def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iteratio
     if max_geom_pairs is not None:
         custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
     solver = '' if ls_iterations is None else f' ls_iterations="{int(ls_iterations)}"'
+    solver += '' if solver_iterations is None else f' iterations="{int(solver_iterations)}"'
     return _POINT_AGENT.format(
         custom=custom,
         solver=solver,
@@ -88,7 +94,7 @@ def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iteratio
     )
 
 
-def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None,
-                    ls_iterations: int | None = None) -> mujoco.MjModel:
+def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                    solver_iterations: int | None = None) -> mujoco.MjModel:
     """Compiled C MuJoCo model of a point maze (see `pointmaze_xml`)."""
-    return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs, ls_iterations))
+    return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs, ls_iterations, solver_iterations))

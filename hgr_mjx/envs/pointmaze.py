@@ -43,6 +43,7 @@ class PointMaze:
       add_noise_to_goal: U(-1, 1) noise on the goal point (True for goal-conditioned tasks).
       max_geom_pairs: MJX contact-pair budget (see `mjcf.pointmaze_xml`); None = one slot per pair.
       ls_iterations: solver line-search cap (see `mjcf.pointmaze_xml`); None = MuJoCo's 50.
+      solver_iterations: solver iteration cap (see `mjcf.pointmaze_xml`); None = MuJoCo's 100.
     """
 
     maze_type: str = 'medium'
@@ -51,10 +52,12 @@ class PointMaze:
     add_noise_to_goal: bool = True
     max_geom_pairs: int | None = 4
     ls_iterations: int | None = 8
+    solver_iterations: int | None = 4
 
     def __post_init__(self):
         tables = mazes.maze_tables(self.maze_type)  # raises on an unknown maze type
-        mj_model = mjcf.pointmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations)
+        mj_model = mjcf.pointmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations,
+                                       self.solver_iterations)
         object.__setattr__(self, 'tables', tables)
         object.__setattr__(self, 'mj_model', mj_model)
         object.__setattr__(self, 'model', mjx.put_model(mj_model))

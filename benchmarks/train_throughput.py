@@ -19,8 +19,10 @@ import jax
 import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx import pipeline
 from hgr_mjx.agents import contrastive, registry
 from hgr_mjx.data.dataset import compact
+from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
 
 
 def random_walk_dataset(episodes: int, length: int, obs_dim: int, act_dim: int, seed: int = 0):
@@ -49,8 +51,10 @@ def main():
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--episodes', type=int, default=1000)
     p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
+    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
+    set_matmul_precision(args.matmul_precision)
 
     ds = random_walk_dataset(args.episodes, 1001, args.obs_dim, args.act_dim)
     small = dict(actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32), batch_size=64)
@@ -67,18 +71,21 @@ def main():
             spec = registry.make_agent(name, over, small_pre if (args.small and name == 'hiql-contrastive') else None)
             module, cfg = spec.module, spec.config
             init = lambda k: module.init(k, args.obs_dim, args.act_dim, cfg)  # noqa: E731
+            # what the runs train on (hiql-contrastive: the frozen encoders' precomputed codes)
+            cfg, train_ds = pipeline.training_inputs(spec, init(jax.random.PRNGKey(0)).params, ds)
         for seeds in args.seeds:
             state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), seeds))
+            data = ds if name == 'contrastive' else train_ds
             steps = jax.vmap(lambda s, d: registry.train_steps(module, cfg, s, d, args.scan_steps), in_axes=(0, None))
             fn = jax.jit(steps, donate_argnums=(0,))
-            compiled, c_s = compile_seconds(fn, state, ds)
-            (state, metrics), _ = timed(compiled, state, ds)  # warm-up
+            compiled, c_s = compile_seconds(fn, state, data)
+            (state, metrics), _ = timed(compiled, state, data)  # warm-up
             best = float('inf')
             for _ in range(args.repeats):
-                (state, metrics), dt = timed(compiled, state, ds)
+                (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
-            row = dict(agent=name, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
+            row = dict(agent=name, matmul_precision=args.matmul_precision, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), peak_mem_gb=peak_memory_gb(),
@@ -88,7 +95,7 @@ def main():
             write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
                          out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'seeds', 'params', 'compile_s', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+    print_table(rows, ['agent', 'matmul_precision', 'seeds', 'params', 'compile_s', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'peak_mem_gb'])
 
 

@@ -6,6 +6,11 @@ checkpoints; both use the same key derivation, so they give the same numbers for
 
 Key derivation per seed key: (k_pretrain, k_agent, k_eval) = split(key, 3); the i-th evaluation
 uses fold_in(k_eval, i), so evaluation never perturbs the training RNG stream.
+
+`run` trains first, keeping the policy parameters of every evaluation point, and then evaluates
+all points in one batched rollout: MJX stepping costs nearly the same per step at batch 250 as at
+batch 10,000, so one rollout of every point (and, under vmap, every seed) side by side costs about
+what one evaluation point costs in the loop.
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ class RunConfig:
       eval_episodes: episodes per task at each point (OGBench: 50).
       report_steps: the points averaged into the reported number (OGBench: 800k, 900k, 1M).
       chunk_steps: updates per compiled call when driven by the CLI (divides eval_interval).
+      final_eval_episodes: if > 0, the final policy is evaluated again with this many episodes
+        per task (a multiple of eval_episodes; the last point's episodes are among them), for
+        tighter error bars than OGBench's 50 (`RunResult.final_success`).
     """
 
     steps: int = 1_000_000
@@ -41,11 +49,15 @@ class RunConfig:
     eval_episodes: int = 50
     report_steps: tuple[int, ...] = (800_000, 900_000, 1_000_000)
     chunk_steps: int = 10_000
+    final_eval_episodes: int = 0
 
     def __post_init__(self):
         if self.steps % self.eval_interval or self.eval_interval % self.chunk_steps:
             raise ValueError(f'need chunk_steps | eval_interval | steps, got {self.chunk_steps}, '
                              f'{self.eval_interval}, {self.steps}')
+        if self.final_eval_episodes % self.eval_episodes:
+            raise ValueError(f'final_eval_episodes {self.final_eval_episodes} must be a multiple of eval_episodes '
+                             f'{self.eval_episodes}')
 
     @property
     def eval_steps(self) -> tuple[int, ...]:
@@ -61,6 +73,7 @@ class RunResult:
     eval_length: jax.Array  # (num_points, T, E)
     pretrain_metrics: dict
     train_metrics: dict  # mean over each evaluation period, (num_points - 1,)
+    final_success: jax.Array | None = None  # (T, final_eval_episodes) when asked for
 
 
 def pretrain_init(key: jax.Array, spec: registry.AgentSpec, obs_dim: int) -> AgentState | None:
@@ -117,36 +130,66 @@ def eval_key(key: jax.Array) -> jax.Array:
 
 
 def run(key: jax.Array, spec: registry.AgentSpec, env, ds: Dataset, rc: RunConfig) -> RunResult:
-    """The whole run in one graph: pre-train, then (evaluate, train eval_interval steps) x N, evaluate.
+    """The whole run in one graph: pre-train, train with a policy snapshot every eval_interval steps,
+    then evaluate every snapshot (and the final policy's extra episodes) in one batched rollout.
 
     `spec`, `env` and `rc` are static; jit with them bound (functools.partial) and `ds` as an argument.
+    The numbers equal those of evaluating inside the training loop with the same keys.
     """
-    obs_dim, act_dim = ds.obs_dim, ds.action_dim
-    state, pre_metrics = init_run(key, spec, ds, obs_dim, act_dim, min(rc.chunk_steps, spec.pretrain.steps)
+    state, pre_metrics = init_run(key, spec, ds, ds.obs_dim, ds.action_dim, min(rc.chunk_steps, spec.pretrain.steps)
                                   if spec.pretrain is not None else rc.chunk_steps)
+    cfg, train_ds = training_inputs(spec, state.params, ds)
+    return train_and_evaluate(key, state, spec, cfg, env, train_ds, rc).replace(pretrain_metrics=pre_metrics)
+
+
+def train_and_evaluate(key: jax.Array, state: AgentState, spec: registry.AgentSpec, train_cfg, env,
+                       train_ds: Dataset, rc: RunConfig) -> RunResult:
+    """`run` after initialisation: train `state` on `train_ds` with `train_cfg` (see `training_inputs`),
+    then evaluate the snapshots. A sweep over pre-training variants vmaps this over (state, train_ds)."""
     k_eval = eval_key(key)
-    first = evaluate_policy(env, spec, state.params, k_eval, 0, rc.eval_episodes)
     chunks = rc.eval_interval // rc.chunk_steps
 
-    def period(carry, point):
-        s = carry
-
+    def period(s, _):
         def chunk(s, _):
-            return registry.train_steps(spec.module, spec.config, s, ds, rc.chunk_steps)
+            return registry.train_steps(spec.module, train_cfg, s, train_ds, rc.chunk_steps)
 
         s, metrics = jax.lax.scan(chunk, s, None, length=chunks)
-        res = evaluate_policy(env, spec, s.params, k_eval, point, rc.eval_episodes)
-        return s, (res.success, res.length, jax.tree_util.tree_map(jnp.mean, metrics))
+        return s, (policy_params(s.params), jax.tree_util.tree_map(jnp.mean, metrics))
 
-    points = jnp.arange(1, len(rc.eval_steps))
-    state, (succ, length, metrics) = jax.lax.scan(period, state, points)
-    return RunResult(
-        state=state,
-        eval_success=jnp.concatenate([first.success[None], succ]),
-        eval_length=jnp.concatenate([first.length[None], length]),
-        pretrain_metrics=pre_metrics,
-        train_metrics=metrics,
-    )
+    first = policy_params(state.params)
+    state, (snapshots, metrics) = jax.lax.scan(period, state, None, length=len(rc.eval_steps) - 1)
+    snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, snapshots)
+    points = jnp.arange(len(rc.eval_steps))
+    extra = rc.final_eval_episodes // rc.eval_episodes - 1 if rc.final_eval_episodes else 0
+    if extra > 0:  # the final policy again under evaluation keys past the last point
+        last = jax.tree_util.tree_map(lambda a: jnp.repeat(a[-1:], extra, axis=0), snapshots)
+        snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), snapshots, last)
+        points = jnp.arange(len(rc.eval_steps) + extra)
+    res = jax.vmap(lambda p, i: evaluate_policy(env, spec, p, k_eval, i, rc.eval_episodes))(snapshots, points)
+    n = len(rc.eval_steps)
+    final = None
+    if rc.final_eval_episodes:
+        final = jnp.concatenate(list(res.success[n - 1:]), axis=-1)  # (T, final_eval_episodes)
+    return RunResult(state=state, eval_success=res.success[:n], eval_length=res.length[:n],
+                     pretrain_metrics={}, train_metrics=metrics, final_success=final)
+
+
+def training_inputs(spec: registry.AgentSpec, params, ds: Dataset):
+    """(config, dataset) the training updates read: the agent's own `training_inputs` where it has
+    one (hiql-contrastive with frozen encoders trains on precomputed codes), else unchanged."""
+    fn = getattr(spec.module, 'training_inputs', None)
+    return (spec.config, ds) if fn is None else fn(params, ds, spec.config)
+
+
+def training_config(spec: registry.AgentSpec):
+    """The config of `training_inputs` alone (static; no parameters needed)."""
+    fn = getattr(spec.module, 'training_config', None)
+    return spec.config if fn is None else fn(spec.config)
+
+
+def policy_params(params: dict) -> dict:
+    """The parameters acting reads: everything but target networks."""
+    return {k: v for k, v in params.items() if not k.startswith('target')}
 
 
 def reported_success(eval_success: jax.Array, rc: RunConfig) -> jax.Array:

@@ -17,6 +17,17 @@ def enable_compilation_cache(path: str | None = None) -> str:
     return path
 
 
+MATMUL_PRECISIONS = ('default', 'float32', 'tensorfloat32', 'TF32_TF32_F32', 'BF16_BF16_F32')
+
+
+def set_matmul_precision(name: str) -> None:
+    """JAX's float32 matmul precision for the process: 'default' leaves JAX's choice (full float32
+    on the measured H100), the others name a `jax_default_matmul_precision` value or dot algorithm."""
+    if name not in MATMUL_PRECISIONS:
+        raise ValueError(f'unknown matmul precision {name!r}; valid: {", ".join(MATMUL_PRECISIONS)}')
+    jax.config.update('jax_default_matmul_precision', None if name == 'default' else name)
+
+
 def versions() -> dict:
     """Versions and device to record with every result."""
     import mujoco

@@ -177,8 +177,6 @@ def main(argv: list[str] | None = None) -> int:
     keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
     k_evals = jax.vmap(pipeline.eval_key)(keys)
     obs_dim, act_dim = env.observation_size, env.action_size
-    train_chunk = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, spec.config, s, d, rc.chunk_steps),
-                                   in_axes=(0, None)), donate_argnums=0)
     # One compiled evaluation serves every point; it records trajectories (kept for the last plot).
     eval_fn = jax.jit(jax.vmap(lambda p, k, i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes,
                                                                         record=True), in_axes=(0, 0, None)))
@@ -209,6 +207,12 @@ def main(argv: list[str] | None = None) -> int:
                     evals = [e for e in json.load(f)['points'] if e['step'] <= start]
             print(f'resume: continuing from step {start}')
     writer = MetricsWriter(os.path.join(out, 'metrics.jsonl'), resume_step=start if args.resume else None)
+    # The (config, dataset) the updates read; with frozen encoders, each seed's precomputed codes.
+    train_cfg = pipeline.training_config(spec)
+    per_seed = train_cfg is not spec.config
+    train_ds = jax.jit(jax.vmap(lambda p: pipeline.training_inputs(spec, p, ds)[1]))(state.params) if per_seed else ds
+    train_chunk = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, train_cfg, s, d, rc.chunk_steps),
+                                   in_axes=(0, 0 if per_seed else None)), donate_argnums=0)
 
     def record_eval(step: int, params):
         res = eval_fn(params, k_evals, rc.eval_steps.index(step))
@@ -228,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     step, timed_steps, timed_secs = start, 0, 0.0
     while step < rc.steps:
         t0 = time.perf_counter()
-        state, m = train_chunk(state, ds)
+        state, m = train_chunk(state, train_ds)
         jax.block_until_ready(state.step)
         dt = time.perf_counter() - t0
         first = step == start

@@ -245,3 +245,23 @@ def test_task_configs_merge_and_validate(tmp_path):
     (tmp_path / 'bad2.yaml').write_text('dataset: x\nagents:\n  gcivl: {actor_p_randomgoal: 0.5}\n')
     with pytest.raises(ValueError, match='sum to 1'):
         config.load_task_config('bad2', str(tmp_path))
+
+
+@pytest.mark.parametrize('concat_raw', [False, True])
+def test_precomputed_codes_give_the_same_losses(toy, concat_raw):
+    """Frozen encoders: training on precomputed codes equals re-encoding every batch."""
+    spec = registry.make_agent('hiql-contrastive', dict(TINY, concat_raw_state=concat_raw), TINY_PRE)
+    st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
+    cfg_codes, ds_codes = hiql.training_inputs(st.params, toy, spec.config, chunk_rows=4096)
+    assert cfg_codes.inputs == 'codes' and ds_codes.obs_dim == 10 + (2 if concat_raw else 0) + 10
+    key = jax.random.PRNGKey(1)
+    b_obs = hiql.sample_batch(key, toy, spec.config)
+    b_codes = hiql.sample_batch(key, ds_codes, cfg_codes)
+    np.testing.assert_array_equal(b_obs['idx'], b_codes['idx'])
+    l_obs, m_obs = hiql.loss(st.params, b_obs, st.hparams, key, spec.config, 2)
+    l_codes, m_codes = hiql.loss(st.params, b_codes, st.hparams, key, cfg_codes, 2)
+    np.testing.assert_allclose(l_codes, l_obs, rtol=1e-5)
+    for k in m_obs:
+        np.testing.assert_allclose(m_codes[k], m_obs[k], rtol=1e-4, atol=1e-5, err_msg=k)
+    same = hiql.training_inputs(st.params, toy, registry.make_agent('hiql', TINY).config)
+    assert same[1] is toy  # HIQL (a trained phi) keeps the observations

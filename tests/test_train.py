@@ -70,18 +70,23 @@ def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
 
 
 def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
-    """pipeline.run (one jit, vmapped over seeds) gives the CLI's parameters and evaluations."""
+    """pipeline.run (one jit, vmapped over seeds) gives the CLI's parameters and evaluations; its
+    deferred, batched evaluation of every point equals the CLI's evaluation inside the loop."""
     step, cli_state, spec, env = _final_params(full_run)
     from hgr_mjx.data.dataset import from_npz
 
     ds = from_npz(dataset_path)
-    rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=2, chunk_steps=10, report_steps=(40,))
+    rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=2, chunk_steps=10, report_steps=(40,),
+                            final_eval_episodes=6)
     keys = jax.random.split(jax.random.PRNGKey(3), 1)
     result = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))(keys, ds)
     for x, y in zip(jax.tree_util.tree_leaves(result.state.params), jax.tree_util.tree_leaves(cli_state.params)):
         np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
     ev = json.loads((full_run / 'eval.json').read_text())['points']
     np.testing.assert_allclose(np.asarray(result.eval_success).mean(-1)[0], [p['task_success'][0] for p in ev])
+    final = np.asarray(result.final_success[0])
+    assert final.shape == (5, 6)  # the last point's 2 episodes per task, then 4 more under new keys
+    np.testing.assert_array_equal(final[:, :2], np.asarray(result.eval_success[0, -1]))
 
 
 @pytest.mark.parametrize('argv, message', [

@@ -13,6 +13,9 @@ rep_mode 'contrastive' is hiql-contrastive: pre-trained phi'(s) and psi'(g) (age
   case, like HIQL's phi, only the online value loss trains them. `concat_raw_state` appends the
   raw s to phi'(s) everywhere.
 One Adam over the summed losses; target <- tau * (pre-update online) + (1 - tau) * target.
+With frozen encoders, `training_inputs` replaces every dataset row s by its codes
+[state_code(s), psi'(s)] once, before training (inputs 'codes'): the updates then read the codes
+instead of re-encoding each batch, which gives the same losses at about 60% of the compute.
 Acting re-plans every step: z = mean of pi_h, length-normalised; a = mean of pi_l(., z).
 """
 
@@ -63,10 +66,15 @@ class Config:
     rep_normalize: bool = True  # phi', psi' length-normalised, like HIQL's phi
     finetune_encoders: bool = False  # False: phi', psi' frozen (the paper's setting)
     concat_raw_state: bool = False  # True: state code is [phi'(s), s]
+    inputs: str = 'observations'  # 'codes': dataset rows are [state_code(s), psi'(s)] (training_inputs)
 
     def __post_init__(self):
         if self.rep_mode not in REP_MODES:
             raise ValueError(f'rep_mode must be one of {REP_MODES}, got {self.rep_mode!r}')
+        if self.inputs not in ('observations', 'codes'):
+            raise ValueError(f"inputs must be 'observations' or 'codes', got {self.inputs!r}")
+        if self.inputs == 'codes' and (self.rep_mode != 'contrastive' or self.finetune_encoders):
+            raise ValueError("inputs='codes' needs rep_mode='contrastive' with frozen encoders")
 
 
 def _modules(cfg: Config, act_dim: int) -> dict:
@@ -127,12 +135,16 @@ class _Codes:
     def state_code(self, s):
         if self.cfg.rep_mode == 'joint':
             return s
+        if self.cfg.inputs == 'codes':
+            return s[..., :-self.cfg.rep_dim]
         z = self.m['phi'].apply(self.params['phi'], s)
         return jnp.concatenate([z, s], -1) if self.cfg.concat_raw_state else z
 
     def goal_code(self, s, g):
         if self.cfg.rep_mode == 'joint':
             return self.m['goal_rep'].apply(self.params['goal_rep'], jnp.concatenate([s, g], -1))
+        if self.cfg.inputs == 'codes':
+            return g[..., -self.cfg.rep_dim:]
         return self.m['psi'].apply(self.params['psi'], g)
 
     def pair(self, s, g):
@@ -140,6 +152,27 @@ class _Codes:
 
     def high_input(self, s, g):
         return jnp.concatenate([s, g], -1) if self.cfg.rep_mode == 'joint' else self.pair(s, g)
+
+
+def training_config(cfg: Config) -> Config:
+    """The config the updates use: inputs 'codes' for frozen contrastive encoders, else `cfg`."""
+    if cfg.rep_mode != 'contrastive' or cfg.finetune_encoders:
+        return cfg
+    return dataclasses.replace(cfg, inputs='codes')
+
+
+def training_inputs(params, ds: Dataset, cfg: Config, chunk_rows: int = 65536) -> tuple[Config, Dataset]:
+    """(config, dataset) the updates read. With frozen contrastive encoders every observation is
+    replaced by its codes [state_code(s), psi'(s)], computed once in chunks of `chunk_rows`, and the
+    config reads codes; otherwise both are returned unchanged."""
+    train_cfg = training_config(cfg)
+    if train_cfg is cfg or cfg.inputs == 'codes':
+        return cfg, ds
+    act_dim = params['low_actor']['params']['Dense_0']['kernel'].shape[-1]
+    codes = _Codes(params, cfg, _modules(cfg, act_dim))
+    rows = jax.lax.map(lambda s: jnp.concatenate([codes.state_code(s), codes.goal_code(s, s)], -1),
+                       ds.observations, batch_size=chunk_rows)
+    return train_cfg, ds.replace(observations=rows)
 
 
 def _rep_keys(cfg: Config) -> tuple[str, ...]:

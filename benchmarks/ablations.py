@@ -1,0 +1,151 @@
+"""Ablations of hiql-contrastive through the pure-function API, as vmapped sweeps.
+
+Variants (each against `base`, the defaults of `agents/contrastive.py`, with the same seeds):
+  H in {5, 10, 25, 50, 100}, rep_dim in {10, 32, 64}, encoders frozen or fine-tuned,
+  same-trajectory or in-batch negatives, pre-training steps in {5k, 20k, 100k}.
+Variants whose training graphs have the same shapes form one group: each variant is pre-trained
+on its own (its sampler and step count are static), its frozen codes are computed, and then the
+whole group (variants x seeds) trains and evaluates in one vmapped graph through
+`pipeline.train_and_evaluate`. rep_dim changes shapes and fine-tuning changes the graph, so
+those variants are groups of their own. Writes benchmarks/results/ablations_<dataset>_<device>.json.
+
+  python -m benchmarks.ablations --seeds 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from benchmarks.common import compile_seconds, print_table, timed, write_result
+from benchmarks.paper_runs import run_config
+from hgr_mjx import config as task_config
+from hgr_mjx import pipeline, tasks
+from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
+from hgr_mjx.train import load_dataset
+
+# name -> (pre-training overrides, agent overrides)
+VARIANTS = {
+    'base': ({}, {}),
+    'H=5': (dict(horizon=5), {}),
+    'H=10': (dict(horizon=10), {}),
+    'H=50': (dict(horizon=50), {}),
+    'H=100': (dict(horizon=100), {}),
+    'rep_dim=32': (dict(rep_dim=32), {}),
+    'rep_dim=64': (dict(rep_dim=64), {}),
+    'fine-tuned encoders': ({}, dict(finetune_encoders=True)),
+    'in-batch negatives': (dict(negatives='in_batch'), {}),
+    'pretrain 5k steps': (dict(steps=5_000), {}),
+    'pretrain 100k steps': (dict(steps=100_000), {}),
+}
+
+
+def group_key(spec) -> tuple:
+    """Variants with equal keys share one training graph."""
+    return dataclasses.replace(spec.config, inputs='observations'), spec.config.finetune_encoders
+
+
+def prepare(spec, keys, ds, chunk_steps):
+    """Pre-train and initialise one variant for every seed: (states, train config, train datasets)."""
+
+    def one(k):
+        state, metrics = pipeline.init_run(k, spec, ds, ds.obs_dim, ds.action_dim,
+                                           min(chunk_steps, spec.pretrain.steps))
+        return state, pipeline.training_inputs(spec, state.params, ds)[1].observations, metrics
+
+    states, obs, metrics = jax.jit(jax.vmap(one))(keys)
+    return states, pipeline.training_config(spec), obs, metrics
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--dataset', default='pointmaze-medium-navigate')
+    p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument('--seeds', type=int, default=4)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--steps', type=int, default=1_000_000)
+    p.add_argument('--eval-interval', type=int, default=100_000)
+    p.add_argument('--eval-episodes', type=int, default=50)
+    p.add_argument('--final-eval-episodes', type=int, default=0, help='extra final episodes per task (0 = none)')
+    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE', help='agent override (CPU checks)')
+    p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE', help='pre-training override')
+    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
+    p.add_argument('--out', default=None)
+    args = p.parse_args()
+    set_matmul_precision(args.matmul_precision)
+    enable_compilation_cache()
+    import yaml
+
+    agent_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.agent)}
+    pre_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.pretrain)}
+    doc = task_config.load_task_config(args.dataset)
+    recipe = tasks.dataset_recipe(doc['dataset'])
+    env = tasks.make_env(recipe.env_name, **({} if args.max_episode_steps is None
+                                              else dict(max_episode_steps=args.max_episode_steps)))
+    ds, _, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
+    rc = run_config(doc, args)
+    keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
+
+    specs = {}
+    for name in args.variants:
+        pre, agent = VARIANTS[name]
+        specs[name] = task_config.resolve_agent(args.dataset, 'hiql-contrastive', {**agent_over, **agent},
+                                                {**pre_over, **pre})
+    groups: dict[tuple, list[str]] = {}
+    for name, spec in specs.items():
+        groups.setdefault(group_key(spec), []).append(name)
+
+    records, rows = [], []
+    for names in groups.values():
+        prepared = [prepare(specs[n], keys, ds, rc.chunk_steps) for n in names]
+        spec, train_cfg = specs[names[0]], prepared[0][1]
+        states = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[q[0] for q in prepared])  # (V, S, ...)
+        per_lane = train_cfg.inputs == 'codes'  # frozen encoders: each lane trains on its own codes
+        obs = jnp.stack([q[2] for q in prepared]) if per_lane else ds.observations
+
+        def lane(k, s, o, d):
+            d = d.replace(observations=o) if per_lane else d
+            return pipeline.train_and_evaluate(k, s, spec, train_cfg, env, d, rc)
+
+        over_seeds = jax.vmap(lane, in_axes=(0, 0, 0 if per_lane else None, None))
+        over_variants = jax.vmap(over_seeds, in_axes=(None, 0, 0 if per_lane else None, None))
+        fn = jax.jit(over_variants)
+        compiled, c_s = compile_seconds(fn, keys, states, obs, ds)
+        result, wall = timed(compiled, keys, states, obs, ds)
+        reported = np.asarray(pipeline.reported_success(result.eval_success, rc))  # (V, S)
+        curves = np.asarray(result.eval_success, np.float64).mean(-1)  # (V, S, P, T)
+        for i, n in enumerate(names):
+            rec = dict(variant=n, overrides=dict(pretrain=VARIANTS[n][0], agent=VARIANTS[n][1]),
+                       group=names, reported_per_seed=reported[i].tolist(), reported_mean=float(reported[i].mean()),
+                       reported_std=float(reported[i].std()), overall_success=curves[i].mean(-1).tolist(),
+                       task_success=curves[i].tolist(), pretrain_metrics={
+                           k: np.asarray(v).tolist() for k, v in prepared[i][3].items()},
+                       pretrain_config=dataclasses.asdict(specs[n].pretrain),
+                       agent_config=dataclasses.asdict(specs[n].config), group_compile_s=round(c_s, 2),
+                       group_wall_s=round(wall, 2))
+            if result.final_success is not None:
+                fin = np.asarray(result.final_success[i], np.float64).mean(-1)  # (S, T)
+                rec.update(final_per_seed=fin.mean(-1).tolist(), final_mean=float(fin.mean()),
+                           final_std=float(fin.mean(-1).std()))
+            records.append(rec)
+        write_result(f'ablations_{args.dataset}', records,
+                     extra=dict(dataset=args.dataset, dataset_source=source, seeds=args.seeds, base_seed=args.seed,
+                                run_config=dataclasses.asdict(rc), matmul_precision=args.matmul_precision),
+                     out_dir=args.out)
+        print(f'group {names}: compile {c_s:.1f} s, wall {wall:.1f} s', flush=True)
+    base = next((r for r in records if r['variant'] == 'base'), None)
+    for r in records:
+        delta = '' if base is None else f'{100 * (r["reported_mean"] - base["reported_mean"]):+.1f}'
+        rows.append(dict(variant=r['variant'], success=f'{100 * r["reported_mean"]:.1f} ± {100 * r["reported_std"]:.1f}',
+                         vs_base=delta, wall_s=r['group_wall_s']))
+    print()
+    print_table(rows, ['variant', 'success', 'vs_base', 'wall_s'])
+
+
+if __name__ == '__main__':
+    main()

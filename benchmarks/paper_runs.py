@@ -1,0 +1,119 @@
+"""The paper's table rows: GCBC, HIQL and hiql-contrastive on OGBench datasets, seeds in one graph.
+
+Each (dataset, agent) is one `pipeline.run`, vmapped over seeds and jitted whole: pre-training,
+training, and the batched evaluation of every evaluation point (OGBench's protocol: every
+`--eval-interval` steps, `--eval-episodes` per task, reported number = mean over the task
+config's report steps) plus `--final-eval-episodes` per task for the final policy. Agent
+hyperparameters come from configs/<dataset>.yaml. One JSON per run, written as soon as it ends:
+benchmarks/results/paper_<dataset>_<agent>_<device>.json with per-seed, per-task success at every
+point, the config, the device, the compile and wall times and the git revision.
+
+  python -m benchmarks.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \\
+      --agents gcbc hiql hiql-contrastive --seeds 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import jax
+import numpy as np
+
+from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx import config as task_config
+from hgr_mjx import pipeline, tasks
+from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
+from hgr_mjx.train import load_dataset
+
+
+def run_config(doc: dict, args) -> pipeline.RunConfig:
+    report = tuple(s for s in (doc.get('eval') or {}).get('report_steps', ()) if s <= args.steps) or (args.steps,)
+    return pipeline.RunConfig(steps=args.steps, eval_interval=args.eval_interval, eval_episodes=args.eval_episodes,
+                              report_steps=report, chunk_steps=args.eval_interval,
+                              final_eval_episodes=args.final_eval_episodes)
+
+
+def summarise(result: pipeline.RunResult, rc: pipeline.RunConfig) -> dict:
+    """Per-seed success curves and reported numbers (as fractions) from a vmapped RunResult."""
+    succ = np.asarray(result.eval_success, np.float64)  # (S, P, T, E)
+    task_curves = succ.mean(-1)  # (S, P, T)
+    reported = np.asarray(pipeline.reported_success(result.eval_success, rc))  # (S,)
+    out = dict(eval_steps=list(rc.eval_steps), task_success=task_curves.tolist(),
+               overall_success=task_curves.mean(-1).tolist(), reported_per_seed=reported.tolist(),
+               reported_mean=float(reported.mean()), reported_std=float(reported.std()),
+               mean_episode_length=np.asarray(result.eval_length).mean(axis=(-1, -2)).tolist())
+    if result.final_success is not None:
+        final = np.asarray(result.final_success, np.float64).mean(-1)  # (S, T)
+        out.update(final_eval_episodes=rc.final_eval_episodes, final_task_success=final.tolist(),
+                   final_per_seed=final.mean(-1).tolist(), final_mean=float(final.mean(-1).mean()),
+                   final_std=float(final.mean(-1).std()))
+    out['train_metrics_last'] = {k: np.asarray(v)[:, -1].tolist() for k, v in result.train_metrics.items()}
+    out['pretrain_metrics'] = {k: np.asarray(v).tolist() for k, v in result.pretrain_metrics.items()}
+    return out
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--datasets', nargs='+', default=['pointmaze-medium-navigate', 'pointmaze-large-stitch'])
+    p.add_argument('--agents', nargs='+', default=['gcbc', 'hiql', 'hiql-contrastive'])
+    p.add_argument('--seeds', type=int, default=4, help='seeds side by side in one graph')
+    p.add_argument('--seed', type=int, default=0, help='base PRNG seed')
+    p.add_argument('--steps', type=int, default=1_000_000)
+    p.add_argument('--eval-interval', type=int, default=100_000)
+    p.add_argument('--eval-episodes', type=int, default=50, help='episodes per task at every point (OGBench: 50)')
+    p.add_argument('--final-eval-episodes', type=int, default=1000, help='episodes per task for the final policy')
+    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
+                   help='agent config override for every run (repeatable; for small CPU checks)')
+    p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
+                   help='pre-training override for hiql-contrastive (repeatable)')
+    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+    set_matmul_precision(args.matmul_precision)
+    enable_compilation_cache()
+    import yaml
+
+    agent_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.agent)}
+    pre_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.pretrain)}
+
+    rows = []
+    for dataset in args.datasets:
+        doc = task_config.load_task_config(dataset)
+        recipe = tasks.dataset_recipe(doc['dataset'])
+        env_kw = {} if args.max_episode_steps is None else dict(max_episode_steps=args.max_episode_steps)
+        env = tasks.make_env(recipe.env_name, **env_kw)
+        ds, ds_path, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
+        rc = run_config(doc, args)
+        for agent in args.agents:
+            over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}
+            spec = task_config.resolve_agent(dataset, agent, over,
+                                             pre_over if agent == 'hiql-contrastive' else None)
+            keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
+            fn = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
+            compiled, c_s = compile_seconds(fn, keys, ds)
+            result, wall = timed(compiled, keys, ds)
+            total_steps = rc.steps + (spec.pretrain.steps if spec.pretrain else 0)
+            summary = summarise(result, rc)
+            record = dict(dataset=dataset, dataset_file=dict(name=recipe.name, source=source), agent=agent,
+                          seeds=args.seeds, base_seed=args.seed, agent_config=dataclasses.asdict(spec.config),
+                          pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
+                          run_config=dataclasses.asdict(rc), env=dict(name=env.name,
+                                                                      max_episode_steps=env.max_episode_steps),
+                          matmul_precision=args.matmul_precision, compile_s=round(c_s, 2), wall_s=round(wall, 2),
+                          seed_steps_per_s=round(args.seeds * total_steps / wall, 1), **summary)
+            write_result(f'paper_{dataset}_{agent}', [], extra=record, out_dir=args.out)
+            row = dict(dataset=dataset, agent=agent, seeds=args.seeds, steps=rc.steps,
+                       reported=f'{100 * summary["reported_mean"]:.1f} ± {100 * summary["reported_std"]:.1f}',
+                       final=(f'{100 * summary["final_mean"]:.1f} ± {100 * summary["final_std"]:.1f}'
+                              if 'final_mean' in summary else '-'),
+                       compile_s=round(c_s, 1), wall_s=round(wall, 1))
+            rows.append(row)
+            print(row, flush=True)
+    print()
+    print_table(rows, ['dataset', 'agent', 'seeds', 'steps', 'reported', 'final', 'compile_s', 'wall_s'])
+
+
+if __name__ == '__main__':
+    main()

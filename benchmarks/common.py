@@ -16,7 +16,10 @@ RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results'
 
 
 def git_revision() -> str:
-    """The repo's HEAD (with '+dirty' when the tree has changes), or 'unknown' outside git."""
+    """$HGR_MJX_GIT_REV when set (device copies carry it), else the repo's HEAD (with '+dirty' when
+    the tree has changes), else 'unknown'."""
+    if os.environ.get('HGR_MJX_GIT_REV'):
+        return os.environ['HGR_MJX_GIT_REV']
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     try:
         rev = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=root, capture_output=True, text=True,
@@ -25,7 +28,18 @@ def git_revision() -> str:
                                capture_output=True, text=True).stdout.strip()
         return rev + ('+dirty' if dirty else '')
     except (OSError, subprocess.CalledProcessError):
-        return os.environ.get('HGR_MJX_GIT_REV', 'unknown')
+        return 'unknown'
+
+
+def command_line() -> str:
+    """The command as a user would type it in the repo root: `python -m benchmarks.<name> ...`,
+    with the device's $OUT folder written as $OUT and no machine paths."""
+    script = os.path.splitext(os.path.basename(sys.argv[0]))[0]
+    args = sys.argv[1:]
+    out = os.environ.get('OUT')
+    if out:
+        args = [a.replace(out, '$OUT') for a in args]
+    return ' '.join(['python', '-m', f'benchmarks.{script}'] + args)
 
 
 def timed(fn, *args):
@@ -47,7 +61,7 @@ def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir
     """Write benchmarks/results/{name}.json (or into out_dir) with device, command and revision."""
     record = dict(
         benchmark=name,
-        command=' '.join([os.path.basename(sys.executable)] + sys.argv),
+        command=command_line(),
         git_revision=git_revision(),
         time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         versions=versions(),

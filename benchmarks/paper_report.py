@@ -1,0 +1,124 @@
+"""Tables and success-curve plots from the paper-row and ablation results in benchmarks/results/.
+
+Reads every paper_<dataset>_<agent>_<device>.json and ablations_<dataset>_<device>.json, writes
+benchmarks/results/paper_table.md (the README quotes it) and one plot per dataset,
+benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's curve).
+
+  python -m benchmarks.paper_report
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+
+import numpy as np
+
+from benchmarks.common import RESULTS_DIR
+from hgr_mjx.files import atomic_output
+
+# Table 1 of the paper (success %, OGBench's protocol); GCBC and HIQL are OGBench's own numbers.
+PUBLISHED = {
+    'pointmaze-medium-navigate': dict(gcbc='9 ± 6', hiql='79 ± 5', method='98'),
+    'pointmaze-large-stitch': dict(gcbc='7 ± 5', hiql='13 ± 6', method='23'),
+    'antmaze-medium-explore': dict(gcbc='2 ± 1', hiql='37 ± 10', method='47'),
+    'antmaze-large-explore': dict(gcbc='0 ± 0', hiql='4 ± 5', method='22'),
+}
+AGENTS = ('gcbc', 'hiql', 'hiql-contrastive')
+
+
+def load(results_dir: str, prefix: str) -> list[dict]:
+    out = []
+    for path in sorted(glob.glob(os.path.join(results_dir, f'{prefix}_*.json'))):
+        with open(path) as f:
+            rec = json.load(f)
+        rec['_file'] = os.path.relpath(path, os.path.dirname(results_dir))
+        out.append(rec)
+    return out
+
+
+def pct(mean: float, std: float) -> str:
+    return f'{100 * mean:.1f} ± {100 * std:.1f}'
+
+
+def paper_table(runs: list[dict]) -> str:
+    by = {(r['dataset'], r['agent']): r for r in runs}
+    datasets = sorted({r['dataset'] for r in runs})
+    lines = ['| dataset | agent | steps | seeds | success (OGBench protocol) | final, 1000 ep./task | '
+             'published | device | file |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    for d in datasets:
+        for a in AGENTS:
+            r = by.get((d, a))
+            pub = PUBLISHED.get(d, {}).get('method' if a == 'hiql-contrastive' else a, '-')
+            if r is None:
+                lines.append(f'| {d} | {a} | not run | | | | {pub} | | |')
+                continue
+            final = pct(r['final_mean'], r['final_std']) if 'final_mean' in r else '-'
+            lines.append(f'| {d} | {a} | {r["run_config"]["steps"]:,} | {r["seeds"]} | '
+                         f'{pct(r["reported_mean"], r["reported_std"])} | {final} | {pub} | '
+                         f'{r["versions"]["device"]} | `{r["_file"]}` |')
+    return '\n'.join(lines)
+
+
+def ablation_table(records: list[dict]) -> str:
+    lines = []
+    for rec in records:
+        rows = rec['rows']
+        base = next((r for r in rows if r['variant'] == 'base'), None)
+        lines += [f'\n{rec["dataset"]}, {rec["seeds"]} seeds, {rec["run_config"]["steps"]:,} steps, '
+                  f'{rec["versions"]["device"]} (`{rec["_file"]}`):\n',
+                  '| variant | success | vs base | per seed |', '| --- | --- | --- | --- |']
+        for r in rows:
+            delta = '' if base is None or r is base else f'{100 * (r["reported_mean"] - base["reported_mean"]):+.1f}'
+            seeds = ', '.join(f'{100 * v:.0f}' for v in r['reported_per_seed'])
+            lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | {seeds} |')
+    return '\n'.join(lines)
+
+
+def plot(runs: list[dict], plots_dir: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for d in sorted({r['dataset'] for r in runs}):
+        fig, ax = plt.subplots(figsize=(5.5, 3.6))
+        for r in (r for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a):
+            steps = np.asarray(r['eval_steps'])
+            curves = 100 * np.asarray(r['overall_success'])  # (S, P)
+            mean, std = curves.mean(0), curves.std(0)
+            ax.plot(steps, mean, label=f'{r["agent"]} ({r["seeds"]} seeds)')
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+        ax.set(xlabel='training step', ylabel='success (%)', title=d, ylim=(0, 100))
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper left', fontsize=8)
+        fig.tight_layout()
+        path = os.path.join(plots_dir, f'paper_{d}.png')
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=120, format='png')
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--results', default=RESULTS_DIR)
+    args = p.parse_args()
+    runs = load(args.results, 'paper')
+    ablations = load(args.results, 'ablations')
+    text = '## Paper rows\n\n' + paper_table(runs) + '\n\n## Ablations\n' + (ablation_table(ablations) or '\nnone yet')
+    path = os.path.join(args.results, 'paper_table.md')
+    with atomic_output(path) as tmp:
+        with open(tmp, 'w') as f:
+            f.write(text + '\n')
+    plots = plot(runs, os.path.join(args.results, 'plots'))
+    print(text)
+    print('\nwrote', path, *plots)
+
+
+if __name__ == '__main__':
+    main()

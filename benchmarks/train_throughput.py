@@ -35,6 +35,14 @@ def random_walk_dataset(episodes: int, length: int, obs_dim: int, act_dim: int, 
                         terminals=terminals.reshape(-1)))
 
 
+def launched_ops(compiled) -> int:
+    """Kernels per training step, roughly: fusions, library calls (GEMMs) and unfused ops in the
+    compiled program's loop body. On a GPU every one is a kernel launch, so at small sizes this
+    count, not FLOPs, sets the step time."""
+    text = compiled.as_text()
+    return sum(text.count(op) for op in (' fusion(', ' custom-call(', ' dot(', ' convolution(', ' sort('))
+
+
 def peak_memory_gb() -> float | None:
     stats = jax.devices()[0].memory_stats() or {}
     peak = stats.get('peak_bytes_in_use')
@@ -86,7 +94,7 @@ def main():
                 best = min(best, dt)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, matmul_precision=args.matmul_precision, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
-                       compile_s=round(c_s, 2), steps_per_s=round(args.scan_steps / best, 1),
+                       compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), peak_mem_gb=peak_memory_gb(),
                        finite=bool(all(np.all(np.isfinite(np.asarray(v))) for v in metrics.values())))
@@ -95,7 +103,7 @@ def main():
             write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
                          out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'matmul_precision', 'seeds', 'params', 'compile_s', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+    print_table(rows, ['agent', 'matmul_precision', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'peak_mem_gb'])
 
 

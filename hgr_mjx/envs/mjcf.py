@@ -1,4 +1,4 @@
-"""Builds the MuJoCo models of OGBench's maze tasks.
+"""Builds the MuJoCo models of OGBench's maze tasks (point and ant).
 
 The point agent is written here as MJCF with the same physics as OGBench's `point.xml`
 (`tests/test_pointmaze_parity.py` proves the compiled models equal field by field). Walls are
@@ -80,11 +80,7 @@ def pointmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iteratio
     """
     walls = maze_map(maze_type)
     rows, cols = walls.shape
-    custom = ''
-    if max_geom_pairs is not None:
-        custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
-    solver = '' if ls_iterations is None else f' ls_iterations="{int(ls_iterations)}"'
-    solver += '' if solver_iterations is None else f' iterations="{int(solver_iterations)}"'
+    custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations)
     return _POINT_AGENT.format(
         custom=custom,
         solver=solver,
@@ -98,3 +94,86 @@ def pointmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterat
                     solver_iterations: int | None = None) -> mujoco.MjModel:
     """Compiled C MuJoCo model of a point maze (see `pointmaze_xml`)."""
     return mujoco.MjModel.from_xml_string(pointmaze_xml(maze_type, max_geom_pairs, ls_iterations, solver_iterations))
+
+
+# OGBench's ant (the Gym/D4RL ant with restricted hips and ankles): a sphere torso on a free joint
+# and four two-segment capsule legs; motors in the order hip_4, ankle_4, hip_1, ankle_1, ...
+_ANT_LEG = """
+      <body name="{leg}" pos="0 0 0">
+        <geom name="aux_{k}_geom" type="capsule" size="0.08" fromto="0 0 0 {x} {y} 0"/>
+        <body name="aux_{k}" pos="{x} {y} 0">
+          <joint name="hip_{k}" type="hinge" pos="0 0 0" axis="0 0 1" range="-30 30"/>
+          <geom name="{thigh}" type="capsule" size="0.08" fromto="0 0 0 {x} {y} 0"/>
+          <body pos="{x} {y} 0">
+            <joint name="ankle_{k}" type="hinge" pos="0 0 0" axis="{axis}" range="{ankle}"/>
+            <geom name="{shin}" type="capsule" size="0.08" fromto="0 0 0 {x2} {y2} 0"/>
+          </body>
+        </body>
+      </body>"""
+_ANT_LEGS = (  # (k, body, thigh geom, shin geom, direction, ankle axis, ankle range)
+    (1, 'front_left_leg', 'left_leg_geom', 'left_ankle_geom', (1, 1), '-1 1 0', '30 70'),
+    (2, 'front_right_leg', 'right_leg_geom', 'right_ankle_geom', (-1, 1), '1 1 0', '-70 -30'),
+    (3, 'back_leg', 'back_leg_geom', 'third_ankle_geom', (-1, -1), '-1 1 0', '-70 -30'),
+    (4, 'right_back_leg', 'rightback_leg_geom', 'fourth_ankle_geom', (1, -1), '1 1 0', '30 70'),
+)
+_ANT_AGENT = """
+<mujoco model="hgr_mjx_antmaze">
+  <compiler inertiafromgeom="true" angle="degree" coordinate="local"/>
+  <option timestep="0.02" integrator="RK4"{solver}/>
+  {custom}
+  <default>
+    <joint limited="true" armature="1" damping="1"/>
+    <geom condim="3" conaffinity="0" margin="0.01" friction="1 0.5 0.5" solref=".02 1" solimp=".8 .8 .01"
+          density="5.0" rgba=".7 .5 .3 1"/>
+  </default>
+  <worldbody>
+    <light directional="true" pos="0 0 1.3" dir="0 0 -1.3" diffuse="1 1 1"/>
+    <geom name="floor" type="plane" pos="{floor_pos}" size="{floor_size}" conaffinity="1" rgba=".1 .14 .2 1"/>
+    <body name="torso" pos="0 0 0.75">
+      <geom name="torso_geom" type="sphere" size="0.25" pos="0 0 0"/>
+      <joint name="root" type="free" limited="false" pos="0 0 0" axis="0 0 1" margin="0.01" armature="0" damping="0"/>
+      {legs}
+    </body>
+    {walls}
+  </worldbody>
+  <actuator>
+    {motors}
+  </actuator>
+</mujoco>
+"""
+ANT_ACTUATED_JOINTS = ('hip_4', 'ankle_4', 'hip_1', 'ankle_1', 'hip_2', 'ankle_2', 'hip_3', 'ankle_3')
+
+
+def _limits(max_geom_pairs, ls_iterations, solver_iterations) -> tuple[str, str]:
+    """(custom numerics, option attributes) for the MJX speed limits; the limit numeric is the
+    model's first numeric, where mujoco-mjx 3.17 reads it."""
+    custom = ''
+    if max_geom_pairs is not None:
+        custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
+    solver = '' if ls_iterations is None else f' ls_iterations="{int(ls_iterations)}"'
+    solver += '' if solver_iterations is None else f' iterations="{int(solver_iterations)}"'
+    return custom, solver
+
+
+def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                solver_iterations: int | None = None) -> str:
+    """MJCF text of an ant maze: OGBench's ant.xml with the maze's walls and floor (see
+    `pointmaze_xml` for the limits). OGBench's `init_qpos` numeric is left out: MuJoCo ignores it,
+    and it would shadow the limit numeric in mujoco-mjx 3.17."""
+    walls = maze_map(maze_type)
+    rows, cols = walls.shape
+    legs = ''.join(_ANT_LEG.format(k=k, leg=leg, thigh=thigh, shin=shin, x=0.2 * dx, y=0.2 * dy, x2=0.4 * dx,
+                                   y2=0.4 * dy, axis=axis, ankle=ankle)
+                   for k, leg, thigh, shin, (dx, dy), axis, ankle in _ANT_LEGS)
+    motors = '\n    '.join(f'<motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="{j}" gear="30"/>'
+                            for j in ANT_ACTUATED_JOINTS)
+    custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations)
+    return _ANT_AGENT.format(custom=custom, solver=solver, floor_pos=f'{2 * (cols - 3)} {2 * (rows - 3)} 0',
+                             floor_size=f'{2 * cols} {2 * rows} 0.2', legs=legs, walls=wall_geoms_xml(maze_type),
+                             motors=motors)
+
+
+def antmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                  solver_iterations: int | None = None) -> mujoco.MjModel:
+    """Compiled C MuJoCo model of an ant maze (see `antmaze_xml`)."""
+    return mujoco.MjModel.from_xml_string(antmaze_xml(maze_type, max_geom_pairs, ls_iterations, solver_iterations))

@@ -1,0 +1,97 @@
+"""OGBench's AntMaze in MJX: `antmaze-{medium,large,giant,teleport}` (OGBench `locomaze/ant.py`, `maze.py`).
+
+Semantics:
+  * step: ctrl = a (MuJoCo clamps it to [-1, 1]), 5 RK4 substeps of 0.02 s (control at 10 Hz);
+  * observation = qpos (15) || qvel (14) = 29-D; success: ||xy - goal xy|| <= 0.5 after the step;
+  * reset_model: qpos = qpos0 + U(-0.1, 0.1) on all 15 entries (the quaternion is not
+    renormalised), qvel = 0.1 N(0, 1);
+  * goal observation: reset_model, 5 uniformly random actions, then xy := goal xy, observe;
+  * episode start: reset_model again, then xy := init xy (no settling steps).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+from hgr_mjx.envs import mjcf
+from hgr_mjx.envs.core import EnvState
+from hgr_mjx.envs.maze_env import MazeEnv
+
+SUBSTEPS = 5
+RESET_NOISE = 0.1
+GOAL_RANDOM_STEPS = 5
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class AntMaze(MazeEnv):
+    """An ant maze (see `MazeEnv` for the attributes).
+
+    max_geom_pairs defaults to 32: MJX then keeps the 32 nearest candidate pairs per step instead
+    of one slot for each of the ~500 (C MuJoCo replays needed at least 14 for the ant). The
+    parity tests cover wall contacts with it.
+    """
+
+    max_geom_pairs: int | None = 32
+
+    LOCO = 'antmaze'
+    GOAL_TOLERANCE = 0.5
+
+    def build_model(self) -> mujoco.MjModel:
+        return mjcf.antmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations, self.solver_iterations)
+
+    @property
+    def observation_size(self) -> int:
+        return int(self.mj_model.nq + self.mj_model.nv)
+
+    def observe(self, data: mjx.Data) -> jax.Array:
+        return jnp.concatenate([data.qpos, data.qvel])
+
+    def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
+        data = data.replace(ctrl=action.astype(jnp.float32))
+        return jax.lax.fori_loop(0, SUBSTEPS, lambda _, d: mjx.step(self.model, d), data)
+
+    def reset_model(self, key: jax.Array) -> mjx.Data:
+        """OGBench's AntEnv.reset_model: noisy qpos0, small random velocities."""
+        k_pos, k_vel = jax.random.split(key)
+        nq, nv = self.mj_model.nq, self.mj_model.nv
+        qpos = jnp.asarray(self.mj_model.qpos0, jnp.float32) + jax.random.uniform(
+            k_pos, (nq,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+        qvel = RESET_NOISE * jax.random.normal(k_vel, (nv,))
+        return self.make_data(qpos, qvel)
+
+    def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
+        """OGBench's goal observation: a reset ant after 5 random actions, moved to the goal xy."""
+        k_reset, k_act = jax.random.split(key)
+        data = self.reset_model(k_reset)
+        actions = jax.random.uniform(k_act, (GOAL_RANDOM_STEPS, self.action_size), minval=-1.0, maxval=1.0)
+        data, _ = jax.lax.scan(lambda d, a: (self.physics_step(d, a), None), data, actions)
+        return self.observe(self.set_xy(data, goal_xy))
+
+    def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
+        """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
+        k_cells, k_goal, k_reset, k_next = jax.random.split(key, 4)
+        init_xy, goal_xy = self.cell_targets(k_cells, init_ij, goal_ij)
+        goal_obs = self.goal_observation(k_goal, goal_xy)
+        data = self.set_xy(self.reset_model(k_reset), init_xy)
+        return self.episode_state(k_next, data, goal_obs, goal_xy)
+
+    def state_at(self, key: jax.Array, qpos: jax.Array, qvel: jax.Array, goal_xy: jax.Array,
+                 goal_obs: jax.Array | None = None) -> EnvState:
+        """A fresh episode at a given physics state (goal observation: the goal xy on qpos0 if not given)."""
+        goal_xy = jnp.asarray(goal_xy, jnp.float32)
+        if goal_obs is None:
+            goal_obs = self.observe(self.set_xy(self.make_data(jnp.asarray(self.mj_model.qpos0, jnp.float32),
+                                                               jnp.zeros(self.mj_model.nv)), goal_xy))
+        return self.episode_state(key, self.make_data(qpos, qvel), goal_obs, goal_xy)
+
+
+@functools.lru_cache(maxsize=None)
+def make_antmaze(maze_type: str, **kwargs) -> AntMaze:
+    """Cached constructor, so every caller shares one instance (and its compiled functions)."""
+    return AntMaze(maze_type=maze_type, **kwargs)

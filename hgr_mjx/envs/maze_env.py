@@ -1,0 +1,157 @@
+"""What OGBench's maze envs share (`locomaze/maze.py`), whatever walks in the maze.
+
+A subclass builds its MuJoCo model (`build_model`), steps its physics (`physics_step`), reads its
+observation (`observe`) and makes its episodes' start and goal states (`reset_to_cells`). The
+base class gives the tasks, the cell noise, the post-step success test, OGBench's teleports and
+the done masks. Every method is a pure function of its arguments, so it vmaps and jits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from hgr_mjx.envs import mazes
+from hgr_mjx.envs.core import EnvState, check_action, freeze_done
+
+TELEPORT_TRIGGER = 1.5 * mazes.TELEPORT_RADIUS
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MazeEnv:
+    """Base of the maze envs. Frozen and hashed by identity, so jitted methods compile once per instance.
+
+    Attributes:
+      maze_type: 'arena', 'medium', 'large', 'giant' or 'teleport'.
+      max_episode_steps: time limit (OGBench: 1000 for the point and the ant, giant included).
+      terminate_at_goal: end the episode at the first success (True for evaluation; the data
+        collectors use False, as OGBench's generators do).
+      add_noise_to_goal: U(-1, 1) noise on the goal point (True for goal-conditioned tasks).
+      max_geom_pairs: MJX contact-pair budget (see `mjcf`); None = one slot per candidate pair.
+      ls_iterations: solver line-search cap; None = MuJoCo's 50.
+      solver_iterations: solver iteration cap; None = MuJoCo's 100.
+    """
+
+    maze_type: str = 'medium'
+    max_episode_steps: int = 1000
+    terminate_at_goal: bool = True
+    add_noise_to_goal: bool = True
+    max_geom_pairs: int | None = None
+    ls_iterations: int | None = None
+    solver_iterations: int | None = None
+
+    LOCO = 'maze'  # name prefix, set by subclasses
+    GOAL_TOLERANCE = 0.5
+
+    def __post_init__(self):
+        tables = mazes.maze_tables(self.maze_type)  # raises on an unknown maze type
+        mj_model = self.build_model()
+        object.__setattr__(self, 'tables', tables)
+        object.__setattr__(self, 'mj_model', mj_model)
+        object.__setattr__(self, 'model', mjx.put_model(mj_model))
+
+    # ---- what a subclass provides -------------------------------------------------------------
+    def build_model(self) -> mujoco.MjModel:
+        raise NotImplementedError
+
+    def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
+        raise NotImplementedError
+
+    def observe(self, data: mjx.Data) -> jax.Array:
+        raise NotImplementedError
+
+    def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
+        raise NotImplementedError
+
+    @property
+    def observation_size(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def action_size(self) -> int:
+        return int(self.mj_model.nu)
+
+    # ---- shared --------------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return f'{self.LOCO}-{self.maze_type}-v0'
+
+    @property
+    def num_tasks(self) -> int:
+        return int(self.tables.tasks.shape[0])
+
+    @property
+    def is_teleport(self) -> bool:
+        return self.maze_type == 'teleport'
+
+    def make_data(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
+        """An MJX state at (qpos, qvel)."""
+        if qpos.shape != (self.mj_model.nq,) or qvel.shape != (self.mj_model.nv,):
+            raise ValueError(f'{self.name}: qpos/qvel must have shapes ({self.mj_model.nq},), ({self.mj_model.nv},); '
+                             f'got {qpos.shape}, {qvel.shape}')
+        return mjx.make_data(self.model).replace(qpos=qpos.astype(jnp.float32), qvel=qvel.astype(jnp.float32))
+
+    def xy(self, data: mjx.Data) -> jax.Array:
+        return data.qpos[:2]
+
+    def set_xy(self, data: mjx.Data, xy: jax.Array) -> mjx.Data:
+        """OGBench's `set_xy`: move the root in the plane, keep everything else."""
+        return data.replace(qpos=data.qpos.at[:2].set(xy))
+
+    def teleport(self, key: jax.Array, data: mjx.Data) -> mjx.Data:
+        """Teleport maze relocation (identity for the other mazes); velocities are kept."""
+        if not self.is_teleport:
+            return data
+        pads_in = mazes.ij_to_xy(np.array(mazes.TELEPORT_IN))
+        pads_out = jnp.asarray(mazes.ij_to_xy(np.array(mazes.TELEPORT_OUT)))
+        xy = self.xy(data)
+        near = jnp.any(jnp.linalg.norm(xy[None] - pads_in, axis=-1) <= TELEPORT_TRIGGER)
+        dest = pads_out[jax.random.randint(key, (), 0, pads_out.shape[0])]
+        return self.set_xy(data, jnp.where(near, dest, xy))
+
+    def is_success(self, xy: jax.Array, target: jax.Array) -> jax.Array:
+        return jnp.linalg.norm(xy - target, axis=-1) <= self.GOAL_TOLERANCE
+
+    def noisy_cell_xy(self, key: jax.Array, ij: jax.Array) -> jax.Array:
+        """Cell centre plus OGBench's U(-1, 1) noise on x and on y."""
+        noise = jax.random.uniform(key, (2,), minval=-mazes.CELL_NOISE, maxval=mazes.CELL_NOISE)
+        return mazes.ij_to_xy(jnp.asarray(ij)) + noise * mazes.MAZE_UNIT / 4
+
+    def cell_targets(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array):
+        """(init xy, goal xy) of an episode, with OGBench's noise (on the goal if add_noise_to_goal)."""
+        k_init, k_goal = jax.random.split(key)
+        init_xy = self.noisy_cell_xy(k_init, init_ij)
+        goal_xy = mazes.ij_to_xy(jnp.asarray(goal_ij)).astype(jnp.float32)
+        if self.add_noise_to_goal:
+            goal_xy = self.noisy_cell_xy(k_goal, goal_ij)
+        return init_xy, goal_xy
+
+    def episode_state(self, key: jax.Array, data: mjx.Data, goal_obs: jax.Array, goal_xy: jax.Array) -> EnvState:
+        """A fresh episode at physics state `data`."""
+        return EnvState(data=data, obs=self.observe(data), goal=goal_obs, target=jnp.asarray(goal_xy, jnp.float32),
+                        t=jnp.zeros((), jnp.int32), done=jnp.zeros((), bool), success=jnp.zeros((), bool), key=key)
+
+    def reset(self, key: jax.Array, task_id: jax.Array) -> EnvState:
+        """Evaluation reset for task `task_id` in 1..num_tasks (OGBench's `options['task_id']`)."""
+        task = jnp.asarray(self.tables.tasks)[jnp.asarray(task_id) - 1]
+        return self.reset_to_cells(key, task[0], task[1])
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        """One env step with OGBench's post-step success; a finished episode stays frozen."""
+        check_action(action, self.action_size)
+        key, k_tele = jax.random.split(state.key)
+        data = self.physics_step(state.data, action)
+        obs = self.observe(data)
+        success = self.is_success(self.xy(data), state.target)
+        data = self.teleport(k_tele, data)
+        t = state.t + 1
+        done = t >= self.max_episode_steps
+        if self.terminate_at_goal:
+            done = done | success
+        new = state.replace(data=data, obs=obs, t=t, done=done, success=success, key=key)
+        return freeze_done(state, new)

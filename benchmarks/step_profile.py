@@ -1,0 +1,92 @@
+"""Where a training step's device time goes: a profiler trace of one agent's fused scan, summed by kernel.
+
+Runs `--scan-steps` updates (as in `train_throughput.py`, seeds vmapped) under `jax.profiler.trace`,
+reads the trace back with `jax.profiler.ProfileData`, and sums the device events by name. Prints
+the top kernels with their share of device time and calls per step, plus the device-busy
+fraction of the wall time (low = launch-bound, high = kernel-bound).
+
+  python -m benchmarks.step_profile --agent hiql --seeds 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import glob
+import os
+import tempfile
+import time
+
+import jax
+
+from benchmarks.common import write_result
+from benchmarks.train_throughput import random_walk_dataset
+from hgr_mjx import pipeline
+from hgr_mjx.agents import registry
+from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
+
+
+def device_events(trace_dir: str):
+    """(name, duration in ns) of every event on a GPU plane of the trace in `trace_dir`."""
+    from jax.profiler import ProfileData
+
+    paths = glob.glob(os.path.join(trace_dir, '**', '*.xplane.pb'), recursive=True)
+    if not paths:
+        raise FileNotFoundError(f'no .xplane.pb under {trace_dir}')
+    data = ProfileData.from_file(paths[0])
+    for plane in data.planes:
+        if not plane.name.startswith('/device:GPU'):
+            continue
+        for line in plane.lines:
+            events = [(ev.name, ev.duration_ns) for ev in line.events]
+            print(f'  trace line {plane.name} / {line.name}: {len(events)} events, '
+                  f'{sum(d for _, d in events) / 1e6:.1f} ms')
+            if 'stream' not in line.name.lower() or 'memcpy' in line.name.lower():
+                continue
+            yield from events
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--agent', default='hiql')
+    p.add_argument('--seeds', type=int, default=4)
+    p.add_argument('--scan-steps', type=int, default=100)
+    p.add_argument('--top', type=int, default=25)
+    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--out', default=None)
+    args = p.parse_args()
+    set_matmul_precision(args.matmul_precision)
+
+    ds = random_walk_dataset(1000, 1001, 2, 2)
+    spec = registry.make_agent(args.agent)
+    init = lambda k: spec.module.init(k, 2, 2, spec.config)  # noqa: E731
+    cfg, train_ds = pipeline.training_inputs(spec, init(jax.random.PRNGKey(0)).params, ds)
+    state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), args.seeds))
+    fn = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, cfg, s, d, args.scan_steps),
+                          in_axes=(0, None)))
+    jax.block_until_ready(fn(state, train_ds))  # compile and warm up
+    trace_dir = tempfile.mkdtemp(prefix='hgr_mjx_trace_')
+    with jax.profiler.trace(trace_dir):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(state, train_ds))
+        wall = time.perf_counter() - start
+    totals, counts = collections.Counter(), collections.Counter()
+    for name, dur in device_events(trace_dir):
+        totals[name] += dur
+        counts[name] += 1
+    busy = sum(totals.values()) / 1e9
+    rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
+                 us_per_step=round(ns / 1e3 / args.scan_steps, 2), calls_per_step=round(counts[name] / args.scan_steps, 2))
+            for name, ns in totals.most_common(args.top)]
+    summary = dict(agent=args.agent, seeds=args.seeds, matmul_precision=args.matmul_precision,
+                   wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
+                   device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
+                   kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))
+    print(summary)
+    for r in rows:
+        print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')
+    write_result(f'step_profile_{args.agent}_s{args.seeds}', rows, extra=summary, out_dir=args.out)
+
+
+if __name__ == '__main__':
+    main()

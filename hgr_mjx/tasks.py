@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 
-from hgr_mjx.envs.pointmaze import PointMaze, make_pointmaze
+from hgr_mjx.envs.antmaze import make_antmaze
+from hgr_mjx.envs.maze_env import MazeEnv
+from hgr_mjx.envs.pointmaze import make_pointmaze
 
 POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
+ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
+_MAKERS = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze}
 DATASET_TYPES = ('navigate', 'stitch', 'explore')
 
 
@@ -29,6 +33,7 @@ class DatasetRecipe:
       noise: std of the Gaussian action noise added before clipping.
       explore_period: steps between new random directions ('explore' only).
       in_ogbench: False for recipes hgr_mjx adds (OGBench ships no pointmaze explore data).
+      needs_expert: recorded by a trained locomotion expert (the ant), not by the direction itself.
     """
 
     name: str
@@ -40,6 +45,7 @@ class DatasetRecipe:
     noise: float
     explore_period: int = 10
     in_ogbench: bool = True
+    needs_expert: bool = False
 
     @property
     def num_val_episodes(self) -> int:
@@ -71,8 +77,23 @@ def _point_recipes() -> dict[str, DatasetRecipe]:
     return out
 
 
-DATASETS: dict[str, DatasetRecipe] = _point_recipes()
-ENVS: tuple[str, ...] = tuple(f'pointmaze-{m}-v0' for m in POINT_MAZES)
+def _ant_recipes() -> dict[str, DatasetRecipe]:
+    """OGBench's antmaze recipes: noise 0.2 (navigate, stitch) and 1.0 (explore)."""
+    out = {}
+    for maze in ANT_MAZES:
+        sizes = {'navigate': ((500, 2001) if maze == 'giant' else (1000, 1001), 0.2), 'stitch': ((5000, 201), 0.2)}
+        if maze != 'giant':
+            sizes['explore'] = ((10000, 501), 1.0)
+        for dtype, ((n, length), noise) in sizes.items():
+            name = f'antmaze-{maze}-{dtype}-v0'
+            out[name] = DatasetRecipe(name=name, env_name=f'antmaze-{maze}-v0', maze_type=maze, dataset_type=dtype,
+                                      num_episodes=n, episode_length=length, noise=noise, needs_expert=True)
+    return out
+
+
+DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes()}
+ENVS: tuple[str, ...] = (tuple(f'pointmaze-{m}-v0' for m in POINT_MAZES)
+                         + tuple(f'antmaze-{m}-v0' for m in ANT_MAZES))
 
 
 def _unknown(kind: str, name: str, valid) -> ValueError:
@@ -91,13 +112,13 @@ def dataset_recipe(name: str) -> DatasetRecipe:
     return DATASETS[canonical_dataset_name(name)]
 
 
-def make_env(env_name: str, **kwargs) -> PointMaze:
-    """Build (cached) an env by OGBench name, e.g. 'pointmaze-medium-v0'."""
+def make_env(env_name: str, **kwargs) -> MazeEnv:
+    """Build (cached) an env by OGBench name, e.g. 'pointmaze-medium-v0' or 'antmaze-large-v0'."""
     if env_name not in ENVS:
         raise _unknown('env', env_name, ENVS)
-    maze = env_name.split('-')[1]
-    return make_pointmaze(maze, **kwargs)
+    loco, maze = env_name.split('-')[:2]
+    return _MAKERS[loco](maze, **kwargs)
 
 
-def env_for_dataset(name: str, **kwargs) -> PointMaze:
+def env_for_dataset(name: str, **kwargs) -> MazeEnv:
     return make_env(dataset_recipe(name).env_name, **kwargs)

@@ -25,6 +25,9 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     Returns the sidecar dict.
     """
     recipe = tasks.dataset_recipe(name)
+    if recipe.needs_expert:
+        raise NotImplementedError(f'{recipe.name} is recorded by a locomotion expert, which hgr_mjx has not trained yet; '
+                                  f'place OGBench\'s file in ~/.ogbench/data (or pass --dataset) to train on it')
     n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
     n_val = max(n_train // 10, 1)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)

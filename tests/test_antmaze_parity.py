@@ -1,0 +1,133 @@
+"""AntMaze in MJX against OGBench's own CPU environment (`pip install ogbench`).
+
+Where they differ, and why the tolerances are what they are: with no contact the MJX step equals
+C MuJoCo to float32 precision. With ground or wall contacts MJX picks a different tangent frame
+for capsule-plane contacts (C MuJoCo aligns it with the capsule, MJX derives it from the normal
+alone), and under the pyramidal friction cone of OGBench's ant the frame changes the friction
+forces, so one env step from the same state lands about 1e-3 apart (float64 MJX gives the same
+gap, so it is not precision). The contact budget on top of MJX is exact.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+import ogbench.locomaze  # noqa: F401
+import pytest
+
+from hgr_mjx.envs import mjcf
+from hgr_mjx.envs.antmaze import AntMaze
+
+FIELDS = ('body_mass', 'body_inertia', 'body_pos', 'body_ipos', 'jnt_type', 'jnt_axis', 'jnt_range', 'jnt_limited',
+          'jnt_margin', 'dof_armature', 'dof_damping', 'actuator_gear', 'actuator_ctrlrange', 'actuator_trnid', 'qpos0',
+          'opt.gravity', 'opt.timestep', 'opt.integrator', 'opt.cone', 'opt.solver')
+GEOM_FIELDS = ('type', 'size', 'pos', 'quat', 'contype', 'conaffinity', 'condim', 'friction', 'margin', 'gap',
+               'solref', 'solimp', 'priority')
+
+
+@pytest.fixture(scope='module')
+def ant():
+    """(env, jitted one-env-step qpos, qvel, action -> qpos, qvel) shared by the tests."""
+    env = AntMaze('medium')
+
+    def step(qpos, qvel, a):
+        d = env.physics_step(env.make_data(qpos, qvel), a)
+        return d.qpos, d.qvel
+
+    return env, jax.jit(step)
+
+
+def _ogbench():
+    ref = gymnasium.make('antmaze-medium-v0').unwrapped
+    ref.reset(seed=0)
+    return ref
+
+
+def test_model_equals_ogbench():
+    ref = _ogbench().model
+    ours = mjcf.antmaze_model('medium')
+    for f in ('nq', 'nv', 'nu', 'nbody', 'njnt'):
+        assert getattr(ours, f) == getattr(ref, f), f
+    for f in FIELDS:
+        a, b = (np.asarray(eval(f'm.{f}', {'m': m})) for m in (ours, ref))
+        np.testing.assert_array_equal(a, b, err_msg=f)
+    for g in range(ref.ngeom):
+        ref_g = ref.geom(g)
+        if ref_g.name == 'target':
+            assert ref_g.contype == 0 and ref_g.conaffinity == 0  # visual only; omitted here
+            continue
+        for f in GEOM_FIELDS:
+            np.testing.assert_allclose(getattr(ours.geom(ref_g.name), f), getattr(ref_g, f), err_msg=f'{ref_g.name}.{f}')
+
+
+def test_step_without_contacts_equals_ogbench(ant):
+    env, step = ant
+    ref = _ogbench()
+    q = np.array(ref.model.qpos0, float)
+    q[:3] = [0.0, 0.0, 8.0]  # in the air: joints, limits, damping and gravity, no contact
+    ref.set_state(q, np.zeros(14))
+    rng = np.random.default_rng(0)
+    qpos, qvel = jnp.asarray(q, jnp.float32), jnp.zeros(14)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, 8)
+        ref.step(a)
+        qpos, qvel = step(qpos, qvel, jnp.asarray(a, jnp.float32))
+        np.testing.assert_allclose(qpos, ref.data.qpos, atol=1e-4)
+
+
+def test_one_step_parity_with_wall_contacts(ant):
+    """From each state of an OGBench rollout beside a wall, one MJX step lands near OGBench's."""
+    env, step = ant
+    ref = _ogbench()
+    q = np.array(ref.model.qpos0, float)
+    q[:2] = [0.0, -1.2]  # 0.8 m from the wall face at y = -2: the legs reach it
+    ref.set_state(q, np.zeros(14))
+    rng = np.random.default_rng(0)
+    errs, wall = [], 0
+    for _ in range(150):
+        a = rng.uniform(-1, 1, 8)
+        qp, qv = ref.data.qpos.copy(), ref.data.qvel.copy()
+        ref.step(a)
+        got, _ = step(jnp.asarray(qp, jnp.float32), jnp.asarray(qv, jnp.float32), jnp.asarray(a, jnp.float32))
+        errs.append(np.abs(np.asarray(got) - ref.data.qpos).max())
+        names = {ref.model.geom(g).name for c in ref.data.contact[:ref.data.ncon] for g in c.geom}
+        wall += any(n.startswith('block') for n in names)
+    assert wall >= 5, 'the rollout must include wall contacts'
+    assert np.median(errs) < 5e-3 and max(errs) < 3e-2, (np.median(errs), max(errs))
+
+
+def test_contact_budget_is_exact(ant):
+    """From the same states, 32 candidate pairs step like MJX's one slot per pair, walls included.
+    (Free rollouts of the two drift apart from float rounding alone: the ant is chaotic.)"""
+    env, step = ant
+    full = AntMaze('medium', max_geom_pairs=None)
+    full_step = jax.jit(lambda q, v, a: (lambda d: (d.qpos, d.qvel))(full.physics_step(full.make_data(q, v), a)))
+    q = np.array(env.mj_model.qpos0, np.float32)
+    q[:2] = [0.0, -1.2]
+    rng = np.random.default_rng(1)
+    a_seq = jnp.asarray(rng.uniform(-1, 1, (40, 8)), jnp.float32)
+    state = (jnp.asarray(q), jnp.zeros(14))
+    for a in a_seq:
+        ours, ref = step(*state, a), full_step(*state, a)
+        np.testing.assert_allclose(ours[0], ref[0], atol=1e-5)
+        state = ref
+
+
+def test_reset_and_goal_observation_follow_ogbench(ant):
+    env, _ = ant
+    states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(jax.random.PRNGKey(0), 64), 1)
+    obs, goal, target = (np.asarray(x) for x in (states.obs, states.goal, states.target))
+    assert obs.shape == (64, 29) and goal.shape == (64, 29) and env.action_size == 8
+    init_xy, goal_xy = env.tables.tasks[0]  # cells of task 1
+    from hgr_mjx.envs import mazes
+
+    np.testing.assert_array_less(np.abs(obs[:, :2] - mazes.ij_to_xy(init_xy)), 1.0 + 1e-6)  # U(-1, 1) cell noise
+    np.testing.assert_array_equal(goal[:, :2], target)  # the goal observation sits at the goal point
+    np.testing.assert_array_less(np.abs(target - mazes.ij_to_xy(goal_xy)), 1.0 + 1e-6)
+    qpos0 = env.mj_model.qpos0
+    np.testing.assert_array_less(np.abs(obs[:, 2:15] - qpos0[2:]), 0.1 + 1e-6)  # reset noise U(-0.1, 0.1)
+    assert np.abs(obs[:, 2:15] - qpos0[2:]).max() > 0.08
+    np.testing.assert_allclose(obs[:, 15:].std(), 0.1, rtol=0.2)  # qvel = 0.1 N(0, 1)
+    assert np.abs(goal[:, 15:]).mean() > 0.2  # the goal pose comes after 5 random actions: it moves

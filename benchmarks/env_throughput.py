@@ -13,6 +13,7 @@ same rollout is reported as a parity check of the contact budget and the solver 
 the first variant listed, `naive` by default).
 
   python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
+  python benchmarks/env_throughput.py --mazes --ant-mazes medium --batches 1024 8192 --naive-batches 1024
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import jax.numpy as jnp
 from mujoco import mjx
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx.envs.antmaze import AntMaze
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
 
@@ -39,14 +41,14 @@ class NaivePointMaze(PointMaze):
         return data
 
 
-def make_rollout(env: PointMaze, batch: int, steps: int):
+def make_rollout(env, batch: int, steps: int):
     def rollout(key):
         k_reset, k_act = jax.random.split(key)
         tasks = jnp.arange(batch) % env.num_tasks + 1
         state: EnvState = jax.vmap(env.reset)(jax.random.split(k_reset, batch), tasks)
 
         def body(s, k):
-            a = jax.random.uniform(k, (batch, 2), minval=-1.0, maxval=1.0)
+            a = jax.random.uniform(k, (batch, env.action_size), minval=-1.0, maxval=1.0)
             return jax.vmap(env.step)(s, a), None
 
         state, _ = jax.lax.scan(body, state, jax.random.split(k_act, steps))
@@ -57,7 +59,7 @@ def make_rollout(env: PointMaze, batch: int, steps: int):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--mazes', nargs='+', default=['medium', 'giant'])
+    p.add_argument('--mazes', nargs='*', default=['medium', 'giant'], help='point mazes (none: skip)')
     p.add_argument('--batches', nargs='+', type=int, default=[1024, 8192, 32768, 65536])
     p.add_argument('--naive-batches', nargs='+', type=int, default=[1024, 8192],
                    help='batches for the slow variants (naive, scan)')
@@ -65,10 +67,34 @@ def main():
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'],
                    choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4'])
+    p.add_argument('--ant-mazes', nargs='*', default=[],
+                   help="antmaze mazes to time as well: variant 'ant' (32-pair contact budget) and, at "
+                        "--naive-batches, 'ant-full' (one slot per candidate pair)")
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
+    for maze in args.ant_mazes:
+        finals = {}
+        for name, env, batches in (('ant', AntMaze(maze, terminate_at_goal=False), args.batches),
+                                   ('ant-full', AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
+                                    args.naive_batches)):
+            for batch in batches:
+                fn = make_rollout(env, batch, args.steps)
+                compiled, c_s = compile_seconds(fn, jax.random.PRNGKey(0))
+                finals[(name, batch)], _ = timed(compiled, jax.random.PRNGKey(0))
+                best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
+                rows.append(dict(maze=f'ant-{maze}', variant=name, batch=batch, compile_s=round(c_s, 2),
+                                 env_steps_per_s=round(batch * args.steps / best, 1),
+                                 physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1)))
+                print(rows[-1], flush=True)
+                write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
+                             out_dir=args.out)
+        for batch in args.naive_batches:
+            if ('ant', batch) in finals and ('ant-full', batch) in finals:
+                diff = float(jnp.max(jnp.abs(finals[('ant', batch)] - finals[('ant-full', batch)])))
+                rows.append(dict(maze=f'ant-{maze}', variant='parity ant-full vs ant (free rollout: chaotic)',
+                                 batch=batch, max_abs_qpos_diff=diff))
     for maze in args.mazes:
         exact = dict(terminate_at_goal=False, solver_iterations=None)
         variants = {

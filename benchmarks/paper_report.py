@@ -17,6 +17,8 @@ import os
 import numpy as np
 
 from benchmarks.common import RESULTS_DIR
+
+REPO_ROOT = os.path.dirname(os.path.dirname(RESULTS_DIR))
 from hgr_mjx.files import atomic_output
 
 # Table 1 of the paper (success %, OGBench's protocol); GCBC and HIQL are OGBench's own numbers.
@@ -34,7 +36,7 @@ def load(results_dir: str, prefix: str) -> list[dict]:
     for path in sorted(glob.glob(os.path.join(results_dir, f'{prefix}_*.json'))):
         with open(path) as f:
             rec = json.load(f)
-        rec['_file'] = os.path.relpath(path, os.path.dirname(results_dir))
+        rec['_file'] = os.path.relpath(path, REPO_ROOT)
         out.append(rec)
     return out
 

@@ -131,3 +131,27 @@ def test_reset_and_goal_observation_follow_ogbench(ant):
     assert np.abs(obs[:, 2:15] - qpos0[2:]).max() > 0.08
     np.testing.assert_allclose(obs[:, 15:].std(), 0.1, rtol=0.2)  # qvel = 0.1 N(0, 1)
     assert np.abs(goal[:, 15:]).mean() > 0.2  # the goal pose comes after 5 random actions: it moves
+
+
+def test_direction_env_follows_ogbench_online_ant():
+    """The expert's training env: 29-D input, reward = displacement along z, z redrawn on time, health end."""
+    from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
+
+    env = AntDirection(resample_interval=2)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    s0 = reset(jax.random.PRNGKey(0))
+    assert env.observation_size == 29 == s0.obs.shape[-1] and env.action_size == 8
+    z0 = np.asarray(s0.info['direction'])
+    np.testing.assert_allclose(np.linalg.norm(z0), 1.0, rtol=1e-5)
+    a = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, 8), jnp.float32)
+    s1 = step(s0, a)
+    moved = np.asarray(s1.pipeline_state.qpos[:2] - s0.pipeline_state.qpos[:2])
+    np.testing.assert_allclose(float(s1.reward), moved @ z0, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(s1.info['direction'], z0)  # kept for resample_interval steps
+    s2 = step(s1, a)
+    assert not np.allclose(s2.info['direction'], z0)  # redrawn after 2 steps
+    obs29 = jnp.concatenate([s2.pipeline_state.qpos, s2.pipeline_state.qvel])
+    np.testing.assert_array_equal(s2.obs, expert_observation(obs29, s2.info['direction']))
+    assert float(s1.done) == 0.0
+    high = s1.replace(pipeline_state=s1.pipeline_state.replace(qpos=s1.pipeline_state.qpos.at[2].set(3.0)))
+    assert float(step(high, a).done) == 1.0  # torso above 1.0: unhealthy, the episode ends

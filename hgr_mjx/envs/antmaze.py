@@ -28,6 +28,21 @@ RESET_NOISE = 0.1
 GOAL_RANDOM_STEPS = 5
 
 
+def ant_physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array) -> mjx.Data:
+    """One ant env step: ctrl = a, then 5 RK4 substeps."""
+    data = data.replace(ctrl=action.astype(jnp.float32))
+    return jax.lax.fori_loop(0, SUBSTEPS, lambda _, d: mjx.step(model, d), data)
+
+
+def ant_reset_data(model: mjx.Model, mj_model: mujoco.MjModel, key: jax.Array) -> mjx.Data:
+    """OGBench's AntEnv.reset_model: qpos0 + U(-0.1, 0.1) on every entry, qvel = 0.1 N(0, 1)."""
+    k_pos, k_vel = jax.random.split(key)
+    qpos = jnp.asarray(mj_model.qpos0, jnp.float32) + jax.random.uniform(
+        k_pos, (mj_model.nq,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+    qvel = RESET_NOISE * jax.random.normal(k_vel, (mj_model.nv,))
+    return mjx.make_data(model).replace(qpos=qpos, qvel=qvel)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class AntMaze(MazeEnv):
     """An ant maze (see `MazeEnv` for the attributes).
@@ -53,17 +68,11 @@ class AntMaze(MazeEnv):
         return jnp.concatenate([data.qpos, data.qvel])
 
     def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
-        data = data.replace(ctrl=action.astype(jnp.float32))
-        return jax.lax.fori_loop(0, SUBSTEPS, lambda _, d: mjx.step(self.model, d), data)
+        return ant_physics_step(self.model, data, action)
 
     def reset_model(self, key: jax.Array) -> mjx.Data:
         """OGBench's AntEnv.reset_model: noisy qpos0, small random velocities."""
-        k_pos, k_vel = jax.random.split(key)
-        nq, nv = self.mj_model.nq, self.mj_model.nv
-        qpos = jnp.asarray(self.mj_model.qpos0, jnp.float32) + jax.random.uniform(
-            k_pos, (nq,), minval=-RESET_NOISE, maxval=RESET_NOISE)
-        qvel = RESET_NOISE * jax.random.normal(k_vel, (nv,))
-        return self.make_data(qpos, qvel)
+        return ant_reset_data(self.model, self.mj_model, key)
 
     def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
         """OGBench's goal observation: a reset ant after 5 random actions, moved to the goal xy."""

@@ -155,22 +155,30 @@ def _limits(max_geom_pairs, ls_iterations, solver_iterations) -> tuple[str, str]
     return custom, solver
 
 
-def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
-                solver_iterations: int | None = None) -> str:
-    """MJCF text of an ant maze: OGBench's ant.xml with the maze's walls and floor (see
-    `pointmaze_xml` for the limits). OGBench's `init_qpos` numeric is left out: MuJoCo ignores it,
-    and it would shadow the limit numeric in mujoco-mjx 3.17."""
-    walls = maze_map(maze_type)
-    rows, cols = walls.shape
+def _ant_xml(walls: str, floor_pos: str, floor_size: str, max_geom_pairs, ls_iterations, solver_iterations) -> str:
     legs = ''.join(_ANT_LEG.format(k=k, leg=leg, thigh=thigh, shin=shin, x=0.2 * dx, y=0.2 * dy, x2=0.4 * dx,
                                    y2=0.4 * dy, axis=axis, ankle=ankle)
                    for k, leg, thigh, shin, (dx, dy), axis, ankle in _ANT_LEGS)
     motors = '\n    '.join(f'<motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="{j}" gear="30"/>'
                             for j in ANT_ACTUATED_JOINTS)
     custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations)
-    return _ANT_AGENT.format(custom=custom, solver=solver, floor_pos=f'{2 * (cols - 3)} {2 * (rows - 3)} 0',
-                             floor_size=f'{2 * cols} {2 * rows} 0.2', legs=legs, walls=wall_geoms_xml(maze_type),
-                             motors=motors)
+    return _ANT_AGENT.format(custom=custom, solver=solver, floor_pos=floor_pos, floor_size=floor_size, legs=legs,
+                             walls=walls, motors=motors)
+
+
+def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                solver_iterations: int | None = None) -> str:
+    """MJCF text of an ant maze: OGBench's ant.xml with the maze's walls and floor (see
+    `pointmaze_xml` for the limits). OGBench's `init_qpos` numeric is left out: MuJoCo ignores it,
+    and it would shadow the limit numeric in mujoco-mjx 3.17."""
+    rows, cols = maze_map(maze_type).shape
+    return _ant_xml(wall_geoms_xml(maze_type), f'{2 * (cols - 3)} {2 * (rows - 3)} 0', f'{2 * cols} {2 * rows} 0.2',
+                    max_geom_pairs, ls_iterations, solver_iterations)
+
+
+def ant_floor_model(max_geom_pairs: int | None = None) -> mujoco.MjModel:
+    """OGBench's ant on its open 100 x 100 floor (the `online-ant` training env's model)."""
+    return mujoco.MjModel.from_xml_string(_ant_xml('', '0 0 0', '100 100 .2', max_geom_pairs, None, None))
 
 
 def antmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,

@@ -1,0 +1,137 @@
+"""The ant locomotion expert: train (`python -m hgr_mjx.experts.ant`), save, load, measure.
+
+OGBench records its AntMaze datasets with a direction-following ant whose checkpoint cannot be
+downloaded here, so hgr_mjx trains its own with `experts.ppo` on `envs.ant_direction.AntDirection`
+(OGBench's online-ant-xy recipe), thousands of MJX ants side by side. The policy is saved with
+orbax into `--out` (default: `hgr_mjx/experts/ant/` inside the package) beside `expert.json`:
+the config, the training curve, the wall time and the measured quality (mean speed along the
+commanded direction, healthy fraction).
+
+Contract (OGBench's ant expert): input = the AntMaze observation without xy (27) || a unit
+direction (2), output = 8 actions in [-1, 1], deterministic. `load_policy()` returns
+act(obs_29, direction) for AntMaze observations (qpos || qvel), batched over leading axes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
+from hgr_mjx.experts import ppo
+from hgr_mjx.files import write_json
+
+PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
+OBS_SIZE, ACTION_SIZE = 29, 8
+
+
+def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict) -> None:
+    """The policy (orbax) and `expert.json` (config, curve, quality) into out_dir."""
+    import orbax.checkpoint as ocp
+
+    os.makedirs(out_dir, exist_ok=True)
+    ckpt = ocp.StandardCheckpointer()
+    ckpt.save(os.path.join(os.path.abspath(out_dir), 'policy'), dict(policy=params['policy'], obs_norm=obs_norm),
+              force=True)
+    ckpt.wait_until_finished()
+    write_json(os.path.join(out_dir, 'expert.json'), meta)
+
+
+def load_policy(path: str = PACKAGE_DIR):
+    """act(obs_29, direction) -> action of a saved expert; FileNotFoundError if none is saved there."""
+    import orbax.checkpoint as ocp
+
+    meta_path = os.path.join(path, 'expert.json')
+    if not os.path.exists(meta_path):
+        raise FileNotFoundError(f'no ant expert at {path}: train one with `python -m hgr_mjx.experts.ant`')
+    with open(meta_path) as f:
+        cfg = ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.load(f)['config'].items()})
+    policy = ppo.Policy(cfg.policy_hidden, ACTION_SIZE)
+    like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, OBS_SIZE))), obs_norm=ppo.ObsNorm.init(OBS_SIZE))
+    saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)
+
+    def act(obs29: jax.Array, direction: jax.Array) -> jax.Array:
+        x = expert_observation(obs29, direction)
+        return ppo.deterministic_action(dict(policy=saved['policy']), saved['obs_norm'], x, cfg, ACTION_SIZE)
+
+    return act
+
+
+def measure(env: AntDirection, act_fn, key: jax.Array, num_envs: int = 128, steps: int = 1000) -> dict:
+    """Deterministic rollouts on the training env: mean speed along the commanded direction (m/s)
+    over healthy steps, and the fraction of the `steps` the torso stays healthy."""
+
+    @jax.jit
+    def rollout(k):
+        state = jax.vmap(env.reset)(jax.random.split(k, num_envs))
+
+        def body(carry, _):
+            s, alive = carry
+            s = jax.vmap(env.step)(s, act_fn(s.obs))
+            alive = alive * (1.0 - s.done)
+            return (s, alive), (s.metrics['speed_along_direction'] * alive, alive)
+
+        _, (speed, alive) = jax.lax.scan(body, (state, jnp.ones(num_envs)), None, length=steps)
+        return speed.sum() / jnp.maximum(alive.sum(), 1.0), alive.mean()
+
+    speed, healthy = rollout(key)
+    return dict(mean_speed_along_direction=float(speed), healthy_fraction=float(healthy), episodes=num_envs,
+                steps=steps)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='python -m hgr_mjx.experts.ant', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--env-steps', type=int, default=100_000_000, help='environment steps to train for')
+    for f in dataclasses.fields(ppo.Config):
+        if f.type in ('int', 'float', int, float):
+            p.add_argument(f'--{f.name.replace("_", "-")}', type=type(f.default), default=f.default,
+                           help=f'PPO {f.name} (default %(default)s)')
+    p.add_argument('--log-every', type=int, default=20, help='iterations between progress lines')
+    p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--out', default=PACKAGE_DIR, help='where the expert is saved (default: inside the package)')
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hgr_mjx.runtime import enable_compilation_cache, versions
+
+    args = build_parser().parse_args(argv)
+    enable_compilation_cache()
+    cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config) if hasattr(args, f.name)})
+    env = AntDirection()
+    state = ppo.init(jax.random.PRNGKey(args.seed), env, cfg)
+    step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0)
+    per_iter = cfg.num_envs * cfg.unroll_length
+    iters = max(1, args.env_steps // per_iter)
+    curve, start = [], time.time()
+    for i in range(iters):
+        state, m = step(state)
+        if (i + 1) % args.log_every == 0 or i + 1 == iters:
+            row = dict(iteration=i + 1, env_steps=int(state.env_steps), seconds=round(time.time() - start, 1),
+                       **{k: round(float(v), 4) for k, v in m.items()})
+            curve.append(row)
+            print(row, flush=True)
+    seconds = time.time() - start
+    act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, ACTION_SIZE)  # noqa: E731
+    quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
+                      steps=cfg.episode_length)
+    save(args.out, state.params, state.obs_norm,
+         dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1), quality=quality,
+              env_steps=int(state.env_steps), versions=versions(),
+              command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))))
+    print(json.dumps(quality))
+    print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

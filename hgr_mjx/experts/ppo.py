@@ -1,0 +1,219 @@
+"""PPO in pure JAX for the locomotion experts, on any Brax-style `Env` (reset(key), step(state, a)).
+
+Brax 0.14.2's own trainers (PPO, SAC, APG) call `jax.device_put_replicated`, which jax 0.10 and
+0.11 removed, so hgr_mjx trains its experts with this one. One `iteration` is a single jitted
+function: `num_envs` environments step `unroll_length` times (auto-reset at termination and at
+`episode_length`; time-outs bootstrap from the value of the last state), GAE(lambda) advantages,
+then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
+gradient clipping. Observations are normalised by running statistics kept in the state. The
+policy is a Gaussian with a learned state-independent log-std; the environment receives the
+sample clipped to [-1, 1], and the deterministic policy is the clipped mean.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import chex
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    num_envs: int = 2048
+    unroll_length: int = 20
+    num_minibatches: int = 32
+    update_epochs: int = 4
+    episode_length: int = 1000
+    learning_rate: float = 3e-4
+    discount: float = 0.97
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.3
+    entropy_coef: float = 1e-2
+    value_coef: float = 0.5
+    max_grad_norm: float = 1.0
+    reward_scale: float = 10.0
+    policy_hidden: tuple[int, ...] = (256, 256)
+    value_hidden: tuple[int, ...] = (256, 256, 256)
+
+    def __post_init__(self):
+        if (self.num_envs * self.unroll_length) % self.num_minibatches:
+            raise ValueError(f'num_envs * unroll_length ({self.num_envs * self.unroll_length}) must be a multiple '
+                             f'of num_minibatches ({self.num_minibatches})')
+
+
+class _MLP(nn.Module):
+    hidden: tuple[int, ...]
+    out: int
+    final_scale: float = 1.0
+
+    @nn.compact
+    def __call__(self, x):
+        for h in self.hidden:
+            x = nn.swish(nn.Dense(h)(x))
+        return nn.Dense(self.out, kernel_init=nn.initializers.variance_scaling(self.final_scale, 'fan_in', 'uniform'))(x)
+
+
+class Policy(nn.Module):
+    hidden: tuple[int, ...]
+    action_size: int
+
+    @nn.compact
+    def __call__(self, obs):
+        mean = _MLP(self.hidden, self.action_size, final_scale=0.01)(obs)
+        log_std = self.param('log_std', nn.initializers.zeros, (self.action_size,))
+        return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+@struct.dataclass
+class ObsNorm:
+    count: jax.Array
+    mean: jax.Array
+    m2: jax.Array
+
+    @staticmethod
+    def init(size: int) -> 'ObsNorm':
+        return ObsNorm(jnp.zeros(()), jnp.zeros(size), jnp.zeros(size))
+
+    def update(self, x: jax.Array) -> 'ObsNorm':
+        """Chan et al.'s parallel update with a batch x (N, d)."""
+        n = x.shape[0]
+        mean_b, var_b = x.mean(0), x.var(0)
+        total = self.count + n
+        delta = mean_b - self.mean
+        mean = self.mean + delta * n / total
+        m2 = self.m2 + var_b * n + delta**2 * self.count * n / total
+        return ObsNorm(total, mean, m2)
+
+    def __call__(self, x: jax.Array) -> jax.Array:
+        std = jnp.sqrt(self.m2 / jnp.maximum(self.count, 1.0)) + 1e-6
+        return jnp.clip((x - self.mean) / std, -10.0, 10.0)
+
+
+@struct.dataclass
+class TrainState:
+    params: Any  # {'policy', 'value'}
+    opt_state: Any
+    obs_norm: ObsNorm
+    env_state: Any  # batched env State
+    episode_t: jax.Array  # (num_envs,) steps since the env's last reset
+    key: jax.Array
+    env_steps: jax.Array
+
+
+def _nets(cfg: Config, action_size: int):
+    return Policy(cfg.policy_hidden, action_size), _MLP(cfg.value_hidden, 1)
+
+
+def _optimizer(cfg: Config):
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.learning_rate))
+
+
+def init(key: jax.Array, env, cfg: Config) -> TrainState:
+    policy, value = _nets(cfg, env.action_size)
+    k_pi, k_v, k_env, k_next = jax.random.split(key, 4)
+    x = jnp.zeros((1, env.observation_size))
+    params = {'policy': policy.init(k_pi, x), 'value': value.init(k_v, x)}
+    env_state = jax.vmap(env.reset)(jax.random.split(k_env, cfg.num_envs))
+    return TrainState(params=params, opt_state=_optimizer(cfg).init(params), obs_norm=ObsNorm.init(env.observation_size),
+                      env_state=env_state, episode_t=jnp.zeros(cfg.num_envs, jnp.int32), key=k_next,
+                      env_steps=jnp.zeros((), jnp.int32))
+
+
+def _log_prob(mean, log_std, a):
+    return jnp.sum(-0.5 * ((a - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1)
+
+
+def deterministic_action(params, obs_norm: ObsNorm, obs: jax.Array, cfg: Config, action_size: int) -> jax.Array:
+    """The expert's action: the clipped mean of the policy."""
+    mean, _ = _nets(cfg, action_size)[0].apply(params['policy'], obs_norm(obs))
+    return jnp.clip(mean, -1.0, 1.0)
+
+
+def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
+    """One PPO iteration: a rollout of unroll_length x num_envs steps, then the updates."""
+    policy, value = _nets(cfg, env.action_size)
+    chex.assert_shape(state.episode_t, (cfg.num_envs,))
+
+    def env_step(carry, _):
+        s, t, key = carry
+        key, k_act, k_reset = jax.random.split(key, 3)
+        obs = state.obs_norm(s.obs)
+        mean, log_std = policy.apply(state.params['policy'], obs)
+        a = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
+        nxt = jax.vmap(env.step)(s, jnp.clip(a, -1.0, 1.0))
+        t = t + 1
+        terminated = nxt.done > 0
+        truncated = (t >= cfg.episode_length) & ~terminated
+        # time-outs bootstrap from the value of the state reached before the reset
+        v_last = value.apply(state.params['value'], state.obs_norm(nxt.obs))[..., 0]
+        reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * truncated
+        ended = terminated | truncated
+        fresh = jax.vmap(env.reset)(jax.random.split(k_reset, cfg.num_envs))
+        after = jax.tree_util.tree_map(
+            lambda f, n: jnp.where(jnp.reshape(ended, ended.shape + (1,) * (n.ndim - 1)), f, n), fresh, nxt)
+        step = dict(obs=s.obs, action=a, log_prob=_log_prob(mean, log_std, a), reward=reward,
+                    done=ended.astype(jnp.float32), env_reward=nxt.reward, metrics=nxt.metrics)
+        return (after, jnp.where(ended, 0, t), key), step
+
+    key, k_roll, k_perm = jax.random.split(state.key, 3)
+    (env_state, episode_t, _), traj = jax.lax.scan(env_step, (state.env_state, state.episode_t, k_roll), None,
+                                                    length=cfg.unroll_length)
+    obs_norm = state.obs_norm.update(traj['obs'].reshape(-1, traj['obs'].shape[-1]))
+
+    values = value.apply(state.params['value'], state.obs_norm(traj['obs']))[..., 0]  # (T, N)
+    last_v = value.apply(state.params['value'], state.obs_norm(env_state.obs))[..., 0]
+
+    def gae(carry, x):
+        adv_next, v_next = carry
+        r, d, v = x
+        delta = r + cfg.discount * v_next * (1 - d) - v
+        adv = delta + cfg.discount * cfg.gae_lambda * (1 - d) * adv_next
+        return (adv, v), adv
+
+    _, adv = jax.lax.scan(gae, (jnp.zeros_like(last_v), last_v), (traj['reward'], traj['done'], values), reverse=True)
+    returns = adv + values
+    flat = dict(obs=state.obs_norm(traj['obs']), action=traj['action'], log_prob=traj['log_prob'], adv=adv,
+                ret=returns)
+    flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
+    n = flat['adv'].shape[0]
+
+    def loss_fn(params, mb):
+        mean, log_std = policy.apply(params['policy'], mb['obs'])
+        ratio = jnp.exp(_log_prob(mean, log_std, mb['action']) - mb['log_prob'])
+        a = (mb['adv'] - mb['adv'].mean()) / (mb['adv'].std() + 1e-8)
+        pg = -jnp.minimum(ratio * a, jnp.clip(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * a).mean()
+        v = value.apply(params['value'], mb['obs'])[..., 0]
+        v_loss = 0.5 * jnp.mean((v - mb['ret']) ** 2)
+        entropy = jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e), -1).mean()
+        return pg + cfg.value_coef * v_loss - cfg.entropy_coef * entropy, dict(policy_loss=pg, value_loss=v_loss,
+                                                                                entropy=entropy)
+
+    opt = _optimizer(cfg)
+
+    def epoch(carry, k):
+        params, opt_state = carry
+        perm = jax.random.permutation(k, n).reshape(cfg.num_minibatches, -1)
+
+        def minibatch(c, idx):
+            p, o = c
+            grads, m = jax.grad(loss_fn, has_aux=True)(p, jax.tree_util.tree_map(lambda x: x[idx], flat))
+            updates, o = opt.update(grads, o, p)
+            return (optax.apply_updates(p, updates), o), m
+
+        return jax.lax.scan(minibatch, (params, opt_state), perm)
+
+    (params, opt_state), losses = jax.lax.scan(epoch, (state.params, state.opt_state),
+                                               jax.random.split(k_perm, cfg.update_epochs))
+    metrics = {k: v.mean() for k, v in losses.items()}
+    metrics['reward_per_step'] = traj['env_reward'].mean()
+    metrics.update({f'env/{k}': v.mean() for k, v in traj['metrics'].items()})
+    new = state.replace(params=params, opt_state=opt_state, obs_norm=obs_norm, env_state=env_state,
+                        episode_t=episode_t, key=key,
+                        env_steps=state.env_steps + cfg.num_envs * cfg.unroll_length)
+    return new, metrics

@@ -1,0 +1,71 @@
+"""The experts: PPO learns a direction-following task (a toy stand-in for the ant); the ant expert's files."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+
+from hgr_mjx.experts import ant, ppo
+
+
+class ToyDirection(Env):
+    """Reward a . z for a unit direction z in the observation; ends when |x| > 3 (termination path)."""
+
+    observation_size = 3
+    action_size = 2
+    backend = 'toy'
+
+    def reset(self, rng):
+        z = jax.random.normal(rng, (2,))
+        z = z / jnp.linalg.norm(z)
+        return State(pipeline_state=None, obs=jnp.concatenate([z, jnp.zeros(1)]), reward=jnp.zeros(()),
+                     done=jnp.zeros(()), metrics={'speed': jnp.zeros(())}, info={})
+
+    def step(self, state, action):
+        z = state.obs[:2]
+        x = state.obs[2] + action[0]
+        r = jnp.dot(action, z)
+        return state.replace(obs=jnp.concatenate([z, x[None]]), reward=r, done=(jnp.abs(x) > 3).astype(jnp.float32),
+                             metrics={'speed': r})
+
+
+def test_ppo_learns_to_follow_the_direction():
+    env = ToyDirection()
+    cfg = ppo.Config(num_envs=64, unroll_length=10, num_minibatches=4, update_epochs=4, episode_length=10,
+                     learning_rate=3e-3, reward_scale=1.0, entropy_coef=1e-3, policy_hidden=(32,), value_hidden=(32,))
+    state = ppo.init(jax.random.PRNGKey(0), env, cfg)
+    step = jax.jit(lambda s: ppo.iteration(s, env, cfg))
+    state, first = step(state)
+    for _ in range(100):
+        state, m = step(state)
+    assert float(first['reward_per_step']) < 0.2
+    assert float(m['reward_per_step']) > 0.6, m  # |a . z| <= sqrt(2); aligned clipped actions score ~1.2
+    assert int(state.env_steps) == 101 * 64 * 10
+    obs = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), 256)).obs
+    a = ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, 2)
+    assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > 0.8  # the deterministic expert follows z
+
+
+def test_ant_expert_save_load_and_observation_contract(tmp_path):
+    """A saved ant expert loads as act(obs_29, direction) -> 8 actions in [-1, 1] that ignore xy."""
+    cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
+    policy = ppo.Policy(cfg.policy_hidden, ant.ACTION_SIZE)
+    params = {'policy': policy.init(jax.random.PRNGKey(0), jnp.zeros((1, ant.OBS_SIZE)))}
+    norm = ppo.ObsNorm.init(ant.OBS_SIZE).update(jax.random.normal(jax.random.PRNGKey(1), (64, ant.OBS_SIZE)))
+    ant.save(str(tmp_path), params, norm, dict(config=dataclasses.asdict(cfg)))
+    act = ant.load_policy(str(tmp_path))
+    obs = jax.random.normal(jax.random.PRNGKey(2), (5, 29)) * 3
+    z = jnp.tile(jnp.array([0.6, 0.8]), (5, 1))
+    a = np.asarray(act(obs, z))
+    assert a.shape == (5, 8) and np.all(np.abs(a) <= 1.0)
+    want = ppo.deterministic_action(params, norm, jnp.concatenate([obs[:, 2:], z], -1), cfg, 8)
+    np.testing.assert_allclose(a, want, rtol=1e-6)
+    moved = obs.at[:, :2].add(100.0)  # the expert never sees xy
+    np.testing.assert_array_equal(act(moved, z), a)
+    with pytest.raises(FileNotFoundError, match='train one'):
+        ant.load_policy(str(tmp_path / 'missing'))

@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     env = tasks.make_env(recipe.env_name, **env_kw)
     try:
         ds, ds_path, ds_source = load_dataset(recipe.name, args.dataset, env.observation_size, env.action_size)
-    except (DatasetError, FileNotFoundError, NotImplementedError) as e:
+    except (DatasetError, FileNotFoundError) as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
     out = args.out or os.path.join('runs', name, f'{args.agent}-s{args.seed}')

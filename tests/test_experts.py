@@ -69,3 +69,26 @@ def test_ant_expert_save_load_and_observation_contract(tmp_path):
     np.testing.assert_array_equal(act(moved, z), a)
     with pytest.raises(FileNotFoundError, match='train one'):
         ant.load_policy(str(tmp_path / 'missing'))
+
+
+def test_ant_collector_records_the_stored_format(tmp_path):
+    """Ant stitch collection with a (here untrained) saved expert: OGBench's row layout and noise."""
+    from hgr_mjx import tasks
+    from hgr_mjx.data import collect
+
+    cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
+    params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(0), jnp.zeros((1, 29)))}
+    ant.save(str(tmp_path), params, ppo.ObsNorm.init(29), dict(config=dataclasses.asdict(cfg)))
+    expert = ant.load_policy(str(tmp_path))
+    recipe = dataclasses.replace(tasks.dataset_recipe('antmaze-medium-stitch'), episode_length=12)
+    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=6, policy=expert)
+    assert rows['observations'].shape == (36, 29) and rows['actions'].shape == (36, 8)
+    assert rows['qpos'].shape == (36, 15) and rows['qvel'].shape == (36, 14)
+    np.testing.assert_array_equal(rows['observations'][:, :15], rows['qpos'])  # ob_t is the state before the step
+    np.testing.assert_array_equal(rows['terminals'].reshape(3, 12)[:, -1], True)
+    assert np.all(np.abs(rows['actions']) <= 1.0)
+    clean = np.asarray(expert(jnp.asarray(rows['observations']), jnp.asarray(rows['direction'])))
+    noise = rows['actions'] - clean
+    inside = np.abs(rows['actions']) < 0.999  # unclipped entries carry the N(0, 0.2) noise as drawn
+    assert 0.12 < noise[inside].std() < 0.28, noise[inside].std()

@@ -119,10 +119,10 @@ def test_dataset_that_does_not_fit_the_task(tmp_path, capsys):
     assert 'dimension 29, the env expects 2' in capsys.readouterr().err
 
 
-def test_antmaze_without_data_names_the_missing_expert(tmp_path, monkeypatch, capsys):
+def test_antmaze_without_data_or_expert_says_how_to_get_one(tmp_path, monkeypatch, capsys):
     """AntMaze trains on OGBench's files; without one the CLI says why it cannot generate it."""
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'ogbench'))
     monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'cache'))
     assert train.main(['--task', 'antmaze-large-explore', '--agent', 'gcbc', '--preset', 'smoke',
                        '--out', str(tmp_path / 'run')]) == 2
-    assert 'locomotion expert' in capsys.readouterr().err
+    assert 'no ant expert' in capsys.readouterr().err

@@ -23,6 +23,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument('--chunk-steps', type=int, default=100,
                    help='env steps per compiled chunk; only sets how often the progress bar moves')
     g.add_argument('--force', action='store_true', help='overwrite existing files')
+    g.add_argument('--expert', default=None,
+                   help='ant datasets: directory of the trained ant expert (default: the one inside the package, '
+                        'written by `python -m hgr_mjx.experts.ant`)')
     sub.add_parser('list', help='list the dataset names and their recipes')
     return p
 
@@ -54,9 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     enable_compilation_cache()
     n = recipe.num_episodes if args.episodes is None else args.episodes
     total = (n + max(n // 10, 1)) * recipe.episode_length
-    with tqdm(total=total, unit='step', unit_scale=True, desc=recipe.name) as bar:
-        info = generate_dataset(recipe.name, path, seed=args.seed, num_episodes=args.episodes,
-                                chunk_steps=args.chunk_steps, progress=bar.update)
+    try:
+        with tqdm(total=total, unit='step', unit_scale=True, desc=recipe.name) as bar:
+            info = generate_dataset(recipe.name, path, seed=args.seed, num_episodes=args.episodes,
+                                    chunk_steps=args.chunk_steps, progress=bar.update, expert_dir=args.expert)
+    except FileNotFoundError as e:
+        print(f'error: {e}', file=sys.stderr)
+        return 2
     print(f'wrote {path} and {locate.val_path(path)} in {info["generation_seconds"]:.1f} s '
           f'({info["success_steps_per_episode"]:.2f} success steps per episode)')
     return 0

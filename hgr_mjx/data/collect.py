@@ -5,7 +5,8 @@ cut into chunks only so the host can show progress. Per step, exactly as OGBench
   * navigate / stitch: d = (oracle subgoal - xy) / (||.|| + 1e-6), the subgoal being the centre
     of the next BFS cell toward the current (noisy) goal; explore: a unit Gaussian direction
     redrawn every `explore_period` steps;
-  * the point's action is d itself, then a <- clip(a + N(0, sigma), -1, 1);
+  * the point's action is d itself, the ant's is its expert's action for (ob, d)
+    (`experts.ant`); then a <- clip(a + N(0, sigma), -1, 1);
   * the env steps with `terminate_at_goal=False`; navigate draws a new vertex-cell goal (with
     U(+-1) noise) at every success;
   * the row stores ob_t (before the step), a_t, terminal = (t == L - 1), and the physics state
@@ -27,8 +28,16 @@ import numpy as np
 from flax import struct
 
 from hgr_mjx.envs import mazes
-from hgr_mjx.envs.pointmaze import PointMaze
+from hgr_mjx.envs.maze_env import MazeEnv
 from hgr_mjx.tasks import DatasetRecipe
+
+Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (observation, unit direction) -> action
+
+
+def follow_direction(obs: jax.Array, direction: jax.Array) -> jax.Array:
+    """The point's collection policy: the action is the direction itself."""
+    del obs
+    return direction
 
 
 @struct.dataclass
@@ -66,8 +75,9 @@ def _random_direction(key: jax.Array) -> jax.Array:
 
 
 @functools.lru_cache(maxsize=None)
-def make_collector(env: PointMaze, recipe: DatasetRecipe) -> tuple[Callable, Callable]:
-    """Return (init_fn, chunk_fn) for batched collection (cached: one compile per env and recipe).
+def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_direction
+                   ) -> tuple[Callable, Callable]:
+    """Return (init_fn, chunk_fn) for batched collection (cached: one compile per env, recipe, policy).
 
     init_fn(keys (B, 2)) -> CollectorState batch.
     chunk_fn(state, t0, num_steps) -> (state, rows) runs steps t0 .. t0 + num_steps - 1 and
@@ -86,16 +96,17 @@ def make_collector(env: PointMaze, recipe: DatasetRecipe) -> tuple[Callable, Cal
 
     def step_one(c: CollectorState, t):
         key, k_dir, k_noise, k_goal, k_goal_noise, k_tele = jax.random.split(c.key, 6)
-        xy = c.data.qpos
+        xy = env.xy(c.data)
         if recipe.dataset_type == 'explore':
             direction = jnp.where(t % recipe.explore_period == 0, _random_direction(k_dir), c.direction)
         else:
             sub = mazes.oracle_subgoal_xy(tables, xy, c.goal_xy)
             direction = (sub - xy) / (jnp.linalg.norm(sub - xy) + 1e-6)
-        action = jnp.clip(direction + recipe.noise * jax.random.normal(k_noise, (2,)), -1.0, 1.0)
+        clean = policy(c.obs, direction)
+        action = jnp.clip(clean + recipe.noise * jax.random.normal(k_noise, (env.action_size,)), -1.0, 1.0)
         data = env.physics_step(c.data, action)
-        next_obs = data.qpos
-        success = env.is_success(next_obs, c.goal_xy)
+        next_obs = env.observe(data)
+        success = env.is_success(env.xy(data), c.goal_xy)
         data = env.teleport(k_tele, data)
         goal_xy = c.goal_xy
         if recipe.dataset_type == 'navigate':
@@ -119,8 +130,9 @@ def make_collector(env: PointMaze, recipe: DatasetRecipe) -> tuple[Callable, Cal
     return init_fn, chunk_fn
 
 
-def collect(env: PointMaze, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
-            chunk_steps: int = 100, progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+def collect(env: MazeEnv, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
+            chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
+            policy: Policy = follow_direction) -> dict[str, np.ndarray]:
     """Collect `num_episodes` episodes of `recipe.episode_length` rows (stored format + stats).
 
     Returns the stored-format arrays (episode-major rows), plus per row the oracle 'direction'
@@ -128,7 +140,7 @@ def collect(env: PointMaze, recipe: DatasetRecipe, key: jax.Array, num_episodes:
     `progress(n)` is called after each chunk with the number of env steps done in it.
     """
     chex.assert_shape(key, (2,))
-    init_fn, chunk_fn = make_collector(env, recipe)
+    init_fn, chunk_fn = make_collector(env, recipe, policy)
     keys = jax.random.split(key, num_episodes)
     state = init_fn(keys)
     length = recipe.episode_length

@@ -17,7 +17,8 @@ from hgr_mjx.files import write_json
 
 
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
-                     chunk_steps: int = 100, progress: Callable[[int], None] | None = None) -> dict:
+                     chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
+                     expert_dir: str | None = None) -> dict:
     """Collect `name`'s recipe, write `out_path` and its `-val` file plus a JSON sidecar.
 
     `num_episodes` overrides the recipe's N (for tests and smoke runs; the sidecar records it).
@@ -25,14 +26,16 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     Returns the sidecar dict.
     """
     recipe = tasks.dataset_recipe(name)
-    if recipe.needs_expert:
-        raise NotImplementedError(f'{recipe.name} is recorded by a locomotion expert, which hgr_mjx has not trained yet; '
-                                  f'place OGBench\'s file in ~/.ogbench/data (or pass --dataset) to train on it')
+    policy = collect.follow_direction
+    if recipe.needs_expert:  # the ant's locomotion expert (FileNotFoundError, naming the fix, if untrained)
+        from hgr_mjx.experts import ant
+
+        policy = ant.load_policy(expert_dir or ant.PACKAGE_DIR)
     n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
     n_val = max(n_train // 10, 1)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
     start = time.time()
-    rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress)
+    rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress, policy)
     seconds = time.time() - start
     goals = rows.pop('goals_reached')
     for k in ('direction', 'goal'):

@@ -22,11 +22,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import run_config
+from benchmarks.paper_runs import add_run_arguments, key_values, load_task, run_config
 from hgr_mjx import config as task_config
-from hgr_mjx import pipeline, tasks
-from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
-from hgr_mjx.train import load_dataset
+from hgr_mjx import pipeline
+from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision
 
 # name -> (pre-training overrides, agent overrides)
 VARIANTS = {
@@ -50,44 +49,31 @@ def group_key(spec) -> tuple:
 
 
 def prepare(spec, keys, ds, chunk_steps):
-    """Pre-train and initialise one variant for every seed: (states, train config, train datasets)."""
+    """Pre-train and initialise one variant for every seed: (states, train config, per-seed codes
+    when the config trains on them, else None, pre-training metrics)."""
+
+    train_cfg = pipeline.training_config(spec)
 
     def one(k):
         state, metrics = pipeline.init_run(k, spec, ds, ds.obs_dim, ds.action_dim,
                                            min(chunk_steps, spec.pretrain.steps))
-        return state, pipeline.training_inputs(spec, state.params, ds)[1].observations, metrics
+        codes = pipeline.training_inputs(spec, state.params, ds)[1].observations if train_cfg.inputs == 'codes' else None
+        return state, codes, metrics
 
     states, obs, metrics = jax.jit(jax.vmap(one))(keys)
-    return states, pipeline.training_config(spec), obs, metrics
+    return states, train_cfg, obs, metrics
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', default='pointmaze-medium-navigate')
     p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
-    p.add_argument('--seeds', type=int, default=4)
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--steps', type=int, default=1_000_000)
-    p.add_argument('--eval-interval', type=int, default=100_000)
-    p.add_argument('--eval-episodes', type=int, default=50)
-    p.add_argument('--final-eval-episodes', type=int, default=0, help='extra final episodes per task (0 = none)')
-    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE', help='agent override (CPU checks)')
-    p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE', help='pre-training override')
-    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
-    p.add_argument('--out', default=None)
+    add_run_arguments(p, final_eval_episodes=0)
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
-    import yaml
-
-    agent_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.agent)}
-    pre_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.pretrain)}
-    doc = task_config.load_task_config(args.dataset)
-    recipe = tasks.dataset_recipe(doc['dataset'])
-    env = tasks.make_env(recipe.env_name, **({} if args.max_episode_steps is None
-                                              else dict(max_episode_steps=args.max_episode_steps)))
-    ds, _, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
+    agent_over, pre_over = key_values(args.agent), key_values(args.pretrain)
+    doc, _, env, ds, source = load_task(args.dataset, args.max_episode_steps)
     rc = run_config(doc, args)
     keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
 

@@ -57,6 +57,31 @@ def make_rollout(env, batch: int, steps: int):
     return jax.jit(rollout)
 
 
+def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: list[dict]) -> None:
+    """Time every variant at its batches (`fast` ones at --batches, the others at --naive-batches),
+    appending rows and writing the record after each; then the max |qpos| difference of each
+    variant from the first one after the same rollout."""
+    finals = {}
+    for name, env in variants.items():
+        for batch in args.batches if name in fast else args.naive_batches:
+            fn = make_rollout(env, batch, args.steps)
+            key = jax.random.PRNGKey(0)
+            compiled, c_s = compile_seconds(fn, key)
+            finals[(name, batch)], _ = timed(compiled, key)  # warm-up
+            best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
+            rows.append(dict(maze=maze, variant=name, batch=batch, compile_s=round(c_s, 2),
+                             env_steps_per_s=round(batch * args.steps / best, 1),
+                             physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1)))
+            print(rows[-1], flush=True)
+            write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
+                         out_dir=args.out)  # keep what is done if killed
+    ref = next(iter(variants))  # parity reference: the first variant (naive by default)
+    for (name, batch), qpos in finals.items():
+        if name != ref and (ref, batch) in finals:
+            diff = float(jnp.max(jnp.abs(finals[(ref, batch)] - qpos)))
+            rows.append(dict(maze=maze, variant=f'parity {ref} vs {name}', batch=batch, max_abs_qpos_diff=diff))
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--mazes', nargs='*', default=['medium', 'giant'], help='point mazes (none: skip)')
@@ -69,32 +94,16 @@ def main():
                    choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4'])
     p.add_argument('--ant-mazes', nargs='*', default=[],
                    help="antmaze mazes to time as well: variant 'ant' (32-pair contact budget) and, at "
-                        "--naive-batches, 'ant-full' (one slot per candidate pair)")
+                        "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
+                        "apart from rounding alone, the ant being chaotic)")
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
     for maze in args.ant_mazes:
-        finals = {}
-        for name, env, batches in (('ant', AntMaze(maze, terminate_at_goal=False), args.batches),
-                                   ('ant-full', AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None),
-                                    args.naive_batches)):
-            for batch in batches:
-                fn = make_rollout(env, batch, args.steps)
-                compiled, c_s = compile_seconds(fn, jax.random.PRNGKey(0))
-                finals[(name, batch)], _ = timed(compiled, jax.random.PRNGKey(0))
-                best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
-                rows.append(dict(maze=f'ant-{maze}', variant=name, batch=batch, compile_s=round(c_s, 2),
-                                 env_steps_per_s=round(batch * args.steps / best, 1),
-                                 physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1)))
-                print(rows[-1], flush=True)
-                write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
-                             out_dir=args.out)
-        for batch in args.naive_batches:
-            if ('ant', batch) in finals and ('ant-full', batch) in finals:
-                diff = float(jnp.max(jnp.abs(finals[('ant', batch)] - finals[('ant-full', batch)])))
-                rows.append(dict(maze=f'ant-{maze}', variant='parity ant-full vs ant (free rollout: chaotic)',
-                                 batch=batch, max_abs_qpos_diff=diff))
+        variants = {'ant': AntMaze(maze, terminate_at_goal=False),
+                    'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None)}
+        time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
     for maze in args.mazes:
         exact = dict(terminate_at_goal=False, solver_iterations=None)
         variants = {
@@ -105,30 +114,8 @@ def main():
             'scan+pairs+ls+it4': PointMaze(maze, terminate_at_goal=False, max_geom_pairs=4, ls_iterations=8,
                                            solver_iterations=4),
         }
-        fast = ('scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4')
-        finals = {}
-        for name in args.variants:
-            env = variants[name]
-            batches = args.batches if name in fast else args.naive_batches
-            for batch in batches:
-                fn = make_rollout(env, batch, args.steps)
-                key = jax.random.PRNGKey(0)
-                compiled, c_s = compile_seconds(fn, key)
-                qpos, _ = timed(compiled, key)  # warm-up
-                finals[(name, batch)] = qpos
-                best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
-                row = dict(maze=maze, variant=name, batch=batch, compile_s=round(c_s, 2),
-                           env_steps_per_s=round(batch * args.steps / best, 1),
-                           physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1))
-                rows.append(row)
-                print(row, flush=True)
-                write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
-                             out_dir=args.out)  # keep what is done if killed
-        ref = args.variants[0]  # parity reference: the first variant listed (naive by default)
-        for (name, batch), qpos in finals.items():
-            if name != ref and (ref, batch) in finals:
-                diff = float(jnp.max(jnp.abs(finals[(ref, batch)] - qpos)))
-                rows.append(dict(maze=maze, variant=f'parity {ref} vs {name}', batch=batch, max_abs_qpos_diff=diff))
+        time_variants(maze, {n: variants[n] for n in args.variants}, ('scan+pairs', 'scan+pairs+ls',
+                                                                        'scan+pairs+ls+it4'), args, rows)
     path = write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')), out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])

@@ -34,6 +34,41 @@ def run_config(doc: dict, args) -> pipeline.RunConfig:
                               final_eval_episodes=args.final_eval_episodes)
 
 
+def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> None:
+    """The flags paper_runs and ablations share: seeds, schedule, precision, overrides, output."""
+    p.add_argument('--seeds', type=int, default=4, help='seeds side by side in one graph')
+    p.add_argument('--seed', type=int, default=0, help='base PRNG seed')
+    p.add_argument('--steps', type=int, default=1_000_000)
+    p.add_argument('--eval-interval', type=int, default=100_000)
+    p.add_argument('--eval-episodes', type=int, default=50, help='episodes per task at every point (OGBench: 50)')
+    p.add_argument('--final-eval-episodes', type=int, default=final_eval_episodes,
+                   help='episodes per task for the final policy (0 = none; default %(default)s)')
+    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
+                   help='agent config override for every run (repeatable; for small CPU checks)')
+    p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
+                   help='pre-training override for hiql-contrastive (repeatable)')
+    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+
+
+def key_values(items: list[str]) -> dict:
+    """['KEY=VALUE', ...] -> {KEY: VALUE parsed as YAML}."""
+    import yaml
+
+    return {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in items)}
+
+
+def load_task(dataset: str, max_episode_steps: int | None):
+    """(task config, recipe, eval env, dataset, dataset source) of a task."""
+    doc = task_config.load_task_config(dataset)
+    recipe = tasks.dataset_recipe(doc['dataset'])
+    env = tasks.make_env(recipe.env_name, **({} if max_episode_steps is None
+                                              else dict(max_episode_steps=max_episode_steps)))
+    ds, _, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
+    return doc, recipe, env, ds, source
+
+
 def summarise(result: pipeline.RunResult, rc: pipeline.RunConfig) -> dict:
     """Per-seed success curves and reported numbers (as fractions) from a vmapped RunResult."""
     succ = np.asarray(result.eval_success, np.float64)  # (S, P, T, E)
@@ -57,34 +92,15 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--datasets', nargs='+', default=['pointmaze-medium-navigate', 'pointmaze-large-stitch'])
     p.add_argument('--agents', nargs='+', default=['gcbc', 'hiql', 'hiql-contrastive'])
-    p.add_argument('--seeds', type=int, default=4, help='seeds side by side in one graph')
-    p.add_argument('--seed', type=int, default=0, help='base PRNG seed')
-    p.add_argument('--steps', type=int, default=1_000_000)
-    p.add_argument('--eval-interval', type=int, default=100_000)
-    p.add_argument('--eval-episodes', type=int, default=50, help='episodes per task at every point (OGBench: 50)')
-    p.add_argument('--final-eval-episodes', type=int, default=1000, help='episodes per task for the final policy')
-    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
-                   help='agent config override for every run (repeatable; for small CPU checks)')
-    p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
-                   help='pre-training override for hiql-contrastive (repeatable)')
-    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
-    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
-    import yaml
-
-    agent_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.agent)}
-    pre_over = {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in args.pretrain)}
+    agent_over, pre_over = key_values(args.agent), key_values(args.pretrain)
 
     rows = []
     for dataset in args.datasets:
-        doc = task_config.load_task_config(dataset)
-        recipe = tasks.dataset_recipe(doc['dataset'])
-        env_kw = {} if args.max_episode_steps is None else dict(max_episode_steps=args.max_episode_steps)
-        env = tasks.make_env(recipe.env_name, **env_kw)
-        ds, ds_path, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
+        doc, recipe, env, ds, source = load_task(dataset, args.max_episode_steps)
         rc = run_config(doc, args)
         for agent in args.agents:
             over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}

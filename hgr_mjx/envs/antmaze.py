@@ -85,19 +85,10 @@ class AntMaze(MazeEnv):
     def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
         """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
         k_cells, k_goal, k_reset, k_next = jax.random.split(key, 4)
-        init_xy, goal_xy = self.cell_targets(k_cells, init_ij, goal_ij)
+        init_xy, goal_xy = self.cell_targets(*jax.random.split(k_cells), init_ij, goal_ij)
         goal_obs = self.goal_observation(k_goal, goal_xy)
         data = self.set_xy(self.reset_model(k_reset), init_xy)
         return self.episode_state(k_next, data, goal_obs, goal_xy)
-
-    def state_at(self, key: jax.Array, qpos: jax.Array, qvel: jax.Array, goal_xy: jax.Array,
-                 goal_obs: jax.Array | None = None) -> EnvState:
-        """A fresh episode at a given physics state (goal observation: the goal xy on qpos0 if not given)."""
-        goal_xy = jnp.asarray(goal_xy, jnp.float32)
-        if goal_obs is None:
-            goal_obs = self.observe(self.set_xy(self.make_data(jnp.asarray(self.mj_model.qpos0, jnp.float32),
-                                                               jnp.zeros(self.mj_model.nv)), goal_xy))
-        return self.episode_state(key, self.make_data(qpos, qvel), goal_obs, goal_xy)
 
 
 @functools.lru_cache(maxsize=None)

@@ -122,9 +122,8 @@ class MazeEnv:
         noise = jax.random.uniform(key, (2,), minval=-mazes.CELL_NOISE, maxval=mazes.CELL_NOISE)
         return mazes.ij_to_xy(jnp.asarray(ij)) + noise * mazes.MAZE_UNIT / 4
 
-    def cell_targets(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array):
+    def cell_targets(self, k_init: jax.Array, k_goal: jax.Array, init_ij: jax.Array, goal_ij: jax.Array):
         """(init xy, goal xy) of an episode, with OGBench's noise (on the goal if add_noise_to_goal)."""
-        k_init, k_goal = jax.random.split(key)
         init_xy = self.noisy_cell_xy(k_init, init_ij)
         goal_xy = mazes.ij_to_xy(jnp.asarray(goal_ij)).astype(jnp.float32)
         if self.add_noise_to_goal:

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-from hgr_mjx.envs import mazes, mjcf
+from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.maze_env import MazeEnv
 
@@ -67,10 +67,7 @@ class PointMaze(MazeEnv):
     def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
         """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
         k_init, k_goal, k_vel, k_next = jax.random.split(key, 4)
-        init_xy = self.noisy_cell_xy(k_init, init_ij)
-        goal_xy = mazes.ij_to_xy(jnp.asarray(goal_ij))
-        if self.add_noise_to_goal:
-            goal_xy = self.noisy_cell_xy(k_goal, goal_ij)
+        init_xy, goal_xy = self.cell_targets(k_init, k_goal, init_ij, goal_ij)
         # reset_model draws qvel = 0.1 N(0, 1); set_xy keeps it. (It is zeroed by every step.)
         qvel = 0.1 * jax.random.normal(k_vel, (2,))
         return self.state_at(k_next, init_xy, qvel, goal_xy)

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import add_run_arguments, key_values, load_task, run_config
+from benchmarks.paper_runs import add_run_arguments, load_task, run_config, run_overrides
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline
 from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision
@@ -72,7 +72,7 @@ def main():
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
-    agent_over, pre_over = key_values(args.agent), key_values(args.pretrain)
+    agent_over, pre_over = run_overrides(args)
     doc, _, env, ds, source = load_task(args.dataset, args.max_episode_steps)
     rc = run_config(doc, args)
     keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
@@ -121,7 +121,8 @@ def main():
             records.append(rec)
         write_result(f'ablations_{args.dataset}', records,
                      extra=dict(dataset=args.dataset, dataset_source=source, seeds=args.seeds, base_seed=args.seed,
-                                run_config=dataclasses.asdict(rc), matmul_precision=args.matmul_precision),
+                                run_config=dataclasses.asdict(rc), matmul_precision=args.matmul_precision,
+                                compute_dtype=args.compute_dtype),
                      out_dir=args.out)
         print(f'group {names}: compile {c_s:.1f} s, wall {wall:.1f} s', flush=True)
     base = next((r for r in records if r['variant'] == 'base'), None)

@@ -23,6 +23,7 @@ import numpy as np
 from benchmarks.common import compile_seconds, print_table, timed, write_result
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, tasks
+from hgr_mjx.agents import nets
 from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
 from hgr_mjx.train import load_dataset
 
@@ -44,6 +45,8 @@ def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> N
     p.add_argument('--final-eval-episodes', type=int, default=final_eval_episodes,
                    help='episodes per task for the final policy (0 = none; default %(default)s)')
     p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
+                   help="activations' dtype of every network, pre-training included (default %(default)s)")
     p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
                    help='agent config override for every run (repeatable; for small CPU checks)')
     p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
@@ -57,6 +60,12 @@ def key_values(items: list[str]) -> dict:
     import yaml
 
     return {k: yaml.safe_load(v) for k, v in (a.split('=', 1) for a in items)}
+
+
+def run_overrides(args) -> tuple[dict, dict]:
+    """(agent, pre-training) overrides from --agent, --pretrain and --compute-dtype."""
+    dtype = dict(compute_dtype=args.compute_dtype)
+    return {**dtype, **key_values(args.agent)}, {**dtype, **key_values(args.pretrain)}
 
 
 def load_task(dataset: str, max_episode_steps: int | None):
@@ -96,7 +105,7 @@ def main():
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
-    agent_over, pre_over = key_values(args.agent), key_values(args.pretrain)
+    agent_over, pre_over = run_overrides(args)
 
     rows = []
     for dataset in args.datasets:

@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
 from hgr_mjx import pipeline
-from hgr_mjx.agents import contrastive, registry
+from hgr_mjx.agents import contrastive, nets, registry
 from hgr_mjx.data.dataset import compact
 from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
 
@@ -60,23 +60,27 @@ def main():
     p.add_argument('--episodes', type=int, default=1000)
     p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
     p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
+    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
+                   help="activations' dtype of every network")
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
 
     ds = random_walk_dataset(args.episodes, 1001, args.obs_dim, args.act_dim)
-    small = dict(actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32), batch_size=64)
-    small_pre = dict(hidden_dims=(32, 32), batch_size=64)
+    dtype = dict(compute_dtype=args.compute_dtype)
+    small = dict(actor_hidden_dims=(32, 32), value_hidden_dims=(32, 32), batch_size=64, **dtype)
+    small_pre = dict(hidden_dims=(32, 32), batch_size=64, **dtype)
     rows = []
     for name in args.agents:
         if name == 'contrastive':
-            module, cfg = contrastive, contrastive.Config(**(small_pre if args.small else {}))
+            module, cfg = contrastive, contrastive.Config(**(small_pre if args.small else dtype))
             init = lambda k: contrastive.init(k, args.obs_dim, cfg)  # noqa: E731
         else:
-            over = small if args.small else {}
+            over = small if args.small else dtype
             if name == 'gcbc':
                 over = {k: v for k, v in over.items() if k != 'value_hidden_dims'}
-            spec = registry.make_agent(name, over, small_pre if (args.small and name == 'hiql-contrastive') else None)
+            pre = (small_pre if args.small else dtype) if name == 'hiql-contrastive' else None
+            spec = registry.make_agent(name, over, pre)
             module, cfg = spec.module, spec.config
             init = lambda k: module.init(k, args.obs_dim, args.act_dim, cfg)  # noqa: E731
             # what the runs train on (hiql-contrastive: the frozen encoders' precomputed codes)
@@ -93,7 +97,7 @@ def main():
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
-            row = dict(agent=name, matmul_precision=args.matmul_precision, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
+            row = dict(agent=name, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), peak_mem_gb=peak_memory_gb(),
@@ -103,7 +107,7 @@ def main():
             write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
                          out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'matmul_precision', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+    print_table(rows, ['agent', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'peak_mem_gb'])
 
 

@@ -196,13 +196,14 @@ def toy(generated):
     return from_npz(path, obs_dim=2, action_dim=2)
 
 
-@pytest.mark.parametrize('name, metric, margin', [
-    ('gcbc', 'actor/mse', 0.25),  # action error falls by >= 25 % (the data's own noise is sigma 0.5)
-    ('hiql', 'value/loss', 0.3),  # value loss falls by >= 30 %
+@pytest.mark.parametrize('name, metric, margin, dtype', [
+    ('gcbc', 'actor/mse', 0.25, 'float32'),  # action error falls by >= 25 % (the data's noise is sigma 0.5)
+    ('hiql', 'value/loss', 0.3, 'float32'),  # value loss falls by >= 30 %
+    ('hiql', 'value/loss', 0.3, 'bfloat16'),  # and the same with bf16 activations
 ])
-def test_tiny_agents_fit_toy_dataset(toy, name, metric, margin):
+def test_tiny_agents_fit_toy_dataset(toy, name, metric, margin, dtype):
     overrides = dict(TINY, batch_size=128) if name != 'gcbc' else dict(actor_hidden_dims=(32, 32), batch_size=128)
-    spec = registry.make_agent(name, overrides)
+    spec = registry.make_agent(name, dict(overrides, compute_dtype=dtype))
     st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
     st, first = registry.train_steps_jit(spec.module, spec.config, st, toy, 50)
     for _ in range(9):
@@ -265,3 +266,36 @@ def test_precomputed_codes_give_the_same_losses(toy, concat_raw):
         np.testing.assert_allclose(m_codes[k], m_obs[k], rtol=1e-4, atol=1e-5, err_msg=k)
     same = hiql.training_inputs(st.params, toy, registry.make_agent('hiql', TINY).config)
     assert same[1] is toy  # HIQL (a trained phi) keeps the observations
+
+
+@pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'])
+def test_bfloat16_compute_keeps_float32_params_and_close_losses(name):
+    """compute_dtype='bfloat16': the same losses within bf16 rounding, float32 parameters and
+    optimiser state after an update; an unknown dtype is refused by name."""
+    batch = _hand_batch(b=64)
+    if name == 'contrastive':
+        batch = {'anchors': batch['observations'], 'positives': batch['next_observations'],
+                 'negatives': batch['value_goals'], 'neg_same_traj': jnp.ones(64, bool)}
+        make = lambda dtype: contrastive.Config(**TINY_PRE, compute_dtype=dtype)
+        init = lambda cfg: contrastive.init(jax.random.PRNGKey(0), 3, cfg)
+        loss = lambda st, cfg: contrastive.loss(st.params, batch, st.hparams, None, cfg)
+        module = contrastive
+    else:
+        overrides = {k: v for k, v in TINY.items() if name != 'gcbc' or k != 'value_hidden_dims'}
+        make = lambda dtype: registry.make_agent(name, dict(overrides, compute_dtype=dtype),
+                                                 dict(TINY_PRE, compute_dtype=dtype) if name == 'hiql-contrastive'
+                                                 else None).config
+        module = registry.MODULES[name]
+        init = lambda cfg: module.init(jax.random.PRNGKey(0), 3, 2, cfg)
+        loss = lambda st, cfg: module.loss(st.params, batch, st.hparams, None, cfg, 2)
+    f32, bf16 = make('float32'), make('bfloat16')
+    st = init(f32)
+    (l32, m32), (l16, m16) = loss(st, f32), loss(st, bf16)
+    assert l16.dtype == jnp.float32
+    np.testing.assert_allclose(l16, l32, rtol=3e-2, atol=3e-2)
+    new, metrics = module.update(st, batch, bf16)
+    assert all(x.dtype == jnp.float32 for x in jax.tree_util.tree_leaves((new.params, new.opt_state))
+               if jnp.issubdtype(x.dtype, jnp.floating))
+    assert bool(jnp.isfinite(metrics['grad_norm']))
+    with pytest.raises(ValueError, match="compute_dtype must be one of"):
+        make('float16')

@@ -45,14 +45,16 @@ class Config:
     temperature: float = 1.0  # T
     negatives: str = 'same_traj'  # or 'in_batch'
     no_negative: str = 'resample'  # or 'other' (v- from the whole dataset)
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
 
     def __post_init__(self):
+        nets.compute_dtype(self.compute_dtype)
         if self.negatives not in NEGATIVES:
             raise ValueError(f'negatives must be one of {NEGATIVES}, got {self.negatives!r}')
 
 
 def _encoders(cfg: Config):
-    enc = nets.Encoder(cfg.hidden_dims, cfg.rep_dim, normalize=cfg.normalize)
+    enc = nets.Encoder(cfg.hidden_dims, cfg.rep_dim, normalize=cfg.normalize, dtype=nets.compute_dtype(cfg.compute_dtype))
     return enc, enc  # same architecture, separate parameters
 
 

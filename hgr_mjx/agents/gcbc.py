@@ -28,10 +28,14 @@ class Config:
     actor_p_trajgoal: float = 1.0
     actor_p_randomgoal: float = 0.0
     actor_geom_sample: bool = False  # False = uniform over the trajectory's future
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
+
+    def __post_init__(self):
+        nets.compute_dtype(self.compute_dtype)
 
 
 def actor_net(cfg: Config, act_dim: int) -> nets.GaussianActor:
-    return nets.GaussianActor(cfg.actor_hidden_dims, act_dim)
+    return nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=nets.compute_dtype(cfg.compute_dtype))
 
 
 def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:

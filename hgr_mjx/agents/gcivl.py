@@ -39,10 +39,16 @@ class Config:
     actor_p_randomgoal: float = 0.0
     actor_geom_sample: bool = False
     gc_negative: bool = True  # reward 0 at the goal, -1 elsewhere
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
+
+    def __post_init__(self):
+        nets.compute_dtype(self.compute_dtype)
 
 
 def _nets(cfg: Config, act_dim: int):
-    return nets.ValueEnsemble(cfg.value_hidden_dims), nets.GaussianActor(cfg.actor_hidden_dims, act_dim)
+    dtype = nets.compute_dtype(cfg.compute_dtype)
+    return (nets.ValueEnsemble(cfg.value_hidden_dims, dtype=dtype),
+            nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=dtype))
 
 
 def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:

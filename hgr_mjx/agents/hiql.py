@@ -67,8 +67,10 @@ class Config:
     finetune_encoders: bool = False  # False: phi', psi' frozen (the paper's setting)
     concat_raw_state: bool = False  # True: state code is [phi'(s), s]
     inputs: str = 'observations'  # 'codes': dataset rows are [state_code(s), psi'(s)] (training_inputs)
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
 
     def __post_init__(self):
+        nets.compute_dtype(self.compute_dtype)
         if self.rep_mode not in REP_MODES:
             raise ValueError(f'rep_mode must be one of {REP_MODES}, got {self.rep_mode!r}')
         if self.inputs not in ('observations', 'codes'):
@@ -78,14 +80,15 @@ class Config:
 
 
 def _modules(cfg: Config, act_dim: int) -> dict:
-    m = dict(value=nets.ValueEnsemble(cfg.value_hidden_dims),
-             low_actor=nets.GaussianActor(cfg.actor_hidden_dims, act_dim),
-             high_actor=nets.GaussianActor(cfg.actor_hidden_dims, cfg.rep_dim))
+    dtype = nets.compute_dtype(cfg.compute_dtype)
+    m = dict(value=nets.ValueEnsemble(cfg.value_hidden_dims, dtype=dtype),
+             low_actor=nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=dtype),
+             high_actor=nets.GaussianActor(cfg.actor_hidden_dims, cfg.rep_dim, dtype=dtype))
     if cfg.rep_mode == 'joint':
-        m['goal_rep'] = nets.Encoder(cfg.value_hidden_dims, cfg.rep_dim, normalize=True)
+        m['goal_rep'] = nets.Encoder(cfg.value_hidden_dims, cfg.rep_dim, normalize=True, dtype=dtype)
     else:
-        m['phi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize)
-        m['psi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize)
+        m['phi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize, dtype=dtype)
+        m['psi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize, dtype=dtype)
     return m
 
 
@@ -189,15 +192,19 @@ def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
     online = _Codes(params, cfg, m)  # gradient reaches the representation only through this pass
     nograd = _Codes(sg(params), cfg, m)
 
-    # Value: online heads at (s, g) with gradient; target heads at (s', g) and (s, g).
-    v = m['value'].apply(params['value'], online.pair(s, gv))
-    tv = m['value'].apply(sg(params['target_value']), nograd.pair(jnp.concatenate([s2, s]), jnp.concatenate([gv, gv])))
+    # Value: online heads at (s, g) with gradient; target heads at (s', g) and (s, g), the latter
+    # reusing the online code of (s, g) (the same values, one representation pass fewer).
+    sv_code = online.pair(s, gv)
+    v = m['value'].apply(params['value'], sv_code)
+    tv = m['value'].apply(sg(params['target_value']), jnp.concatenate([nograd.pair(s2, gv), sg(sv_code)]))
     v_loss, _ = ivl_value_loss(v, tv[:, :b], tv[:, b:], batch['rewards'], batch['masks'], hparams['discount'],
                                hparams['expectile'])
 
-    # Both actors' advantages from the online V without gradient, in one forward pass:
-    # (s, w), (s', w), (s, g_h), (s_tgt, g_h).
-    adv_in = nograd.pair(jnp.concatenate([s, s2, s, st]), jnp.concatenate([w, w, gh, gh]))
+    # One no-gradient representation pass for both actors' advantages, (s, w), (s', w), (s, g_h),
+    # (s_tgt, g_h), and for the high actor's target code of (s, s_tgt); then one online-V pass.
+    adv_states = jnp.concatenate([s, s2, s, st])
+    goal_codes = nograd.goal_code(jnp.concatenate([adv_states, s]), jnp.concatenate([w, w, gh, gh, st]))
+    adv_in = jnp.concatenate([nograd.state_code(adv_states), goal_codes[:4 * b]], -1)
     av = m['value'].apply(sg(params['value']), adv_in).mean(0)
     low_adv, high_adv = av[b:2 * b] - av[:b], av[3 * b:] - av[2 * b:3 * b]
 
@@ -207,7 +214,7 @@ def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
     low_w = awr_weights(low_adv, hparams['low_alpha'])
     low_loss = -(low_w * low_logp).mean()
 
-    target = nograd.goal_code(s, st)
+    target = goal_codes[4 * b:]
     high_mean = m['high_actor'].apply(params['high_actor'], nograd.high_input(s, gh))
     high_logp = nets.gaussian_log_prob(high_mean, target)
     high_w = awr_weights(high_adv, hparams['high_alpha'])

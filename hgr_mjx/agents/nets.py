@@ -8,15 +8,29 @@
     constant std 1 (times the temperature), no tanh.
   * length_normalize: x -> sqrt(d) x / ||x||.
 Every module is used as a plain function of (params, inputs) through `.apply`.
+
+`dtype` (the agents' `compute_dtype`) sets the activations' and matmuls' dtype: 'float32' is
+OGBench's; 'bfloat16' keeps float32 parameters, LayerNorm statistics and outputs, and halves the
+memory traffic that bounds a step on the GPU (a deviation, opt-in, see the README).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+
+COMPUTE_DTYPES = {'float32': jnp.float32, 'bfloat16': jnp.bfloat16}
+
+
+def compute_dtype(name: str) -> Any:
+    """The jnp dtype for a config's `compute_dtype` name; unknown names raise ValueError."""
+    if name not in COMPUTE_DTYPES:
+        raise ValueError(f'compute_dtype must be one of {tuple(COMPUTE_DTYPES)}, got {name!r}')
+    return COMPUTE_DTYPES[name]
 
 
 def default_init(scale: float = 1.0):
@@ -32,15 +46,16 @@ class MLP(nn.Module):
     hidden_dims: Sequence[int]
     activate_final: bool = False
     layer_norm: bool = False
+    dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for i, size in enumerate(self.hidden_dims):
-            x = nn.Dense(size, kernel_init=default_init())(x)
+            x = nn.Dense(size, kernel_init=default_init(), dtype=self.dtype)(x)
             if i + 1 < len(self.hidden_dims) or self.activate_final:
                 x = nn.gelu(x)
                 if self.layer_norm:
-                    x = nn.LayerNorm(epsilon=1e-6)(x)
+                    x = nn.LayerNorm(epsilon=1e-6, dtype=self.dtype)(x)
         return x
 
 
@@ -50,10 +65,12 @@ class Encoder(nn.Module):
     hidden_dims: Sequence[int]
     out_dim: int
     normalize: bool = True
+    dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        z = MLP((*self.hidden_dims, self.out_dim), activate_final=False, layer_norm=True)(x)
+        z = MLP((*self.hidden_dims, self.out_dim), activate_final=False, layer_norm=True, dtype=self.dtype)(x)
+        z = z.astype(jnp.float32)
         return length_normalize(z) if self.normalize else z
 
 
@@ -63,6 +80,7 @@ class ValueEnsemble(nn.Module):
     hidden_dims: Sequence[int]
     num_heads: int = 2
     layer_norm: bool = True
+    dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
@@ -73,8 +91,8 @@ class ValueEnsemble(nn.Module):
             in_axes=None,
             out_axes=0,
             axis_size=self.num_heads,
-        )((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm)
-        return heads(x)[..., 0]
+        )((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm, dtype=self.dtype)
+        return heads(x)[..., 0].astype(jnp.float32)
 
 
 class GaussianActor(nn.Module):
@@ -84,11 +102,13 @@ class GaussianActor(nn.Module):
     action_dim: int
     layer_norm: bool = False
     final_init_scale: float = 1e-2
+    dtype: Any = jnp.float32
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        h = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm)(x)
-        return nn.Dense(self.action_dim, kernel_init=default_init(self.final_init_scale))(h)
+        h = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm, dtype=self.dtype)(x)
+        mean = nn.Dense(self.action_dim, kernel_init=default_init(self.final_init_scale), dtype=self.dtype)(h)
+        return mean.astype(jnp.float32)
 
 
 def gaussian_log_prob(mean: jax.Array, x: jax.Array, std: float | jax.Array = 1.0) -> jax.Array:

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from hgr_mjx.envs.core import Env
+from hgr_mjx.sharding import constrain_episodes
 
 
 @struct.dataclass
@@ -61,6 +62,7 @@ def evaluate(env: Env, act_fn: Callable, params, key: jax.Array, episodes_per_ta
     task_ids = jnp.repeat(jnp.arange(1, num_tasks + 1), episodes_per_task)
     k_reset, k_act = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(k_reset, n), task_ids)
+    state = constrain_episodes(state)  # split over the mesh's episode axis when there is one
     final, obs = rollout(env, state, act_fn, params, k_act, env.max_episode_steps, record_trajectories, temperature)
     shape = (num_tasks, episodes_per_task)
     traj = None

@@ -60,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
                         'data directory, else the hgr_mjx cache, else generate it into the cache')
     p.add_argument('--out', default=None, help='run directory (default runs/<task>/<agent>-s<seed>)')
     p.add_argument('--resume', action='store_true', help='continue from the latest checkpoint in --out')
+    p.add_argument('--devices', type=int, default=None,
+                   help='devices to spread the seeds and evaluation episodes over (default: all); a mesh of '
+                        'gcd(seeds, devices) seed groups x the rest splitting episodes (hgr_mjx/sharding.py)')
+    p.add_argument('--distributed', action='store_true',
+                   help='call jax.distributed.initialize() first, for one run over several hosts')
     return p
 
 
@@ -138,17 +143,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     import jax
-    import jax.numpy as jnp
-    from tqdm import tqdm
 
-    from hgr_mjx import checkpoint, pipeline, tasks
-    from hgr_mjx.agents import contrastive
+    from hgr_mjx import checkpoint, sharding, tasks
     from hgr_mjx.data.dataset import DatasetError
     from hgr_mjx.files import write_json
-    from hgr_mjx.logging import MetricsWriter, plot_success, plot_trajectories
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
+    sharding.initialize_distributed(args.distributed)
     enable_compilation_cache()
+    try:
+        mesh = sharding.make_mesh(args.seeds, args.devices)
+    except ValueError as e:
+        print(f'error: {e}', file=sys.stderr)
+        return 2
     name = task_config.task_name(args.task)
     recipe = tasks.dataset_recipe(doc['dataset'])
     env = tasks.make_env(recipe.env_name, **env_kw)
@@ -167,27 +174,41 @@ def main(argv: list[str] | None = None) -> int:
 
     resolved = dict(task=name, agent=args.agent, preset=args.preset, seeds=args.seeds, seed=args.seed,
                     dataset=dict(name=recipe.name, path=os.path.abspath(ds_path), source=ds_source),
-                    agent_config=dataclasses.asdict(spec.config),
+                    devices=int(mesh.devices.size), mesh=dict(mesh.shape), agent_config=dataclasses.asdict(spec.config),
                     pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
                     run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                     versions=versions(), matmul_precision=str(jax.config.jax_default_matmul_precision),
                     command=' '.join(['python -m hgr_mjx.train'] + (argv if argv is not None else sys.argv[1:])))
     write_json(os.path.join(out, 'config.json'), resolved)
+    with jax.set_mesh(mesh):
+        return _train(args, spec, rc, env, recipe, name, sharding.replicate(ds, mesh), out, mgr, mesh)
 
-    keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
-    k_evals = jax.vmap(pipeline.eval_key)(keys)
+
+def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
+    """The run proper, traced inside the device mesh: seeds split over its seed axis."""
+    import jax
+    import jax.numpy as jnp
+    from tqdm import tqdm
+
+    from hgr_mjx import checkpoint, pipeline, sharding
+    from hgr_mjx.agents import contrastive
+    from hgr_mjx.files import write_json
+    from hgr_mjx.logging import MetricsWriter, plot_success, plot_trajectories
+
+    keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(args.seed), args.seeds), mesh)
+    k_evals = sharding.vmap_lanes(pipeline.eval_key)(keys)
     obs_dim, act_dim = env.observation_size, env.action_size
     # One compiled evaluation serves every point; it records trajectories (kept for the last plot).
-    eval_fn = jax.jit(jax.vmap(lambda p, k, i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes,
+    eval_fn = jax.jit(sharding.vmap_lanes(lambda p, k, i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes,
                                                                         record=True), in_axes=(0, 0, None)))
     last_eval = {}
 
     # ---- pre-training (hiql-contrastive) and initialisation ----------------------------------
     pstate = None
     if spec.pretrain is not None:
-        pstate = jax.vmap(lambda k: pipeline.pretrain_init(k, spec, obs_dim))(keys)
+        pstate = jax.jit(sharding.vmap_lanes(lambda k: pipeline.pretrain_init(k, spec, obs_dim)))(keys)
         per = min(rc.chunk_steps, spec.pretrain.steps)
-        pre_chunk = jax.jit(jax.vmap(lambda s, d: registry.train_steps(contrastive, spec.pretrain, s, d, per),
+        pre_chunk = jax.jit(sharding.vmap_lanes(lambda s, d: registry.train_steps(contrastive, spec.pretrain, s, d, per),
                                      in_axes=(0, None)), donate_argnums=0)
         with tqdm(total=spec.pretrain.steps, desc='pretrain', unit='step') as bar:
             for _ in range(spec.pretrain.steps // per):
@@ -195,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
                 bar.update(per)
                 bar.set_postfix(loss=f'{float(pm["rep/loss"].mean()):.3f}', acc=f'{float(pm["rep/accuracy"].mean()):.2f}')
         print('pretrain: ' + ', '.join(f'{k} {float(v.mean()):.3f}' for k, v in pm.items()))
-    state = jax.vmap(lambda k, p: pipeline.agent_init(k, spec, obs_dim, act_dim, p))(keys, pstate)
+    state = jax.jit(sharding.vmap_lanes(lambda k, p: pipeline.agent_init(k, spec, obs_dim, act_dim, p)))(keys, pstate)
 
     start, evals = 0, []
     if args.resume:
@@ -210,8 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     # The (config, dataset) the updates read; with frozen encoders, each seed's precomputed codes.
     train_cfg = pipeline.training_config(spec)
     per_seed = train_cfg is not spec.config
-    train_ds = jax.jit(jax.vmap(lambda p: pipeline.training_inputs(spec, p, ds)[1]))(state.params) if per_seed else ds
-    train_chunk = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, train_cfg, s, d, rc.chunk_steps),
+    train_ds = (jax.jit(sharding.vmap_lanes(lambda p: pipeline.training_inputs(spec, p, ds)[1]))(state.params)
+                if per_seed else ds)
+    train_chunk = jax.jit(sharding.vmap_lanes(lambda s, d: registry.train_steps(spec.module, train_cfg, s, d, rc.chunk_steps),
                                    in_axes=(0, 0 if per_seed else None)), donate_argnums=0)
 
     def record_eval(step: int, params):
@@ -272,7 +294,8 @@ def main(argv: list[str] | None = None) -> int:
     write_json(os.path.join(out, 'eval.json'), summary)
     title = f'{name}, {args.agent}, {args.seeds} seed(s), preset {args.preset}'
     plot_success(os.path.join(out, 'success.png'), steps_done, overall, title)
-    goals = np.asarray(jax.vmap(lambda k: _eval_goals(env, k, len(rc.eval_steps) - 1, rc.eval_episodes))(k_evals))
+    goals = np.asarray(jax.jit(sharding.vmap_lanes(lambda k: _eval_goals(env, k, len(rc.eval_steps) - 1,
+                                                                         rc.eval_episodes)))(k_evals))
     plot_trajectories(os.path.join(out, 'trajectories.png'), recipe.maze_type, np.asarray(final.trajectories[0]),
                       goals[0], np.asarray(final.success[0]), np.asarray(final.length[0]), title + ', seed 0')
     last = np.array(evals[-1]['task_success'])  # (seeds, T)

@@ -18,8 +18,9 @@ import numpy as np
 
 from benchmarks.common import RESULTS_DIR
 
-REPO_ROOT = os.path.dirname(os.path.dirname(RESULTS_DIR))
 from hgr_mjx.files import atomic_output
+
+REPO_ROOT = os.path.dirname(os.path.dirname(RESULTS_DIR))
 
 # Table 1 of the paper (success %, OGBench's protocol); GCBC and HIQL are OGBench's own numbers.
 PUBLISHED = {
@@ -49,18 +50,20 @@ def paper_table(runs: list[dict]) -> str:
     by = {(r['dataset'], r['agent']): r for r in runs}
     datasets = sorted({r['dataset'] for r in runs})
     lines = ['| dataset | agent | steps | seeds | success (OGBench protocol) | final, 1000 ep./task | '
-             'published | device | file |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+             'published | compute dtype | device | file |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for d in datasets:
         for a in AGENTS:
             r = by.get((d, a))
             pub = PUBLISHED.get(d, {}).get('method' if a == 'hiql-contrastive' else a, '-')
             if r is None:
-                lines.append(f'| {d} | {a} | not run | | | | {pub} | | |')
+                lines.append(f'| {d} | {a} | not run | | | | {pub} | | | |')
                 continue
             final = pct(r['final_mean'], r['final_std']) if 'final_mean' in r else '-'
             lines.append(f'| {d} | {a} | {r["run_config"]["steps"]:,} | {r["seeds"]} | '
                          f'{pct(r["reported_mean"], r["reported_std"])} | {final} | {pub} | '
-                         f'{r["versions"]["device"]} | `{r["_file"]}` |')
+                         f'{r["agent_config"].get("compute_dtype", "float32")} | {r["versions"]["device"]} | '
+                         f'`{r["_file"]}` |')
     return '\n'.join(lines)
 
 
@@ -79,30 +82,43 @@ def ablation_table(records: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-def plot(runs: list[dict], plots_dir: str) -> list[str]:
+def _curves_plot(path: str, title: str, runs: list[tuple[str, dict]]) -> str:
+    """Mean ± std over seeds of each (label, run)'s overall success curve, written atomically."""
     import matplotlib
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for label, r in runs:
+        steps = np.asarray(r['eval_steps'])
+        curves = 100 * np.asarray(r['overall_success'])  # (S, P)
+        mean, std = curves.mean(0), curves.std(0)
+        ax.plot(steps, mean, label=f'{label} ({r["seeds"]} seeds)')
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+    ax.set(xlabel='training step', ylabel='success (%)', title=title, ylim=(0, 100))
+    ax.grid(alpha=0.3)
+    ax.legend(loc='upper left', fontsize=8)
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=120, format='png')
+    plt.close(fig)
+    return path
+
+
+def plot(runs: list[dict], checks: list[dict], plots_dir: str) -> list[str]:
+    """One plot per dataset (the three agents), and one per compute-dtype check beside the paper
+    run of the same dataset and agent."""
     paths = []
     for d in sorted({r['dataset'] for r in runs}):
-        fig, ax = plt.subplots(figsize=(5.5, 3.6))
-        for r in (r for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a):
-            steps = np.asarray(r['eval_steps'])
-            curves = 100 * np.asarray(r['overall_success'])  # (S, P)
-            mean, std = curves.mean(0), curves.std(0)
-            ax.plot(steps, mean, label=f'{r["agent"]} ({r["seeds"]} seeds)')
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
-        ax.set(xlabel='training step', ylabel='success (%)', title=d, ylim=(0, 100))
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper left', fontsize=8)
-        fig.tight_layout()
-        path = os.path.join(plots_dir, f'paper_{d}.png')
-        with atomic_output(path) as tmp:
-            fig.savefig(tmp, dpi=120, format='png')
-        plt.close(fig)
-        paths.append(path)
+        chosen = [(r['agent'], r) for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a]
+        paths.append(_curves_plot(os.path.join(plots_dir, f'paper_{d}.png'), d, chosen))
+    for c in checks:
+        ref = [(f'{r["agent"]}, {r["agent_config"].get("compute_dtype", "float32")}', r) for r in runs
+               if (r['dataset'], r['agent']) == (c['dataset'], c['agent'])]
+        pair = ref + [(f'{c["agent"]}, {c["agent_config"]["compute_dtype"]}', c)]
+        paths.append(_curves_plot(os.path.join(plots_dir, f'compute_dtype_{c["dataset"]}_{c["agent"]}.png'),
+                                  f'{c["dataset"]}: compute dtype', pair))
     return paths
 
 
@@ -117,7 +133,7 @@ def main():
     with atomic_output(path) as tmp:
         with open(tmp, 'w') as f:
             f.write(text + '\n')
-    plots = plot(runs, os.path.join(args.results, 'plots'))
+    plots = plot(runs, load(args.results, 'compute_dtype_check'), os.path.join(args.results, 'plots'))
     print(text)
     print('\nwrote', path, *plots)
 

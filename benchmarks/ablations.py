@@ -24,7 +24,7 @@ import numpy as np
 from benchmarks.common import compile_seconds, print_table, timed, write_result
 from benchmarks.paper_runs import add_run_arguments, load_task, run_config, run_overrides
 from hgr_mjx import config as task_config
-from hgr_mjx import pipeline
+from hgr_mjx import pipeline, sharding
 from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision
 
 # name -> (pre-training overrides, agent overrides)
@@ -70,6 +70,7 @@ def main():
     p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
     add_run_arguments(p, final_eval_episodes=0)
     args = p.parse_args()
+    sharding.initialize_distributed(args.distributed)
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
     agent_over, pre_over = run_overrides(args)
@@ -98,11 +99,19 @@ def main():
             d = d.replace(observations=o) if per_lane else d
             return pipeline.train_and_evaluate(k, s, spec, train_cfg, env, d, rc)
 
-        over_seeds = jax.vmap(lane, in_axes=(0, 0, 0 if per_lane else None, None))
-        over_variants = jax.vmap(over_seeds, in_axes=(None, 0, 0 if per_lane else None, None))
-        fn = jax.jit(over_variants)
-        compiled, c_s = compile_seconds(fn, keys, states, obs, ds)
-        result, wall = timed(compiled, keys, states, obs, ds)
+        # variants x seeds flattened into one lane axis, which the mesh splits over its devices
+        v = len(names)
+        flat = lambda t: jax.tree_util.tree_map(lambda x: x.reshape((v * args.seeds,) + x.shape[2:]), t)  # noqa: E731
+        mesh = sharding.make_mesh(v * args.seeds, args.devices)
+        with jax.set_mesh(mesh):
+            lane_keys = sharding.shard_lanes(jnp.tile(keys, (v, 1)), mesh)
+            lane_states = sharding.shard_lanes(flat(states), mesh)
+            lane_obs = sharding.shard_lanes(flat(obs), mesh) if per_lane else sharding.replicate(obs, mesh)
+            data = sharding.replicate(ds, mesh)
+            fn = jax.jit(sharding.vmap_lanes(lane, in_axes=(0, 0, 0 if per_lane else None, None)))
+            compiled, c_s = compile_seconds(fn, lane_keys, lane_states, lane_obs, data)
+            result, wall = timed(compiled, lane_keys, lane_states, lane_obs, data)
+        result = jax.tree_util.tree_map(lambda x: x.reshape((v, args.seeds) + x.shape[1:]), result)
         reported = np.asarray(pipeline.reported_success(result.eval_success, rc))  # (V, S)
         curves = np.asarray(result.eval_success, np.float64).mean(-1)  # (V, S, P, T)
         for i, n in enumerate(names):
@@ -121,7 +130,7 @@ def main():
             records.append(rec)
         write_result(f'ablations_{args.dataset}', records,
                      extra=dict(dataset=args.dataset, dataset_source=source, seeds=args.seeds, base_seed=args.seed,
-                                run_config=dataclasses.asdict(rc), matmul_precision=args.matmul_precision,
+                                run_config=dataclasses.asdict(rc), devices=args.devices, matmul_precision=args.matmul_precision,
                                 compute_dtype=args.compute_dtype),
                      out_dir=args.out)
         print(f'group {names}: compile {c_s:.1f} s, wall {wall:.1f} s', flush=True)

@@ -22,7 +22,7 @@ import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
 from hgr_mjx import config as task_config
-from hgr_mjx import pipeline, tasks
+from hgr_mjx import pipeline, sharding, tasks
 from hgr_mjx.agents import nets
 from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
 from hgr_mjx.train import load_dataset
@@ -52,6 +52,8 @@ def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> N
     p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
                    help='pre-training override for hiql-contrastive (repeatable)')
     p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
+    p.add_argument('--devices', type=int, default=None, help='devices to spread the lanes over (default: all)')
+    p.add_argument('--distributed', action='store_true', help='jax.distributed.initialize() first (several hosts)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
 
 
@@ -103,9 +105,11 @@ def main():
     p.add_argument('--agents', nargs='+', default=['gcbc', 'hiql', 'hiql-contrastive'])
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
+    sharding.initialize_distributed(args.distributed)
     set_matmul_precision(args.matmul_precision)
     enable_compilation_cache()
     agent_over, pre_over = run_overrides(args)
+    mesh = sharding.make_mesh(args.seeds, args.devices)
 
     rows = []
     for dataset in args.datasets:
@@ -115,10 +119,12 @@ def main():
             over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}
             spec = task_config.resolve_agent(dataset, agent, over,
                                              pre_over if agent == 'hiql-contrastive' else None)
-            keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)
-            fn = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
-            compiled, c_s = compile_seconds(fn, keys, ds)
-            result, wall = timed(compiled, keys, ds)
+            with jax.set_mesh(mesh):
+                keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(args.seed), args.seeds), mesh)
+                fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
+                data = sharding.replicate(ds, mesh)
+                compiled, c_s = compile_seconds(fn, keys, data)
+                result, wall = timed(compiled, keys, data)
             total_steps = rc.steps + (spec.pretrain.steps if spec.pretrain else 0)
             summary = summarise(result, rc)
             record = dict(dataset=dataset, dataset_file=dict(name=recipe.name, source=source), agent=agent,
@@ -126,7 +132,8 @@ def main():
                           pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
                           run_config=dataclasses.asdict(rc), env=dict(name=env.name,
                                                                       max_episode_steps=env.max_episode_steps),
-                          matmul_precision=args.matmul_precision, compile_s=round(c_s, 2), wall_s=round(wall, 2),
+                          matmul_precision=args.matmul_precision, devices=int(mesh.devices.size),
+                          mesh=dict(mesh.shape), compile_s=round(c_s, 2), wall_s=round(wall, 2),
                           seed_steps_per_s=round(args.seeds * total_steps / wall, 1), **summary)
             write_result(f'paper_{dataset}_{agent}', [], extra=record, out_dir=args.out)
             row = dict(dataset=dataset, agent=agent, seeds=args.seeds, steps=rc.steps,

@@ -18,21 +18,11 @@ import numpy as np
 from hgr_mjx import pipeline, sharding, tasks
 from hgr_mjx.agents import registry
 from hgr_mjx.data.dataset import from_npz
-from hgr_mjx.envs import mazes
 from hgr_mjx.evaluate import evaluate
+from tests.policies import oracle_policy
 
 TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16))
 TINY_PRE = dict(hidden_dims=(16, 16), batch_size=32, steps=20)
-MEDIUM = mazes.maze_tables('medium')
-
-
-def oracle(params, obs, goal, key, temperature):
-    """BFS waypoints, a random action with probability params['p']: successes and lengths vary."""
-    sub = mazes.oracle_subgoal_xy(MEDIUM, obs, goal)
-    d = (sub - obs) / (jnp.linalg.norm(sub - obs, axis=-1, keepdims=True) + 1e-6)
-    k1, k2 = jax.random.split(key)
-    rand = jax.random.uniform(k1, obs.shape, minval=-1, maxval=1)
-    return jnp.where(jax.random.uniform(k2, obs.shape[:1] + (1,)) < params['p'], rand, d)
 
 
 def runs(ds, seeds: int, mesh=None):
@@ -52,8 +42,8 @@ def runs(ds, seeds: int, mesh=None):
 def episodes(mesh=None):
     """5 tasks x 8 oracle episodes of 250 steps, the episode axis split over the mesh."""
     env = tasks.make_env('pointmaze-medium-v0', max_episode_steps=250)
-    fn = jax.jit(lambda p, k: evaluate(env, oracle, p, k, 8))
-    params = {'p': jnp.float32(0.3)}
+    fn = jax.jit(lambda p, k: evaluate(env, oracle_policy, p, k, 8))
+    params = {'p_random': jnp.float32(0.3)}  # random actions: successes and lengths vary
     if mesh is None:
         return fn(params, jax.random.PRNGKey(3)), 1
     with jax.set_mesh(mesh):

@@ -12,20 +12,9 @@ import ogbench.locomaze  # noqa: F401
 import pytest
 
 from hgr_mjx import tasks
-from hgr_mjx.envs import mazes
 from hgr_mjx.envs.pointmaze import PointMaze
 from hgr_mjx.evaluate import evaluate, rollout
-
-MEDIUM = mazes.maze_tables('medium')
-
-
-def oracle_policy(params, obs, goal, key, temperature):
-    """BFS-waypoint direction; with probability params['p_random'] a uniform random action instead."""
-    sub = mazes.oracle_subgoal_xy(MEDIUM, obs, goal)
-    d = (sub - obs) / (jnp.linalg.norm(sub - obs, axis=-1, keepdims=True) + 1e-6)
-    k1, k2 = jax.random.split(key)
-    rand = jax.random.uniform(k1, obs.shape, minval=-1, maxval=1)
-    return jnp.where(jax.random.uniform(k2, obs.shape[:1] + (1,)) < params['p_random'], rand, d)
+from tests.policies import oracle_policy
 
 
 def ogbench_success_rate(p_random, episodes, seed=0):

@@ -17,7 +17,7 @@ import argparse
 import jax
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import load_task
+from benchmarks.paper_runs import key_values, load_task
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, sharding
 from hgr_mjx.agents import nets
@@ -68,8 +68,6 @@ def main():
     args = p.parse_args()
     sharding.initialize_distributed(args.distributed)
     enable_compilation_cache()
-    from benchmarks.paper_runs import key_values
-
     over = dict(compute_dtype=args.compute_dtype, **key_values(args.agent_override))
     spec = task_config.resolve_agent(args.task, args.agent, over, dict(compute_dtype=args.compute_dtype)
                                      if args.agent == 'hiql-contrastive' else None)

@@ -22,10 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import add_run_arguments, load_task, run_config, run_overrides
+from benchmarks.paper_runs import add_run_arguments, load_task, run_config, start
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, sharding
-from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision
 
 # name -> (pre-training overrides, agent overrides)
 VARIANTS = {
@@ -70,10 +69,7 @@ def main():
     p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
     add_run_arguments(p, final_eval_episodes=0)
     args = p.parse_args()
-    sharding.initialize_distributed(args.distributed)
-    set_matmul_precision(args.matmul_precision)
-    enable_compilation_cache()
-    agent_over, pre_over = run_overrides(args)
+    agent_over, pre_over = start(args)
     doc, _, env, ds, source = load_task(args.dataset, args.max_episode_steps)
     rc = run_config(doc, args)
     keys = jax.random.split(jax.random.PRNGKey(args.seed), args.seeds)

@@ -70,6 +70,27 @@ def run_overrides(args) -> tuple[dict, dict]:
     return {**dtype, **key_values(args.agent)}, {**dtype, **key_values(args.pretrain)}
 
 
+def start(args) -> tuple[dict, dict]:
+    """The process set-up of the flags of `add_run_arguments` (distributed start, matmul precision,
+    compilation cache); returns `run_overrides(args)`."""
+    sharding.initialize_distributed(args.distributed)
+    set_matmul_precision(args.matmul_precision)
+    enable_compilation_cache()
+    return run_overrides(args)
+
+
+def run_seeds(spec, env, ds, rc: pipeline.RunConfig, seeds: int, base_seed: int, mesh):
+    """`pipeline.run` for `seeds` seeds split from `base_seed`, the seeds spread over `mesh`, jitted
+    whole; returns (RunResult, compile seconds, wall seconds)."""
+    with jax.set_mesh(mesh):
+        keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(base_seed), seeds), mesh)
+        data = sharding.replicate(ds, mesh)
+        fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
+        compiled, c_s = compile_seconds(fn, keys, data)
+        result, wall = timed(compiled, keys, data)
+    return result, c_s, wall
+
+
 def load_task(dataset: str, max_episode_steps: int | None):
     """(task config, recipe, eval env, dataset, dataset source) of a task."""
     doc = task_config.load_task_config(dataset)
@@ -105,10 +126,7 @@ def main():
     p.add_argument('--agents', nargs='+', default=['gcbc', 'hiql', 'hiql-contrastive'])
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
-    sharding.initialize_distributed(args.distributed)
-    set_matmul_precision(args.matmul_precision)
-    enable_compilation_cache()
-    agent_over, pre_over = run_overrides(args)
+    agent_over, pre_over = start(args)
     mesh = sharding.make_mesh(args.seeds, args.devices)
 
     rows = []
@@ -119,12 +137,7 @@ def main():
             over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}
             spec = task_config.resolve_agent(dataset, agent, over,
                                              pre_over if agent == 'hiql-contrastive' else None)
-            with jax.set_mesh(mesh):
-                keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(args.seed), args.seeds), mesh)
-                fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
-                data = sharding.replicate(ds, mesh)
-                compiled, c_s = compile_seconds(fn, keys, data)
-                result, wall = timed(compiled, keys, data)
+            result, c_s, wall = run_seeds(spec, env, ds, rc, args.seeds, args.seed, mesh)
             total_steps = rc.steps + (spec.pretrain.steps if spec.pretrain else 0)
             summary = summarise(result, rc)
             record = dict(dataset=dataset, dataset_file=dict(name=recipe.name, source=source), agent=agent,

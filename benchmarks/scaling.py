@@ -17,7 +17,7 @@ import argparse
 import jax
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import key_values, load_task
+from benchmarks.paper_runs import key_values, load_task, run_seeds
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, sharding
 from hgr_mjx.agents import nets
@@ -27,13 +27,7 @@ from hgr_mjx.runtime import enable_compilation_cache
 
 def time_train(spec, env, ds, rc, seeds: int, n: int) -> tuple[float, float]:
     """(compile s, wall s) of `seeds` full runs on an n-device mesh."""
-    mesh = sharding.make_mesh(seeds, n)
-    with jax.set_mesh(mesh):
-        keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(0), seeds), mesh)
-        data = sharding.replicate(ds, mesh)
-        fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
-        compiled, c_s = compile_seconds(fn, keys, data)
-        _, wall = timed(compiled, keys, data)
+    _, c_s, wall = run_seeds(spec, env, ds, rc, seeds, 0, sharding.make_mesh(seeds, n))
     return c_s, wall
 
 

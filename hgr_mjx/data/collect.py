@@ -28,6 +28,7 @@ import numpy as np
 from flax import struct
 
 from hgr_mjx.envs import mazes
+from hgr_mjx.envs.core import random_unit_direction
 from hgr_mjx.envs.maze_env import MazeEnv
 from hgr_mjx.tasks import DatasetRecipe
 
@@ -69,11 +70,6 @@ def _start_cells(tables: mazes.MazeTables, recipe: DatasetRecipe, key: jax.Array
     return init_ij, goal_ij
 
 
-def _random_direction(key: jax.Array) -> jax.Array:
-    d = jax.random.normal(key, (2,))
-    return d / (jnp.linalg.norm(d) + 1e-6)
-
-
 @functools.lru_cache(maxsize=None)
 def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_direction
                    ) -> tuple[Callable, Callable]:
@@ -98,7 +94,7 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
         key, k_dir, k_noise, k_goal, k_goal_noise, k_tele = jax.random.split(c.key, 6)
         xy = env.xy(c.data)
         if recipe.dataset_type == 'explore':
-            direction = jnp.where(t % recipe.explore_period == 0, _random_direction(k_dir), c.direction)
+            direction = jnp.where(t % recipe.explore_period == 0, random_unit_direction(k_dir), c.direction)
         else:
             sub = mazes.oracle_subgoal_xy(tables, xy, c.goal_xy)
             direction = (sub - xy) / (jnp.linalg.norm(sub - xy) + 1e-6)

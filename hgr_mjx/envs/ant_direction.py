@@ -19,13 +19,9 @@ from mujoco import mjx
 
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import ant_physics_step, ant_reset_data
+from hgr_mjx.envs.core import random_unit_direction
 
 HEALTHY_Z = (0.2, 1.0)
-
-
-def random_direction(key: jax.Array) -> jax.Array:
-    z = jax.random.normal(key, (2,))
-    return z / jnp.linalg.norm(z)
 
 
 def expert_observation(obs29: jax.Array, direction: jax.Array) -> jax.Array:
@@ -59,7 +55,7 @@ class AntDirection(Env):
     def reset(self, rng: jax.Array) -> State:
         k_reset, k_dir, k_next = jax.random.split(rng, 3)
         data = ant_reset_data(self.model, self.mj_model, k_reset)
-        z = random_direction(k_dir)
+        z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
                      metrics=dict(speed_along_direction=zero, healthy=jnp.ones(())),
@@ -76,7 +72,7 @@ class AntDirection(Env):
         steps = state.info['direction_steps'] + 1
         key, k_dir = jax.random.split(state.info['key'])
         resample = steps % self.resample_interval == 0
-        z_next = jnp.where(resample, random_direction(k_dir), z)
+        z_next = jnp.where(resample, random_unit_direction(k_dir), z)
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
         metrics = dict(speed_along_direction=reward / 0.1, healthy=healthy.astype(jnp.float32))
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=jnp.where(finite, reward, 0.0),

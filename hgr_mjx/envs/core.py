@@ -12,6 +12,13 @@ from flax import struct
 from mujoco import mjx
 
 
+def random_unit_direction(key: jax.Array) -> jax.Array:
+    """A uniformly random unit vector in the plane (normalised N(0, I)): the collectors' explore
+    directions and the ant expert's commanded directions."""
+    d = jax.random.normal(key, (2,))
+    return d / (jnp.linalg.norm(d) + 1e-6)
+
+
 @struct.dataclass
 class EnvState:
     """One episode's state; every field is a device array (batched under vmap).

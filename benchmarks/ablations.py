@@ -7,7 +7,9 @@ Variants whose training graphs have the same shapes form one group: each variant
 on its own (its sampler and step count are static), its frozen codes are computed, and then the
 whole group (variants x seeds) trains and evaluates in one vmapped graph through
 `pipeline.train_and_evaluate`. rep_dim changes shapes and fine-tuning changes the graph, so
-those variants are groups of their own. Writes benchmarks/results/ablations_<dataset>_<device>.json.
+those variants are groups of their own. Writes benchmarks/results/ablations_<dataset>[_<tag>]_<device>.json
+after every group; `--variants` with `--tag` splits a study over several calls, and
+`benchmarks/paper_report.py` merges files of the same dataset, steps and seeds into one table.
 
   python -m benchmarks.ablations --seeds 4
 """
@@ -67,6 +69,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', default='pointmaze-medium-navigate')
     p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument('--tag', default=None,
+                   help='results file suffix, to split one study over several calls (paper_report merges them)')
     add_run_arguments(p, final_eval_episodes=0)
     args = p.parse_args()
     agent_over, pre_over = start(args)
@@ -124,7 +128,7 @@ def main():
                 rec.update(final_per_seed=fin.mean(-1).tolist(), final_mean=float(fin.mean()),
                            final_std=float(fin.mean(-1).std()))
             records.append(rec)
-        write_result(f'ablations_{args.dataset}', records,
+        write_result(f'ablations_{args.dataset}' + (f'_{args.tag}' if args.tag else ''), records,
                      extra=dict(dataset=args.dataset, dataset_source=source, seeds=args.seeds, base_seed=args.seed,
                                 run_config=dataclasses.asdict(rc), devices=args.devices, matmul_precision=args.matmul_precision,
                                 compute_dtype=args.compute_dtype),

@@ -16,6 +16,7 @@ import os
 
 import numpy as np
 
+from benchmarks.ablations import VARIANTS
 from benchmarks.common import RESULTS_DIR
 
 from hgr_mjx.files import atomic_output
@@ -30,6 +31,7 @@ PUBLISHED = {
     'antmaze-large-explore': dict(gcbc='0 ± 0', hiql='4 ± 5', method='22'),
 }
 AGENTS = ('gcbc', 'hiql', 'hiql-contrastive')
+ABLATION_ORDER = tuple(VARIANTS)
 
 
 def load(results_dir: str, prefix: str) -> list[dict]:
@@ -68,17 +70,32 @@ def paper_table(runs: list[dict]) -> str:
 
 
 def ablation_table(records: list[dict]) -> str:
-    lines = []
+    """One table per study: files of the same dataset, steps, seeds, base seed, compute dtype and
+    device are merged (a study may be split over several calls), each row against the base (mean ±
+    std over seeds of the per-seed difference). The
+    pre-training accuracy is on each variant's own pairs (in-batch negatives: other anchors')."""
+    studies: dict[tuple, list[tuple[dict, dict]]] = {}
     for rec in records:
-        rows = rec['rows']
-        base = next((r for r in rows if r['variant'] == 'base'), None)
-        lines += [f'\n{rec["dataset"]}, {rec["seeds"]} seeds, {rec["run_config"]["steps"]:,} steps, '
-                  f'{rec["versions"]["device"]} (`{rec["_file"]}`):\n',
-                  '| variant | success | vs base | per seed |', '| --- | --- | --- | --- |']
-        for r in rows:
-            delta = '' if base is None or r is base else f'{100 * (r["reported_mean"] - base["reported_mean"]):+.1f}'
-            seeds = ', '.join(f'{100 * v:.0f}' for v in r['reported_per_seed'])
-            lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | {seeds} |')
+        key = (rec['dataset'], rec['run_config']['steps'], rec['seeds'], rec.get('base_seed', 0),
+               rec.get('compute_dtype', 'float32'), rec['versions']['device'])
+        studies.setdefault(key, []).extend((r, rec) for r in rec['rows'])
+    lines = []
+    for (dataset, steps, seeds, _, dtype, device), rows in studies.items():
+        base = next((r for r, _ in rows if r['variant'] == 'base'), None)
+        lines += [f'\n{dataset}, {seeds} seeds, {steps:,} steps, {dtype}, {device}:\n',
+                  '| variant | success | vs base | per seed | pre-training accuracy | file |',
+                  '| --- | --- | --- | --- | --- | --- |']
+        for r, rec in sorted(rows, key=lambda x: list(ABLATION_ORDER).index(x[0]['variant'])
+                             if x[0]['variant'] in ABLATION_ORDER else len(ABLATION_ORDER)):
+            delta = ''
+            if base is not None and r is not base:  # paired over seeds: every variant runs the same seed keys
+                diff = 100 * (np.asarray(r['reported_per_seed']) - np.asarray(base['reported_per_seed']))
+                delta = f'{diff.mean():+.1f} ± {diff.std():.1f}'
+            seeds_txt = ', '.join(f'{100 * v:.0f}' for v in r['reported_per_seed'])
+            acc = r.get('pretrain_metrics', {}).get('rep/accuracy')
+            acc_txt = '-' if acc is None else f'{np.mean(acc):.3f}'
+            lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | {seeds_txt} | '
+                         f'{acc_txt} | `{rec["_file"]}` |')
     return '\n'.join(lines)
 
 

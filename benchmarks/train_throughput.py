@@ -4,7 +4,9 @@ Each timed call is one jitted `lax.scan` of `--scan-steps` updates (sample a bat
 on-device Dataset, update), with the dataset passed as an argument. The dataset is a synthetic
 random walk in OGBench's layout (1000 episodes x 1001 rows); its observation size is
 `--obs-dim` (2 = PointMaze, 29 = AntMaze). Compile time is reported apart from steady state,
-and so is the peak device memory where the backend reports it. `--seeds 1 4 8` times the same
+and so is the peak device memory where the backend reports it. `gflops_per_step` is XLA's
+count of the step's floating-point work and `achieved_tflops` that work per second: set beside
+the device's peak, they bound how fast the step could ever run. `--seeds 1 4 8` times the same
 scan vmapped over independent agent states (seeds side by side, as the runs train them).
 
   python benchmarks/train_throughput.py --agents gcbc gcivl hiql hiql-contrastive contrastive
@@ -41,6 +43,15 @@ def launched_ops(compiled) -> int:
     count, not FLOPs, sets the step time."""
     text = compiled.as_text()
     return sum(text.count(op) for op in (' fusion(', ' custom-call(', ' dot(', ' convolution(', ' sort('))
+
+
+def gflops_per_step(compiled) -> float | None:
+    """Model GFLOPs of one training step (every seed): XLA's cost analysis of the compiled scan,
+    which counts the loop body once. None where the backend gives no cost analysis."""
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) and cost else cost
+    flops = (cost or {}).get('flops')
+    return None if flops is None else round(flops / 1e9, 2)
 
 
 def peak_memory_gb() -> float | None:
@@ -96,11 +107,14 @@ def main():
             for _ in range(args.repeats):
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
+            gflops = gflops_per_step(compiled)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
-                       minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), peak_mem_gb=peak_memory_gb(),
+                       minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), gflops_per_step=gflops,
+                       achieved_tflops=None if gflops is None else round(gflops * args.scan_steps / best / 1e3, 1),
+                       peak_mem_gb=peak_memory_gb(),
                        finite=bool(all(np.all(np.isfinite(np.asarray(v))) for v in metrics.values())))
             rows.append(row)
             print(row, flush=True)
@@ -108,7 +122,7 @@ def main():
                          out_dir=args.out)
     print()
     print_table(rows, ['agent', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
-                       'peak_mem_gb'])
+                       'gflops_per_step', 'achieved_tflops', 'peak_mem_gb'])
 
 
 if __name__ == '__main__':

@@ -1,8 +1,9 @@
 """Tables and success-curve plots from the paper-row and ablation results in benchmarks/results/.
 
 Reads every paper_<dataset>_<agent>_<device>.json and ablations_<dataset>_<device>.json, writes
-benchmarks/results/paper_table.md (the README quotes it) and one plot per dataset,
-benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's curve).
+benchmarks/results/paper_table.md (the README quotes it), one plot per dataset,
+benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's curve), and
+one per ablation study, plots/ablations_<dataset>.png.
 
   python -m benchmarks.paper_report
 """
@@ -69,18 +70,23 @@ def paper_table(runs: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-def ablation_table(records: list[dict]) -> str:
-    """One table per study: files of the same dataset, steps, seeds, base seed, compute dtype and
-    device are merged (a study may be split over several calls), each row against the base (mean ±
-    std over seeds of the per-seed difference). The
-    pre-training accuracy is on each variant's own pairs (in-batch negatives: other anchors')."""
+def ablation_studies(records: list[dict]) -> dict[tuple, list[tuple[dict, dict]]]:
+    """(dataset, steps, seeds, base seed, compute dtype, device) -> [(variant row, its file's record)]."""
     studies: dict[tuple, list[tuple[dict, dict]]] = {}
     for rec in records:
         key = (rec['dataset'], rec['run_config']['steps'], rec['seeds'], rec.get('base_seed', 0),
                rec.get('compute_dtype', 'float32'), rec['versions']['device'])
         studies.setdefault(key, []).extend((r, rec) for r in rec['rows'])
+    return studies
+
+
+def ablation_table(records: list[dict]) -> str:
+    """One table per study: files of the same dataset, steps, seeds, base seed, compute dtype and
+    device are merged (a study may be split over several calls), each row against the base (mean ±
+    std over seeds of the per-seed difference). The
+    pre-training accuracy is on each variant's own pairs (in-batch negatives: other anchors')."""
     lines = []
-    for (dataset, steps, seeds, _, dtype, device), rows in studies.items():
+    for (dataset, steps, seeds, _, dtype, device), rows in ablation_studies(records).items():
         base = next((r for r, _ in rows if r['variant'] == 'base'), None)
         lines += [f'\n{dataset}, {seeds} seeds, {steps:,} steps, {dtype}, {device}:\n',
                   '| variant | success | vs base | per seed | pre-training accuracy | file |',
@@ -99,23 +105,22 @@ def ablation_table(records: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-def _curves_plot(path: str, title: str, runs: list[tuple[str, dict]]) -> str:
-    """Mean ± std over seeds of each (label, run)'s overall success curve, written atomically."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+def _draw_curves(ax, runs: list[tuple[str, dict]]) -> None:
+    """Mean ± std band over seeds of each (label, run)'s overall success curve."""
     for label, r in runs:
         steps = np.asarray(r['eval_steps'])
         curves = 100 * np.asarray(r['overall_success'])  # (S, P)
         mean, std = curves.mean(0), curves.std(0)
         ax.plot(steps, mean, label=f'{label} ({r["seeds"]} seeds)')
         ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
-    ax.set(xlabel='training step', ylabel='success (%)', title=title, ylim=(0, 100))
+    ax.set(xlabel='training step', ylabel='success (%)', ylim=(0, 100))
     ax.grid(alpha=0.3)
-    ax.legend(loc='upper left', fontsize=8)
+    ax.legend(loc='upper left', fontsize=7)
+
+
+def _save(fig, path: str) -> str:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     with atomic_output(path) as tmp:
         fig.savefig(tmp, dpi=120, format='png')
@@ -123,10 +128,52 @@ def _curves_plot(path: str, title: str, runs: list[tuple[str, dict]]) -> str:
     return path
 
 
-def plot(runs: list[dict], checks: list[dict], plots_dir: str) -> list[str]:
-    """One plot per dataset (the three agents), and one per compute-dtype check beside the paper
-    run of the same dataset and agent."""
+def _figure(panels: int, width: float = 5.5):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, panels, figsize=(width * panels, 3.6), squeeze=False)
+    return fig, axes[0]
+
+
+def _curves_plot(path: str, title: str, runs: list[tuple[str, dict]]) -> str:
+    """One panel of success curves (mean ± std over seeds), written atomically."""
+    fig, (ax,) = _figure(1)
+    _draw_curves(ax, runs)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+# the ablation plot's panels: each family of variants beside the base
+ABLATION_PANELS = {
+    'horizon H': ('H=5', 'H=10', 'H=50', 'H=100'),
+    'rep_dim': ('rep_dim=32', 'rep_dim=64'),
+    'encoders, negatives': ('fine-tuned encoders', 'in-batch negatives'),
+    'pre-training steps': ('pretrain 5k steps', 'pretrain 100k steps'),
+}
+
+
+def _ablation_plot(path: str, title: str, rows: list[dict], steps: int, interval: int, seeds: int) -> str:
+    by = {r['variant']: dict(r, eval_steps=list(range(0, steps + 1, interval)), seeds=seeds) for r in rows}
+    panels = [(name, [v for v in ('base',) + vs if v in by]) for name, vs in ABLATION_PANELS.items()]
+    panels = [(n, vs) for n, vs in panels if len(vs) > 1]
+    fig, axes = _figure(max(1, len(panels)), width=4.2)
+    for ax, (name, variants) in zip(axes, panels):
+        _draw_curves(ax, [(v, by[v]) for v in variants])
+        ax.set_title(f'{title}: {name}', fontsize=9)
+    return _save(fig, path)
+
+
+def plot(runs: list[dict], checks: list[dict], ablations: list[dict], plots_dir: str) -> list[str]:
+    """One plot per dataset (the three agents), one per compute-dtype check beside the paper run
+    of the same dataset and agent, and one per ablation study (a panel per family of variants)."""
     paths = []
+    for (dataset, steps, seeds, _, _, _), rows in ablation_studies(ablations).items():
+        interval = rows[0][1]['run_config']['eval_interval']
+        paths.append(_ablation_plot(os.path.join(plots_dir, f'ablations_{dataset}.png'), dataset,
+                                    [r for r, _ in rows], steps, interval, seeds))
     for d in sorted({r['dataset'] for r in runs}):
         chosen = [(r['agent'], r) for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a]
         paths.append(_curves_plot(os.path.join(plots_dir, f'paper_{d}.png'), d, chosen))
@@ -150,7 +197,7 @@ def main():
     with atomic_output(path) as tmp:
         with open(tmp, 'w') as f:
             f.write(text + '\n')
-    plots = plot(runs, load(args.results, 'compute_dtype_check'), os.path.join(args.results, 'plots'))
+    plots = plot(runs, load(args.results, 'compute_dtype_check'), ablations, os.path.join(args.results, 'plots'))
     print(text)
     print('\nwrote', path, *plots)
 

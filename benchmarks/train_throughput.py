@@ -45,10 +45,12 @@ def launched_ops(compiled) -> int:
     return sum(text.count(op) for op in (' fusion(', ' custom-call(', ' dot(', ' convolution(', ' sort('))
 
 
-def gflops_per_step(compiled) -> float | None:
-    """Model GFLOPs of one training step (every seed): XLA's cost analysis of the compiled scan,
-    which counts the loop body once. None where the backend gives no cost analysis."""
-    cost = compiled.cost_analysis()
+def gflops_per_step(lowered) -> float | None:
+    """Model GFLOPs of one training step (every seed): XLA's cost analysis of the lowered (not yet
+    optimised) scan, which counts the loop body once. The lowered program is the same on every
+    backend; a compiled GPU program hides GEMMs inside library calls and fusions that the count
+    misses. None where no cost analysis is given."""
+    cost = lowered.cost_analysis()
     cost = cost[0] if isinstance(cost, (list, tuple)) and cost else cost
     flops = (cost or {}).get('flops')
     return None if flops is None else round(flops / 1e9, 2)
@@ -107,7 +109,7 @@ def main():
             for _ in range(args.repeats):
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
-            gflops = gflops_per_step(compiled)
+            gflops = gflops_per_step(fn.lower(state, data))
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),

@@ -71,6 +71,28 @@ def test_contrastive_loss_on_hand_made_batch():
     np.testing.assert_allclose(m['rep/logit_pos'], pos.mean(), rtol=1e-4, atol=1e-5)
 
 
+def test_in_batch_negatives_loss_jitted_and_vmapped():
+    """The in-batch ablation: anchor i's negatives are the positives of every j != i; the loss must
+    jit and vmap (it runs inside the vmapped ablation sweep)."""
+    cfg = contrastive.Config(**{**TINY_PRE, 'negatives': 'in_batch'})
+    st = contrastive.init(jax.random.PRNGKey(0), 3, cfg)
+    rng = np.random.default_rng(4)
+    batch = {k: jnp.asarray(rng.normal(size=(6, 3)), jnp.float32) for k in ('anchors', 'positives', 'negatives')}
+    batch['neg_same_traj'] = jnp.ones(6, bool)
+    hp = {'temperature': jnp.float32(0.5)}
+    got, m = jax.jit(lambda p, b: contrastive.loss(p, b, hp, None, cfg))(st.params, batch)
+    u, vp = (np.asarray(x, np.float64) for x in contrastive.encode(st.params, batch['anchors'], batch['positives'], cfg))
+    logits = u @ vp.T / 0.5
+    pos, neg = np.diag(logits), logits[~np.eye(6, dtype=bool)]
+    log_sig = lambda x: -np.log1p(np.exp(-x))  # noqa: E731
+    np.testing.assert_allclose(got, -(log_sig(pos).mean() + log_sig(-neg).mean()), rtol=1e-4)
+    np.testing.assert_allclose(m['rep/logit_neg'], neg.mean(), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(m['rep/accuracy'], 0.5 * ((pos > 0).mean() + (neg < 0).mean()), atol=1e-6)
+    states = jax.vmap(lambda k: contrastive.init(k, 3, cfg))(jax.random.split(jax.random.PRNGKey(1), 2))
+    new, metrics = jax.jit(jax.vmap(lambda s: contrastive.update(s, batch, cfg)))(states)
+    assert np.all(np.isfinite(np.asarray(metrics['rep/loss']))) and metrics['rep/loss'].shape == (2,)
+
+
 def _hand_batch(obs_dim=3, b=8, seed=0):
     rng = np.random.default_rng(seed)
     keys = ('observations', 'next_observations', 'value_goals', 'low_actor_goals', 'high_actor_goals',

@@ -70,9 +70,17 @@ def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
     return sampling.contrastive_triples(key, ds, cfg.batch_size, cfg.horizon, cfg.no_negative)
 
 
-def binary_nce(pos_logits: jax.Array, neg_logits: jax.Array) -> jax.Array:
-    """-(log sigma(pos) + log(1 - sigma(neg))), averaged; log(1 - sigma(x)) = log sigma(-x)."""
-    return -(jax.nn.log_sigmoid(pos_logits).mean() + jax.nn.log_sigmoid(-neg_logits).mean())
+def binary_nce(pos_logits: jax.Array, neg_logits: jax.Array, neg_weights: jax.Array | None = None) -> jax.Array:
+    """-(mean log sigma(pos) + mean log(1 - sigma(neg))), log(1 - sigma(x)) = log sigma(-x). The
+    negatives' mean is weighted by `neg_weights` (summing to 1) when given, else uniform."""
+    neg_term = jax.nn.log_sigmoid(-neg_logits)
+    neg_term = neg_term.mean() if neg_weights is None else jnp.sum(neg_weights * neg_term)
+    return -(jax.nn.log_sigmoid(pos_logits).mean() + neg_term)
+
+
+def in_batch_weights(n: int, dtype=jnp.float32) -> jax.Array:
+    """(n, n) weights of the in-batch negatives: uniform over the off-diagonal pairs (i != j)."""
+    return (1.0 - jnp.eye(n, dtype=dtype)) / (n * (n - 1))
 
 
 def loss(params, batch, hparams, key, cfg: Config):
@@ -85,14 +93,13 @@ def loss(params, batch, hparams, key, cfg: Config):
     if cfg.negatives == 'same_traj':
         vn = psi.apply(params['psi'], batch['negatives'])
         neg = jnp.sum(u * vn, -1) / t
-        nce = binary_nce(pos, neg)
-    else:
-        logits = u @ vp.T / t
-        off = ~jnp.eye(logits.shape[0], dtype=bool)
-        neg = logits[off]
-        nce = binary_nce(pos, neg)
-    metrics = {'rep/loss': nce, 'rep/logit_pos': pos.mean(), 'rep/logit_neg': neg.mean(),
-               'rep/accuracy': 0.5 * ((pos > 0).mean() + (neg < 0).mean()),
+        w = jnp.full_like(neg, 1.0 / neg.size)
+    else:  # row i pairs anchor i with every positive; the off-diagonal pairs are the negatives
+        neg = u @ vp.T / t
+        w = in_batch_weights(neg.shape[0], neg.dtype)
+    nce = binary_nce(pos, neg, w)
+    metrics = {'rep/loss': nce, 'rep/logit_pos': pos.mean(), 'rep/logit_neg': jnp.sum(w * neg),
+               'rep/accuracy': 0.5 * ((pos > 0).mean() + jnp.sum(w * (neg < 0))),
                'rep/neg_same_traj': batch['neg_same_traj'].mean()}
     return nce, metrics
 

@@ -56,6 +56,7 @@ def main():
     p.add_argument('--episodes', type=int, default=None, help="training episodes (default: the recipe's N)")
     p.add_argument('--chunk-steps', type=int, default=1001)
     p.add_argument('--ogbench-episodes', type=int, default=0)
+    p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
@@ -64,7 +65,8 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, f'{recipe.name}.npz')
         start = time.perf_counter()
-        info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps)
+        info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps,
+                                expert_dir=args.expert)
         total = time.perf_counter() - start
         size_mb = (os.path.getsize(path) + os.path.getsize(path[:-4] + '-val.npz')) / 2**20
     steps = (n + max(n // 10, 1)) * recipe.episode_length

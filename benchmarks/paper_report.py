@@ -83,8 +83,8 @@ def ablation_studies(records: list[dict]) -> dict[tuple, list[tuple[dict, dict]]
 def ablation_table(records: list[dict]) -> str:
     """One table per study: files of the same dataset, steps, seeds, base seed, compute dtype and
     device are merged (a study may be split over several calls), each row against the base (mean ±
-    std over seeds of the per-seed difference). The
-    pre-training accuracy is on each variant's own pairs (in-batch negatives: other anchors')."""
+    std over seeds of the per-seed difference). The pre-training accuracy is on each variant's own
+    pairs (in-batch negatives: the other anchors' positives)."""
     lines = []
     for (dataset, steps, seeds, _, dtype, device), rows in ablation_studies(records).items():
         base = next((r for r, _ in rows if r['variant'] == 'base'), None)

@@ -133,6 +133,24 @@ def test_hiql_actor_targets_and_weights(rep_mode):
     np.testing.assert_allclose(m['actor/high/loss'], ref_high, rtol=1e-4)
 
 
+@pytest.mark.parametrize('rep_mode', ['joint', 'contrastive'])
+def test_hiql_value_loss_targets(rep_mode):
+    """The value loss: online heads at (s, g); target heads at (s', g) and (s, g), GCIVL's loss."""
+    cfg = hiql.Config(rep_mode=rep_mode, rep_hidden_dims=(16, 16), **TINY)
+    st = hiql.init(jax.random.PRNGKey(1), 3, 2, cfg)
+    st = st.replace(params={**st.params, 'target_value': jax.tree_util.tree_map(lambda x: x * 0.9 + 0.01,
+                                                                                st.params['value'])})
+    batch = _hand_batch(seed=5)
+    _, m = hiql.loss(st.params, batch, st.hparams, None, cfg, 2)
+    mods = hiql._modules(cfg, 2)
+    codes = hiql._Codes(st.params, cfg, mods)
+    s, s2, g = batch['observations'], batch['next_observations'], batch['value_goals']
+    V = lambda which, x, y: mods['value'].apply(st.params[which], codes.pair(x, y))  # noqa: E731
+    ref, _ = ivl_value_loss(V('value', s, g), V('target_value', s2, g), V('target_value', s, g), batch['rewards'],
+                            batch['masks'], st.hparams['discount'], st.hparams['expectile'])
+    np.testing.assert_allclose(m['value/loss'], ref, rtol=1e-5)
+
+
 def _grads_of(metric, params, batch, hparams, cfg):
     return jax.grad(lambda p: hiql.loss(p, batch, hparams, None, cfg, 2)[1][metric])(params)
 

@@ -1,0 +1,72 @@
+"""The ablation sweep and the paper report, end to end on a tiny dataset: the vmapped variants
+train and evaluate, their records carry what the report needs, and studies split over several
+files merge into one table."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+
+import numpy as np
+
+from benchmarks import ablations, paper_report
+
+
+def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
+    path, _ = generated('navigate')
+    cache = tmp_path / 'cache'
+    cache.mkdir(exist_ok=True)
+    shutil.copy(path, cache / 'pointmaze-medium-navigate-v0.npz')
+    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    tiny = ['--agent', 'actor_hidden_dims=[16]', '--agent', 'value_hidden_dims=[16]', '--agent', 'batch_size=32',
+            '--pretrain', 'hidden_dims=[16]', '--pretrain', 'batch_size=32', '--pretrain', 'steps=40']
+    argv = ['ablations', '--seeds', '2', '--steps', '40', '--eval-interval', '20', '--eval-episodes', '2',
+            '--max-episode-steps', '20', '--tag', tag, '--out', str(tmp_path / 'results'), '--variants', *variants,
+            *tiny]
+    monkeypatch.setattr(sys, 'argv', argv)
+    ablations.main()
+
+
+def test_ablation_sweep_and_report(monkeypatch, tmp_path, generated, capsys):
+    """base and in-batch negatives share one vmapped graph (2 variants x 2 seeds); the report
+    tables them with paired differences and draws the ablation plot."""
+    _ablation_cli(monkeypatch, tmp_path, generated, ['base', 'in-batch negatives'], 'sweep')
+    results = tmp_path / 'results'
+    (path,) = results.glob('ablations_pointmaze-medium-navigate_sweep_*.json')
+    rec = json.loads(path.read_text())
+    assert [r['variant'] for r in rec['rows']] == ['base', 'in-batch negatives']
+    for r in rec['rows']:
+        assert len(r['reported_per_seed']) == 2
+        assert np.asarray(r['overall_success']).shape == (2, 3)  # seeds x eval points (0, 20, 40)
+        assert r['group'] == ['base', 'in-batch negatives']
+        assert all(np.isfinite(np.asarray(v)).all() for v in r['pretrain_metrics'].values())
+    assert rec['rows'][1]['pretrain_config']['negatives'] == 'in_batch'
+
+    monkeypatch.setattr(sys, 'argv', ['paper_report', '--results', str(results)])
+    paper_report.main()
+    table = (results / 'paper_table.md').read_text()
+    assert '| base |' in table and '| in-batch negatives |' in table
+    assert os.path.exists(results / 'plots' / 'ablations_pointmaze-medium-navigate.png')
+
+
+def _record(variants: dict[str, list[float]], steps: int = 100, device: str = 'cpu') -> dict:
+    rows = [dict(variant=v, reported_per_seed=s, reported_mean=float(np.mean(s)), reported_std=float(np.std(s)),
+                 pretrain_metrics={'rep/accuracy': [0.8, 0.9]}) for v, s in variants.items()]
+    return dict(dataset='d', run_config=dict(steps=steps, eval_interval=50), seeds=2, base_seed=0,
+                compute_dtype='bfloat16', versions=dict(device=device), rows=rows, _file='f.json')
+
+
+def test_ablation_table_merges_files_and_pairs_seeds():
+    """Two files of one study make one table, rows in the sweep's order, each against the base
+    as the mean ± std of the per-seed difference; another step count is another study."""
+    table = paper_report.ablation_table([_record({'H=5': [0.5, 0.9]}), _record({'base': [0.6, 0.7]}),
+                                         _record({'base': [0.1, 0.1]}, steps=200)])
+    first, second = table.split('\nd, 2 seeds, 200 steps')
+    lines = [ln for ln in first.splitlines() if ln.startswith('| base') or ln.startswith('| H=5')]
+    assert [ln.split(' | ')[0] for ln in lines] == ['| base', '| H=5']
+    assert '| +5.0 ± 15.0 |' in lines[1]  # differences -10 and +20 points
+    assert '| 0.850 |' in lines[1]
+    assert '| base |' in second and 'H=5' not in second

@@ -50,11 +50,19 @@ def timed(fn, *args):
     return out, time.perf_counter() - start
 
 
+def lower_and_compile(jitted, *args) -> tuple[object, object, float]:
+    """AOT-lower and compile `jitted` for these arguments; returns (lowered, compiled, seconds of
+    lower + compile). The lowered program serves backend-independent cost analyses."""
+    start = time.perf_counter()
+    lowered = jitted.lower(*args)
+    compiled = lowered.compile()
+    return lowered, compiled, time.perf_counter() - start
+
+
 def compile_seconds(jitted, *args) -> tuple[object, float]:
     """AOT-compile `jitted` for these arguments; returns (compiled, seconds of lower + compile)."""
-    start = time.perf_counter()
-    compiled = jitted.lower(*args).compile()
-    return compiled, time.perf_counter() - start
+    _, compiled, seconds = lower_and_compile(jitted, *args)
+    return compiled, seconds
 
 
 def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir: str | None = None) -> str:

@@ -20,6 +20,7 @@ import numpy as np
 from benchmarks.ablations import VARIANTS
 from benchmarks.common import RESULTS_DIR
 
+from hgr_mjx import pipeline
 from hgr_mjx.files import atomic_output
 
 REPO_ROOT = os.path.dirname(os.path.dirname(RESULTS_DIR))
@@ -32,7 +33,7 @@ PUBLISHED = {
     'antmaze-large-explore': dict(gcbc='0 ± 0', hiql='4 ± 5', method='22'),
 }
 AGENTS = ('gcbc', 'hiql', 'hiql-contrastive')
-ABLATION_ORDER = tuple(VARIANTS)
+ABLATION_ORDER = {name: i for i, name in enumerate(VARIANTS)}  # the sweep's order; unknown names last
 
 
 def load(results_dir: str, prefix: str) -> list[dict]:
@@ -91,8 +92,7 @@ def ablation_table(records: list[dict]) -> str:
         lines += [f'\n{dataset}, {seeds} seeds, {steps:,} steps, {dtype}, {device}:\n',
                   '| variant | success | vs base | per seed | pre-training accuracy | file |',
                   '| --- | --- | --- | --- | --- | --- |']
-        for r, rec in sorted(rows, key=lambda x: list(ABLATION_ORDER).index(x[0]['variant'])
-                             if x[0]['variant'] in ABLATION_ORDER else len(ABLATION_ORDER)):
+        for r, rec in sorted(rows, key=lambda x: ABLATION_ORDER.get(x[0]['variant'], len(ABLATION_ORDER))):
             delta = ''
             if base is not None and r is not base:  # paired over seeds: every variant runs the same seed keys
                 diff = 100 * (np.asarray(r['reported_per_seed']) - np.asarray(base['reported_per_seed']))
@@ -155,8 +155,8 @@ ABLATION_PANELS = {
 }
 
 
-def _ablation_plot(path: str, title: str, rows: list[dict], steps: int, interval: int, seeds: int) -> str:
-    by = {r['variant']: dict(r, eval_steps=list(range(0, steps + 1, interval)), seeds=seeds) for r in rows}
+def _ablation_plot(path: str, title: str, rows: list[dict], eval_steps: tuple[int, ...], seeds: int) -> str:
+    by = {r['variant']: dict(r, eval_steps=eval_steps, seeds=seeds) for r in rows}
     panels = [(name, [v for v in ('base',) + vs if v in by]) for name, vs in ABLATION_PANELS.items()]
     panels = [(n, vs) for n, vs in panels if len(vs) > 1]
     fig, axes = _figure(max(1, len(panels)), width=4.2)
@@ -170,10 +170,11 @@ def plot(runs: list[dict], checks: list[dict], ablations: list[dict], plots_dir:
     """One plot per dataset (the three agents), one per compute-dtype check beside the paper run
     of the same dataset and agent, and one per ablation study (a panel per family of variants)."""
     paths = []
-    for (dataset, steps, seeds, _, _, _), rows in ablation_studies(ablations).items():
-        interval = rows[0][1]['run_config']['eval_interval']
+    for (dataset, _, seeds, _, _, _), rows in ablation_studies(ablations).items():
+        rc = rows[0][1]['run_config']
+        eval_steps = pipeline.RunConfig(**dict(rc, report_steps=tuple(rc['report_steps']))).eval_steps
         paths.append(_ablation_plot(os.path.join(plots_dir, f'ablations_{dataset}.png'), dataset,
-                                    [r for r, _ in rows], steps, interval, seeds))
+                                    [r for r, _ in rows], eval_steps, seeds))
     for d in sorted({r['dataset'] for r in runs}):
         chosen = [(r['agent'], r) for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a]
         paths.append(_curves_plot(os.path.join(plots_dir, f'paper_{d}.png'), d, chosen))

@@ -20,7 +20,7 @@ import os
 import jax
 import numpy as np
 
-from benchmarks.common import compile_seconds, print_table, timed, write_result
+from benchmarks.common import lower_and_compile, print_table, timed, write_result
 from hgr_mjx import pipeline
 from hgr_mjx.agents import contrastive, nets, registry
 from hgr_mjx.data.dataset import compact
@@ -103,13 +103,13 @@ def main():
             data = ds if name == 'contrastive' else train_ds
             steps = jax.vmap(lambda s, d: registry.train_steps(module, cfg, s, d, args.scan_steps), in_axes=(0, None))
             fn = jax.jit(steps, donate_argnums=(0,))
-            compiled, c_s = compile_seconds(fn, state, data)
+            lowered, compiled, c_s = lower_and_compile(fn, state, data)
+            gflops = gflops_per_step(lowered)
             (state, metrics), _ = timed(compiled, state, data)  # warm-up
             best = float('inf')
             for _ in range(args.repeats):
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
-            gflops = gflops_per_step(fn.lower(state, data))
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),

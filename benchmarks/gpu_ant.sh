@@ -1,26 +1,33 @@
 #!/usr/bin/env bash
 # One device call for AntMaze, in stages ($STAGES, default "env expert data"):
 #   env:    antmaze env steps/s with and without the contact budget;
-#   expert: the ant expert's PPO training run (hgr_mjx/experts/ant.py), saved under $OUT/expert
-#           with its quality (speed along the commanded direction, healthy fraction);
+#   expert: the ant expert's PPO training run (hgr_mjx/experts/ant.py) for EXPERT_MINUTES of
+#           training (or EXPERT_STEPS env steps), continued from $RESUME when set (e.g. the
+#           package's hgr_mjx/experts/ant), saved under $OUT/expert with its quality (speed along
+#           the commanded direction, healthy fraction) and its train state;
 #   data:   time to record antmaze-medium-navigate with the expert ($OUT/expert when this call
 #           trained one, else the package's), and the goals it reaches per 1000-step episode.
 #   run: bash benchmarks/gpu_ant.sh   (carry .whl and .git_rev; see README "GPU runs")
-#   e.g. STAGES="expert data" EXPERT_STEPS=50000000 T_EXPERT=420 bash benchmarks/gpu_ant.sh
+#   e.g. STAGES="expert data" EXPERT_MINUTES=5 bash benchmarks/gpu_ant.sh
 set -uo pipefail
 source benchmarks/device_setup.sh
 stages=" ${STAGES:-env expert data} "
 if [[ $stages == *" env "* ]]; then
-  timeout ${T_ENV:-150} python3 -m benchmarks.env_throughput --mazes --ant-mazes medium --batches 1024 8192 32768 \
-    --naive-batches 1024 --out "$OUT/env" 2>&1 | quiet | tee "$OUT/env.log"
+  timeout ${T_ENV:-200} python3 -m benchmarks.env_throughput --mazes --ant-mazes medium --batches 1024 8192 32768 \
+    --naive-batches 1024 --steps 50 --repeats 1 --out "$OUT/env" 2>&1 | quiet | tee "$OUT/env.log"
 fi
 if [[ $stages == *" expert "* ]]; then
-  timeout ${T_EXPERT:-400} python3 -m hgr_mjx.experts.ant --env-steps ${EXPERT_STEPS:-50000000} --out "$OUT/expert" \
+  resume=()
+  [[ -n "${RESUME:-}" ]] && resume=(--resume "$RESUME")
+  minutes=${EXPERT_MINUTES:-5}
+  # the budget covers training only: allow for the compile, the quality measurement and the save
+  timeout $(python3 -c "print(int(60 * $minutes + 200))") python3 -m hgr_mjx.experts.ant \
+    --env-steps ${EXPERT_STEPS:-200000000} --max-minutes $minutes "${resume[@]}" --out "$OUT/expert" \
     2>&1 | quiet | tee "$OUT/expert.log"
 fi
 if [[ $stages == *" data "* ]]; then
   expert=()
   [[ -f "$OUT/expert/expert.json" ]] && expert=(--expert "$OUT/expert")
-  timeout ${T_DATA:-150} python3 -m benchmarks.datagen --dataset ${ANT_DATASET:-antmaze-medium-navigate-v0} \
+  timeout ${T_DATA:-100} python3 -m benchmarks.datagen --dataset ${ANT_DATASET:-antmaze-medium-navigate-v0} \
     "${expert[@]}" --out "$OUT/datagen" 2>&1 | quiet | tee "$OUT/datagen.log"
 fi

@@ -5,7 +5,8 @@ downloaded here, so hgr_mjx trains its own with `experts.ppo` on `envs.ant_direc
 (OGBench's online-ant-xy recipe), thousands of MJX ants side by side. The policy is saved with
 orbax into `--out` (default: `hgr_mjx/experts/ant/` inside the package) beside `expert.json`:
 the config, the training curve, the wall time and the measured quality (mean speed along the
-commanded direction, healthy fraction).
+commanded direction, healthy fraction). `--max-minutes` ends training at a time budget (then it
+measures and saves as usual); `--resume DIR` continues from the train state saved in DIR.
 
 Contract (OGBench's ant expert): input = the AntMaze observation without xy (27) || a unit
 direction (2), output = 8 actions in [-1, 1], deterministic. `load_policy()` returns
@@ -32,27 +33,50 @@ PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
 OBS_SIZE, ACTION_SIZE = 29, 8
 
 
-def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict) -> None:
-    """The policy (orbax) and `expert.json` (config, curve, quality) into out_dir."""
+def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: ppo.TrainState | None = None) -> None:
+    """The policy (orbax) and `expert.json` (config, curve, quality) into out_dir; with train_state,
+    also what `--resume` needs (both networks, the optimiser state, the step count) under train_state/."""
     import orbax.checkpoint as ocp
 
     os.makedirs(out_dir, exist_ok=True)
+    root = os.path.abspath(out_dir)
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(os.path.join(os.path.abspath(out_dir), 'policy'), dict(policy=params['policy'], obs_norm=obs_norm),
-              force=True)
+    ckpt.save(os.path.join(root, 'policy'), dict(policy=params['policy'], obs_norm=obs_norm), force=True)
+    if train_state is not None:
+        ckpt.save(os.path.join(root, 'train_state'), _resumable(train_state), force=True)
     ckpt.wait_until_finished()
     write_json(os.path.join(out_dir, 'expert.json'), meta)
+
+
+def _resumable(state: ppo.TrainState) -> dict:
+    return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
+
+
+def _restore_train_state(path: str, fresh: ppo.TrainState) -> ppo.TrainState:
+    """`fresh` (new environments and key) with the networks, optimiser and statistics saved in path."""
+    import orbax.checkpoint as ocp
+
+    where = os.path.join(os.path.abspath(path), 'train_state')
+    if not os.path.isdir(where):
+        raise FileNotFoundError(f'no train state to resume at {where} (it is saved by `python -m hgr_mjx.experts.ant`)')
+    saved = ocp.StandardCheckpointer().restore(where, _resumable(fresh))
+    return fresh.replace(**saved)
+
+
+def _load_config(path: str) -> tuple[ppo.Config, dict]:
+    meta_path = os.path.join(path, 'expert.json')
+    if not os.path.exists(meta_path):
+        raise FileNotFoundError(f'no ant expert at {path}: train one with `python -m hgr_mjx.experts.ant`')
+    with open(meta_path) as f:
+        meta = json.load(f)
+    return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
 
 
 def load_policy(path: str = PACKAGE_DIR):
     """act(obs_29, direction) -> action of a saved expert; FileNotFoundError if none is saved there."""
     import orbax.checkpoint as ocp
 
-    meta_path = os.path.join(path, 'expert.json')
-    if not os.path.exists(meta_path):
-        raise FileNotFoundError(f'no ant expert at {path}: train one with `python -m hgr_mjx.experts.ant`')
-    with open(meta_path) as f:
-        cfg = ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.load(f)['config'].items()})
+    cfg, _ = _load_config(path)
     policy = ppo.Policy(cfg.policy_hidden, ACTION_SIZE)
     like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, OBS_SIZE))), obs_norm=ppo.ObsNorm.init(OBS_SIZE))
     saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)
@@ -94,6 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
         if f.type in ('int', 'float', int, float):
             p.add_argument(f'--{f.name.replace("_", "-")}', type=type(f.default), default=f.default,
                            help=f'PPO {f.name} (default %(default)s)')
+    p.add_argument('--max-minutes', type=float, default=None,
+                   help='end training after this much wall time (compile excluded), then measure and save')
+    p.add_argument('--resume', default=None,
+                   help='a saved expert directory to continue training from; its PPO config replaces the flags')
     p.add_argument('--log-every', type=int, default=20, help='iterations between progress lines')
     p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
     p.add_argument('--seed', type=int, default=0)
@@ -106,30 +134,54 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     enable_compilation_cache()
-    cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config) if hasattr(args, f.name)})
+    curve: list[dict] = []
+    if args.resume:
+        cfg, prior = _load_config(args.resume)
+        curve = list(prior.get('curve', []))
+    else:
+        cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
+                            if hasattr(args, f.name)})
     env = AntDirection()
     state = ppo.init(jax.random.PRNGKey(args.seed), env, cfg)
-    step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0)
+    if args.resume:
+        state = _restore_train_state(args.resume, state)
+    t0 = time.time()
+    step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
+    compile_seconds = time.time() - t0
     per_iter = cfg.num_envs * cfg.unroll_length
     iters = max(1, args.env_steps // per_iter)
-    curve, start = [], time.time()
+    steps_before, start = int(state.env_steps), time.time()
+    budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
     for i in range(iters):
         state, m = step(state)
-        if (i + 1) % args.log_every == 0 or i + 1 == iters:
-            row = dict(iteration=i + 1, env_steps=int(state.env_steps), seconds=round(time.time() - start, 1),
+        env_steps = int(state.env_steps)  # waits for the iteration
+        seconds = time.time() - start
+        out_of_time = seconds >= budget
+        if (i + 1) % args.log_every == 0 or i + 1 == iters or out_of_time:
+            row = dict(iteration=i + 1, env_steps=env_steps, seconds=round(seconds, 1),
+                       env_steps_per_second=round((env_steps - steps_before) / seconds),
                        **{k: round(float(v), 4) for k, v in m.items()})
             curve.append(row)
             print(row, flush=True)
+        if out_of_time:
+            print(f'stopping at the {args.max_minutes} min budget after {i + 1} of {iters} iterations', flush=True)
+            break
     seconds = time.time() - start
     act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, ACTION_SIZE)  # noqa: E731
     quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
                       steps=cfg.episode_length)
+    run_steps = int(state.env_steps) - steps_before
     save(args.out, state.params, state.obs_norm,
-         dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1), quality=quality,
-              env_steps=int(state.env_steps), versions=versions(),
-              command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))))
+         dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
+              compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
+              env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
+              env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
+              git_revision=os.environ.get('HGR_MJX_GIT_REV'), versions=versions(),
+              command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))),
+         train_state=state)
     print(json.dumps(quality))
-    print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training')
+    print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training '
+          f'({run_steps / max(seconds, 1e-9):,.0f} env steps/s, compile {compile_seconds:.0f} s)')
     return 0
 
 

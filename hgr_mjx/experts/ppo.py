@@ -25,9 +25,9 @@ from flax import struct
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    num_envs: int = 2048
-    unroll_length: int = 20
-    num_minibatches: int = 32
+    num_envs: int = 8192  # MJX ants step ~6x faster per env at 8k than at 1k on an H100
+    unroll_length: int = 10
+    num_minibatches: int = 16
     update_epochs: int = 4
     episode_length: int = 1000
     learning_rate: float = 3e-4

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One device call for AntMaze, in stages ($STAGES, default "env expert data"):
-#   env:    antmaze env steps/s with and without the contact budget;
+#   env:    antmaze env steps/s with and without the contact budget and the solver caps;
 #   expert: the ant expert's PPO training run (hgr_mjx/experts/ant.py) for EXPERT_MINUTES of
 #           training (or EXPERT_STEPS env steps), continued from $RESUME when set (e.g. the
 #           package's hgr_mjx/experts/ant), saved under $OUT/expert with its quality (speed along
@@ -13,8 +13,8 @@ set -uo pipefail
 source benchmarks/device_setup.sh
 stages=" ${STAGES:-env expert data} "
 if [[ $stages == *" env "* ]]; then
-  timeout ${T_ENV:-200} python3 -m benchmarks.env_throughput --mazes --ant-mazes medium --batches 1024 8192 32768 \
-    --naive-batches 1024 --steps 50 --repeats 1 --out "$OUT/env" 2>&1 | quiet | tee "$OUT/env.log"
+  timeout ${T_ENV:-200} python3 -m benchmarks.env_throughput --mazes --ant-mazes medium --batches ${ENV_BATCHES:-1024 8192 32768} \
+    --naive-batches 1024 --steps 20 --repeats 1 --out "$OUT/env" 2>&1 | quiet | tee "$OUT/env.log"
 fi
 if [[ $stages == *" expert "* ]]; then
   resume=()

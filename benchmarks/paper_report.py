@@ -72,26 +72,28 @@ def paper_table(runs: list[dict]) -> str:
 
 
 def ablation_studies(records: list[dict]) -> dict[tuple, list[tuple[dict, dict]]]:
-    """(dataset, steps, seeds, base seed, compute dtype, device) -> [(variant row, its file's record)]."""
+    """(dataset, steps, seeds, base seed, compute dtype) -> [(variant row, its file's record)]."""
     studies: dict[tuple, list[tuple[dict, dict]]] = {}
     for rec in records:
         key = (rec['dataset'], rec['run_config']['steps'], rec['seeds'], rec.get('base_seed', 0),
-               rec.get('compute_dtype', 'float32'), rec['versions']['device'])
+               rec.get('compute_dtype', 'float32'))
         studies.setdefault(key, []).extend((r, rec) for r in rec['rows'])
     return studies
 
 
 def ablation_table(records: list[dict]) -> str:
-    """One table per study: files of the same dataset, steps, seeds, base seed, compute dtype and
-    device are merged (a study may be split over several calls), each row against the base (mean ±
-    std over seeds of the per-seed difference). The pre-training accuracy is on each variant's own
-    pairs (in-batch negatives: the other anchors' positives)."""
+    """One table per study: files of the same dataset, steps, seeds, base seed and compute dtype
+    are merged (a study may be split over several calls), each row against the base (mean ± std
+    over seeds of the per-seed difference). The pairing is by seed key (the same initial
+    parameters, batches and evaluation episodes); another device changes only the float rounding,
+    so rows from different devices still pair. Each row names its device. The pre-training accuracy is on each variant's own pairs
+    (in-batch negatives: the other anchors' positives)."""
     lines = []
-    for (dataset, steps, seeds, _, dtype, device), rows in ablation_studies(records).items():
+    for (dataset, steps, seeds, _, dtype), rows in ablation_studies(records).items():
         base = next((r for r, _ in rows if r['variant'] == 'base'), None)
-        lines += [f'\n{dataset}, {seeds} seeds, {steps:,} steps, {dtype}, {device}:\n',
-                  '| variant | success | vs base | per seed | pre-training accuracy | file |',
-                  '| --- | --- | --- | --- | --- | --- |']
+        lines += [f'\n{dataset}, {seeds} seeds, {steps:,} steps, {dtype}:\n',
+                  '| variant | success | vs base | per seed | pre-training accuracy | device | file |',
+                  '| --- | --- | --- | --- | --- | --- | --- |']
         for r, rec in sorted(rows, key=lambda x: ABLATION_ORDER.get(x[0]['variant'], len(ABLATION_ORDER))):
             delta = ''
             if base is not None and r is not base:  # paired over seeds: every variant runs the same seed keys
@@ -101,7 +103,7 @@ def ablation_table(records: list[dict]) -> str:
             acc = r.get('pretrain_metrics', {}).get('rep/accuracy')
             acc_txt = '-' if acc is None else f'{np.mean(acc):.3f}'
             lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | {seeds_txt} | '
-                         f'{acc_txt} | `{rec["_file"]}` |')
+                         f'{acc_txt} | {rec["versions"]["device"]} | `{rec["_file"]}` |')
     return '\n'.join(lines)
 
 
@@ -170,7 +172,7 @@ def plot(runs: list[dict], checks: list[dict], ablations: list[dict], plots_dir:
     """One plot per dataset (the three agents), one per compute-dtype check beside the paper run
     of the same dataset and agent, and one per ablation study (a panel per family of variants)."""
     paths = []
-    for (dataset, _, seeds, _, _, _), rows in ablation_studies(ablations).items():
+    for (dataset, _, seeds, _, _), rows in ablation_studies(ablations).items():
         rc = rows[0][1]['run_config']
         eval_steps = pipeline.RunConfig(**dict(rc, report_steps=tuple(rc['report_steps']))).eval_steps
         paths.append(_ablation_plot(os.path.join(plots_dir, f'ablations_{dataset}.png'), dataset,

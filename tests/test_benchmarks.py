@@ -60,13 +60,14 @@ def _record(variants: dict[str, list[float]], steps: int = 100, device: str = 'c
 
 
 def test_ablation_table_merges_files_and_pairs_seeds():
-    """Two files of one study make one table, rows in the sweep's order, each against the base
-    as the mean ± std of the per-seed difference; another step count is another study."""
-    table = paper_report.ablation_table([_record({'H=5': [0.5, 0.9]}), _record({'base': [0.6, 0.7]}),
+    """Two files of one study (here from two devices) make one table, rows in the sweep's order,
+    each against the base as the mean ± std of the per-seed difference and naming its device;
+    another step count is another study."""
+    table = paper_report.ablation_table([_record({'H=5': [0.5, 0.9]}, device='gpu'), _record({'base': [0.6, 0.7]}),
                                          _record({'base': [0.1, 0.1]}, steps=200)])
     first, second = table.split('\nd, 2 seeds, 200 steps')
     lines = [ln for ln in first.splitlines() if ln.startswith('| base') or ln.startswith('| H=5')]
     assert [ln.split(' | ')[0] for ln in lines] == ['| base', '| H=5']
     assert '| +5.0 ± 15.0 |' in lines[1]  # differences -10 and +20 points
-    assert '| 0.850 |' in lines[1]
+    assert '| 0.850 | gpu |' in lines[1] and '| cpu |' in lines[0]
     assert '| base |' in second and 'H=5' not in second

@@ -18,7 +18,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from hgr_mjx.envs import mjcf
-from hgr_mjx.envs.antmaze import ant_physics_step, ant_reset_data
+from hgr_mjx.envs.antmaze import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
 from hgr_mjx.envs.core import random_unit_direction
 
 HEALTHY_Z = (0.2, 1.0)
@@ -32,9 +32,10 @@ def expert_observation(obs29: jax.Array, direction: jax.Array) -> jax.Array:
 class AntDirection(Env):
     """Open-floor ant rewarded for moving along a direction that changes every `resample_interval` steps."""
 
-    def __init__(self, resample_interval: int = 100, max_geom_pairs: int | None = 16):
+    def __init__(self, resample_interval: int = 100, max_geom_pairs: int | None = 16,
+                 ls_iterations: int | None = ANT_LS_ITERATIONS, solver_iterations: int | None = ANT_SOLVER_ITERATIONS):
         self.resample_interval = resample_interval
-        self.mj_model = mjcf.ant_floor_model(max_geom_pairs)
+        self.mj_model = mjcf.ant_floor_model(max_geom_pairs, ls_iterations, solver_iterations)
         self.model = mjx.put_model(self.mj_model)
 
     @property

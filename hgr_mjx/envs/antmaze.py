@@ -24,6 +24,7 @@ from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.maze_env import MazeEnv
 
 SUBSTEPS = 5
+ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS = 4, 4  # solver caps, see `AntMaze`
 RESET_NOISE = 0.1
 GOAL_RANDOM_STEPS = 5
 
@@ -50,9 +51,19 @@ class AntMaze(MazeEnv):
     max_geom_pairs defaults to 32: MJX then keeps the 32 nearest candidate pairs per step instead
     of one slot for each of the ~500 (C MuJoCo replays needed at least 14 for the ant). The
     parity tests cover wall contacts with it.
+
+    The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
+    50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
+    many Newton iterations as its slowest member: on the CPU at batch 64 the caps step the ant
+    5.5x faster (24 -> 131 env steps/s). From
+    the 150 states of the wall-contact parity rollout, the capped step is within 8e-4 of the
+    uncapped one (MJX itself is ~1e-3 from C MuJoCo there) and its parity with OGBench is the same
+    (median 1.1e-3, max 1.0e-2); a cap of 2 iterations doubles that error, so 4 it is.
     """
 
     max_geom_pairs: int | None = 32
+    ls_iterations: int | None = ANT_LS_ITERATIONS
+    solver_iterations: int | None = ANT_SOLVER_ITERATIONS
 
     LOCO = 'antmaze'
     GOAL_TOLERANCE = 0.5

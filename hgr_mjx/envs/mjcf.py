@@ -176,9 +176,11 @@ def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations
                     max_geom_pairs, ls_iterations, solver_iterations)
 
 
-def ant_floor_model(max_geom_pairs: int | None = None) -> mujoco.MjModel:
+def ant_floor_model(max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                    solver_iterations: int | None = None) -> mujoco.MjModel:
     """OGBench's ant on its open 100 x 100 floor (the `online-ant` training env's model)."""
-    return mujoco.MjModel.from_xml_string(_ant_xml('', '0 0 0', '100 100 .2', max_geom_pairs, None, None))
+    return mujoco.MjModel.from_xml_string(_ant_xml('', '0 0 0', '100 100 .2', max_geom_pairs, ls_iterations,
+                                                   solver_iterations))
 
 
 def antmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,

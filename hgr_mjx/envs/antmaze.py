@@ -55,7 +55,7 @@ class AntMaze(MazeEnv):
     The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
     50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
     many Newton iterations as its slowest member: on the CPU at batch 64 the caps step the ant
-    5.5x faster (24 -> 131 env steps/s). From
+    4.4x faster (30.5 -> 135.5 env steps/s, `benchmarks/ant_solver_caps.py`). From
     the 150 states of the wall-contact parity rollout, the capped step is within 8e-4 of the
     uncapped one (MJX itself is ~1e-3 from C MuJoCo there) and its parity with OGBench is the same
     (median 1.1e-3, max 1.0e-2); a cap of 2 iterations doubles that error, so 4 it is.

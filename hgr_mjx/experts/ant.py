@@ -142,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
         cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
                             if hasattr(args, f.name)})
     env = AntDirection()
-    state = ppo.init(jax.random.PRNGKey(args.seed), env, cfg)
+    key = jax.random.PRNGKey(args.seed)
+    if args.resume:  # new environments and noise, not a replay of the first run's
+        key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))
+    state = ppo.init(key, env, cfg)
     if args.resume:
         state = _restore_train_state(args.resume, state)
     t0 = time.time()

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 
 from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
 from hgr_mjx.experts import ppo
-from hgr_mjx.files import write_json
+from hgr_mjx.files import atomic_output, write_json
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
 OBS_SIZE, ACTION_SIZE = 29, 8
@@ -46,6 +46,18 @@ def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: p
         ckpt.save(os.path.join(root, 'train_state'), _resumable(train_state), force=True)
     ckpt.wait_until_finished()
     write_json(os.path.join(out_dir, 'expert.json'), meta)
+
+
+def archive(expert_dir: str, path: str) -> str:
+    """One .tar.gz of a saved expert whose top folder is `ant`, written atomically. A device call
+    returns single files, not orbax's nested folders; unpack it into the package with
+    `tar xzf PATH -C hgr_mjx/experts`."""
+    import tarfile
+
+    with atomic_output(path) as tmp:
+        with tarfile.open(tmp, 'w:gz') as tar:
+            tar.add(expert_dir, arcname='ant')
+    return path
 
 
 def _resumable(state: ppo.TrainState) -> dict:
@@ -126,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--out', default=PACKAGE_DIR, help='where the expert is saved (default: inside the package)')
+    p.add_argument('--archive', default=None,
+                   help='also pack the saved expert into this .tar.gz (top folder `ant`), e.g. to bring it back '
+                        'from a remote machine; unpack with `tar xzf FILE -C hgr_mjx/experts`')
     return p
 
 
@@ -182,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
               git_revision=os.environ.get('HGR_MJX_GIT_REV'), versions=versions(),
               command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))),
          train_state=state)
+    if args.archive:
+        print('packed it into', archive(args.out, args.archive))
     print(json.dumps(quality))
     print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training '
           f'({run_steps / max(seconds, 1e-9):,.0f} env steps/s, compile {compile_seconds:.0f} s)')

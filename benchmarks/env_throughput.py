@@ -15,10 +15,11 @@ the first variant listed, `naive` by default).
   python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
   python benchmarks/env_throughput.py --mazes --ant-mazes medium --batches 1024 8192 --naive-batches 1024
 
-Ant variants: `ant-uncapped` (32 candidate pairs, MuJoCo's solver limits of 100 iterations and 50
-line-search steps), `ant` (hgr_mjx's default: 32 pairs, solver capped at 4 and 4, see
-`hgr_mjx/envs/antmaze.py`) and `ant-full` (the caps, one contact slot per candidate pair). Only
-`ant` runs at --batches, the others at --naive-batches.
+Ant variants: `ant-uncapped` (32 candidate pairs per collision function, all their 121 contacts,
+MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_mjx's default:
+also at most 32 contact points, and the solver capped at 4 and 4, see `hgr_mjx/envs/antmaze.py`)
+and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
+--batches, the others at --naive-batches.
 """
 
 from __future__ import annotations
@@ -106,9 +107,10 @@ def main():
 
     rows = []
     for maze in args.ant_mazes:
-        variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None),
+        variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None,
+                                            max_contact_points=None),
                     'ant': AntMaze(maze, terminate_at_goal=False),
-                    'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None)}
+                    'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
     for maze in args.mazes:
         exact = dict(terminate_at_goal=False, solver_iterations=None)

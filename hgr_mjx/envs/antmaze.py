@@ -50,18 +50,24 @@ class AntMaze(MazeEnv):
 
     max_geom_pairs defaults to 32: MJX then keeps the 32 nearest candidate pairs per step instead
     of one slot for each of the ~500 (C MuJoCo replays needed at least 14 for the ant). The
-    parity tests cover wall contacts with it.
+    parity tests cover wall contacts with it. MJX limits each collision function separately, so
+    the 32 kept capsule-box pairs, 32 sphere-box pairs and 12 capsule-plane pairs still make 121
+    contact slots (484 constraint rows); max_contact_points = 32 keeps the 32 most penetrating of
+    them. C MuJoCo rollouts with random actions had at most 4 contacts at once. From the states of
+    the wall-contact rollout the step is then the same to 1.2e-7, and 2.0x faster on the CPU.
 
     The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
     50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
     many Newton iterations as its slowest member: on the CPU at batch 64 the caps step the ant
-    4.4x faster (30.5 -> 135.5 env steps/s, `benchmarks/ant_solver_caps.py`). From
-    the 150 states of the wall-contact parity rollout, the capped step is within 8e-4 of the
-    uncapped one (MJX itself is ~1e-3 from C MuJoCo there) and its parity with OGBench is the same
-    (median 1.1e-3, max 1.0e-2); a cap of 2 iterations doubles that error, so 4 it is.
+    5.2x faster (30.8 -> 159.1 env steps/s; 310.3 with the contact cap too; see
+    `benchmarks/ant_solver_caps.py`). From the 150 states of the wall-contact parity rollout, the
+    capped step is within 8e-4 of the uncapped one (MJX itself is ~1e-3 from C MuJoCo there) and
+    its parity with OGBench is the same (median 1.1e-3, max 1.0e-2). A cap of 2 iterations doubles
+    the median gap and triples the max, so 4 it is.
     """
 
     max_geom_pairs: int | None = 32
+    max_contact_points: int | None = 32
     ls_iterations: int | None = ANT_LS_ITERATIONS
     solver_iterations: int | None = ANT_SOLVER_ITERATIONS
 
@@ -69,7 +75,8 @@ class AntMaze(MazeEnv):
     GOAL_TOLERANCE = 0.5
 
     def build_model(self) -> mujoco.MjModel:
-        return mjcf.antmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations, self.solver_iterations)
+        return mjcf.antmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations, self.solver_iterations,
+                                  self.max_contact_points)
 
     @property
     def observation_size(self) -> int:

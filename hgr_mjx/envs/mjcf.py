@@ -144,36 +144,42 @@ _ANT_AGENT = """
 ANT_ACTUATED_JOINTS = ('hip_4', 'ankle_4', 'hip_1', 'ankle_1', 'hip_2', 'ankle_2', 'hip_3', 'ankle_3')
 
 
-def _limits(max_geom_pairs, ls_iterations, solver_iterations) -> tuple[str, str]:
-    """(custom numerics, option attributes) for the MJX speed limits; the limit numeric is the
-    model's first numeric, where mujoco-mjx 3.17 reads it."""
-    custom = ''
+def _limits(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points=None) -> tuple[str, str]:
+    """(custom numerics, option attributes) for the MJX speed limits. mujoco-mjx 3.17 reads a
+    limit at `numeric_data[id]`, not at the numeric's address, which is right only while every
+    numeric before it holds one value: so the limits are the model's only numerics."""
+    numerics = ''
     if max_geom_pairs is not None:
-        custom = f'<custom><numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/></custom>'
+        numerics += f'<numeric name="max_geom_pairs" data="{int(max_geom_pairs)}"/>'
+    if max_contact_points is not None:
+        numerics += f'<numeric name="max_contact_points" data="{int(max_contact_points)}"/>'
+    custom = f'<custom>{numerics}</custom>' if numerics else ''
     solver = '' if ls_iterations is None else f' ls_iterations="{int(ls_iterations)}"'
     solver += '' if solver_iterations is None else f' iterations="{int(solver_iterations)}"'
     return custom, solver
 
 
-def _ant_xml(walls: str, floor_pos: str, floor_size: str, max_geom_pairs, ls_iterations, solver_iterations) -> str:
+def _ant_xml(walls: str, floor_pos: str, floor_size: str, max_geom_pairs, ls_iterations, solver_iterations,
+             max_contact_points=None) -> str:
     legs = ''.join(_ANT_LEG.format(k=k, leg=leg, thigh=thigh, shin=shin, x=0.2 * dx, y=0.2 * dy, x2=0.4 * dx,
                                    y2=0.4 * dy, axis=axis, ankle=ankle)
                    for k, leg, thigh, shin, (dx, dy), axis, ankle in _ANT_LEGS)
     motors = '\n    '.join(f'<motor ctrllimited="true" ctrlrange="-1.0 1.0" joint="{j}" gear="30"/>'
                             for j in ANT_ACTUATED_JOINTS)
-    custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations)
+    custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points)
     return _ANT_AGENT.format(custom=custom, solver=solver, floor_pos=floor_pos, floor_size=floor_size, legs=legs,
                              walls=walls, motors=motors)
 
 
 def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
-                solver_iterations: int | None = None) -> str:
+                solver_iterations: int | None = None, max_contact_points: int | None = None) -> str:
     """MJCF text of an ant maze: OGBench's ant.xml with the maze's walls and floor (see
-    `pointmaze_xml` for the limits). OGBench's `init_qpos` numeric is left out: MuJoCo ignores it,
-    and it would shadow the limit numeric in mujoco-mjx 3.17."""
+    `pointmaze_xml` for the limits; max_contact_points, if set, keeps only that many of the
+    contacts the kept pairs produce, the most penetrating). OGBench's `init_qpos` numeric is left
+    out: MuJoCo ignores it, and it would shift the limits in mujoco-mjx 3.17 (see `_limits`)."""
     rows, cols = maze_map(maze_type).shape
     return _ant_xml(wall_geoms_xml(maze_type), f'{2 * (cols - 3)} {2 * (rows - 3)} 0', f'{2 * cols} {2 * rows} 0.2',
-                    max_geom_pairs, ls_iterations, solver_iterations)
+                    max_geom_pairs, ls_iterations, solver_iterations, max_contact_points)
 
 
 def ant_floor_model(max_geom_pairs: int | None = None, ls_iterations: int | None = None,
@@ -184,6 +190,7 @@ def ant_floor_model(max_geom_pairs: int | None = None, ls_iterations: int | None
 
 
 def antmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
-                  solver_iterations: int | None = None) -> mujoco.MjModel:
+                  solver_iterations: int | None = None, max_contact_points: int | None = None) -> mujoco.MjModel:
     """Compiled C MuJoCo model of an ant maze (see `antmaze_xml`)."""
-    return mujoco.MjModel.from_xml_string(antmaze_xml(maze_type, max_geom_pairs, ls_iterations, solver_iterations))
+    return mujoco.MjModel.from_xml_string(antmaze_xml(maze_type, max_geom_pairs, ls_iterations, solver_iterations,
+                                                      max_contact_points))

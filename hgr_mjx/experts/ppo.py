@@ -25,7 +25,7 @@ from flax import struct
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    num_envs: int = 8192  # MJX ants step ~6x faster per env at 8k than at 1k on an H100
+    num_envs: int = 8192  # an H100 steps MJX ants ~6x more per second at 8k envs than at 1k
     unroll_length: int = 10
     num_minibatches: int = 16
     update_epochs: int = 4

@@ -3,8 +3,8 @@
 For each (line-search steps, Newton iterations, contact points) cap: from the 150 states of a C
 MuJoCo rollout beside a wall (OGBench's own env when `ogbench` is installed, else C MuJoCo on
 hgr_mjx's model, which is OGBench's), one MJX env step is compared with the rollout's next state
-(parity) and with the uncapped MJX step (what the cap changes); then env steps/s of a jitted vmapped rollout with
-random actions at --batch. Uncapped is MuJoCo's 50 and 100 and all 121 contacts of the 32 kept
+(parity) and with the uncapped MJX step (what the cap changes); then env steps/s of
+`env_throughput`'s rollout (random actions, vmapped, jitted) at --batch. Uncapped is MuJoCo's 50 and 100 and all 121 contacts of the 32 kept
 pairs per collision function ("none"); hgr_mjx's default is 4:4:32.
 
   python -m benchmarks.ant_solver_caps --batch 64 --caps 50:100:none 8:100:none 4:4:none 4:4:32 4:4:16
@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from benchmarks.common import compile_seconds, print_table, timed, write_result
+from benchmarks.env_throughput import make_rollout
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import SUBSTEPS, AntMaze
 
@@ -80,16 +81,7 @@ def main():
         uncapped = got if uncapped is None else uncapped
         err, moved = np.abs(got - nxt).max(1), np.abs(got - uncapped).max(1)
 
-        def rollout(key, e=env):
-            s = jax.vmap(e.reset, in_axes=(0, None))(jax.random.split(key, args.batch), 1)
-
-            def body(st, k):
-                a = jax.random.uniform(k, (args.batch, e.action_size), minval=-1.0, maxval=1.0)
-                return jax.vmap(e.step)(st, a), None
-
-            return jax.lax.scan(body, s, jax.random.split(key, args.steps))[0].data.qpos
-
-        compiled, c_s = compile_seconds(jax.jit(rollout), jax.random.PRNGKey(0))
+        compiled, c_s = compile_seconds(make_rollout(env, args.batch, args.steps), jax.random.PRNGKey(0))
         timed(compiled, jax.random.PRNGKey(0))  # warm-up
         _, seconds = timed(compiled, jax.random.PRNGKey(1))
         rows.append(dict(ls_iterations=ls, solver_iterations=it, max_contact_points=points, batch=args.batch,

@@ -86,8 +86,8 @@ def ablation_table(records: list[dict]) -> str:
     are merged (a study may be split over several calls), each row against the base (mean ± std
     over seeds of the per-seed difference). The pairing is by seed key (the same initial
     parameters, batches and evaluation episodes); another device changes only the float rounding,
-    so rows from different devices still pair. Each row names its device. The pre-training accuracy is on each variant's own pairs
-    (in-batch negatives: the other anchors' positives)."""
+    so rows from different devices still pair. Each row names its device. The pre-training
+    accuracy is on each variant's own pairs (in-batch negatives: the other anchors' positives)."""
     lines = []
     for (dataset, steps, seeds, _, dtype), rows in ablation_studies(records).items():
         base = next((r for r, _ in rows if r['variant'] == 'base'), None)

@@ -149,20 +149,16 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     enable_compilation_cache()
-    curve: list[dict] = []
+    env, key, curve = AntDirection(), jax.random.PRNGKey(args.seed), []
     if args.resume:
         cfg, prior = _load_config(args.resume)
         curve = list(prior.get('curve', []))
+        key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))  # new envs and noise, not a replay
+        state = _restore_train_state(args.resume, ppo.init(key, env, cfg))
     else:
         cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
                             if hasattr(args, f.name)})
-    env = AntDirection()
-    key = jax.random.PRNGKey(args.seed)
-    if args.resume:  # new environments and noise, not a replay of the first run's
-        key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))
-    state = ppo.init(key, env, cfg)
-    if args.resume:
-        state = _restore_train_state(args.resume, state)
+        state = ppo.init(key, env, cfg)
     t0 = time.time()
     step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
     compile_seconds = time.time() - t0
@@ -189,10 +185,11 @@ def main(argv: list[str] | None = None) -> int:
     quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
                       steps=cfg.episode_length)
     run_steps = int(state.env_steps) - steps_before
+    rate = run_steps / max(seconds, 1e-9)
     save(args.out, state.params, state.obs_norm,
          dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
               compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
-              env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
+              env_steps_per_second=round(rate), quality=quality,
               env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
               git_revision=os.environ.get('HGR_MJX_GIT_REV'), versions=versions(),
               command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))),
@@ -201,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         print('packed it into', archive(args.out, args.archive))
     print(json.dumps(quality))
     print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training '
-          f'({run_steps / max(seconds, 1e-9):,.0f} env steps/s, compile {compile_seconds:.0f} s)')
+          f'({rate:,.0f} env steps/s, compile {compile_seconds:.0f} s)')
     return 0
 
 

@@ -4,18 +4,24 @@
 # (benchmarks/paper_runs.py) with it. Carry .whl, .git_rev and the datasets' runs/datasets files
 # (see README "GPU runs"); a dataset that is not carried is generated on the device.
 #   run: STEPS=100000 INTERVAL=10000 DATASETS="pointmaze-medium-navigate" bash benchmarks/gpu_paper.sh
+# RUN_WITH=precision:dtype (e.g. default:bfloat16) skips the probes and runs with that pair.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-for probe in ${PROBES:-default:float32 default:bfloat16}; do
+probes=${PROBES:-default:float32 default:bfloat16}
+[[ -n "${RUN_WITH:-}" ]] && probes=""
+for probe in $probes; do
   prec=${probe%%:*} dtype=${probe##*:}
   timeout ${T_PROBE:-60} python3 -m benchmarks.train_throughput --agents ${PROBE_AGENTS:-hiql} --seeds 4 \
     --scan-steps 500 --repeats 1 --matmul-precision $prec --compute-dtype $dtype --out "$OUT/probe/$prec-$dtype" \
     2>&1 | quiet | grep --line-buffered "^{" | tee -a "$OUT/probe.log"
 done
-read prec dtype < <(python3 - "$OUT/probe" <<'PY'
+read prec dtype < <(python3 - "$OUT/probe" "${RUN_WITH:-}" <<'PY'
 import glob, json, sys
+if sys.argv[2]:
+    print(*sys.argv[2].split(':'))
+    sys.exit()
 rows = [r for f in glob.glob(sys.argv[1] + '/*/*.json') for r in json.load(open(f))['rows']
         if r['finite'] and r['agent'] == 'hiql']
 best = max(rows, key=lambda r: r['steps_per_s']) if rows else dict(matmul_precision='default', compute_dtype='float32')

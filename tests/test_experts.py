@@ -108,3 +108,30 @@ def test_ant_collector_records_the_stored_format(tmp_path):
     noise = rows['actions'] - clean
     inside = np.abs(rows['actions']) < 0.999  # unclipped entries carry the N(0, 0.2) noise as drawn
     assert 0.12 < noise[inside].std() < 0.28, noise[inside].std()
+
+
+def test_packaged_ant_expert_walks_where_it_is_told():
+    """The expert shipped in the package: its recorded quality, the observation contract, and a short
+    deterministic rollout on the open floor that follows the commanded direction."""
+    import json
+    import os
+
+    from hgr_mjx.envs.ant_direction import AntDirection
+
+    with open(os.path.join(ant.PACKAGE_DIR, 'expert.json')) as f:
+        meta = json.load(f)
+    assert meta['quality']['mean_speed_along_direction'] > 1.5 and meta['quality']['healthy_fraction'] > 0.9, meta
+    act = ant.load_policy()
+    obs = jax.random.normal(jax.random.PRNGKey(5), (6, 29))
+    east, north = jnp.tile(jnp.array([1.0, 0.0]), (6, 1)), jnp.tile(jnp.array([0.0, 1.0]), (6, 1))
+    a = np.asarray(act(obs, east))
+    assert a.shape == (6, 8) and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_array_equal(act(obs.at[:, :2].add(50.0), east), a)  # xy is not an input
+    assert np.abs(a - np.asarray(act(obs, north))).max() > 1e-2  # the direction is
+
+    def follow(expert_obs):  # AntDirection's observation is qpos[2:] || qvel || z
+        return act(jnp.concatenate([jnp.zeros((*expert_obs.shape[:-1], 2)), expert_obs[..., :-2]], -1),
+                   expert_obs[..., -2:])
+
+    quality = ant.measure(AntDirection(), follow, jax.random.PRNGKey(6), num_envs=4, steps=60)
+    assert quality['mean_speed_along_direction'] > 1.0 and quality['healthy_fraction'] == 1.0, quality

@@ -73,7 +73,8 @@ def main():
     rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, env_steps=steps,
                  seconds_total=round(total, 2), seconds_collect=info['generation_seconds'],
                  env_steps_per_s=round(steps / total, 1), files_mb=round(size_mb, 1),
-                 success_steps_per_episode=info['success_steps_per_episode'])]
+                 success_steps_per_episode=info['success_steps_per_episode'],
+                 **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction') if k in info})]
     if args.ogbench_episodes:
         s = ogbench_loop_seconds(recipe, args.ogbench_episodes)
         per_ep = s / args.ogbench_episodes

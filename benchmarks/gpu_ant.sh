@@ -7,7 +7,7 @@
 #           direction, healthy fraction) and its train state, and packed into $OUT/expert.tar.gz
 #           (a device call returns single files only; unpack: tar xzf expert.tar.gz -C hgr_mjx/experts);
 #   data:   time to record antmaze-medium-navigate with the expert (the one this call trained,
-#           else the package's), and the goals it reaches per 1000-step episode.
+#           in runs/expert, else the package's), and the goals it reaches per 1000-step episode.
 #   run: bash benchmarks/gpu_ant.sh   (carry .whl and .git_rev; see README "GPU runs")
 #   e.g. STAGES="expert data" EXPERT_MINUTES=5 bash benchmarks/gpu_ant.sh
 set -uo pipefail
@@ -23,12 +23,13 @@ if [[ $stages == *" expert "* ]]; then
   minutes=${EXPERT_MINUTES:-5}
   # the budget covers training only: allow for the compile, the quality measurement and the save
   timeout $(python3 -c "print(int(60 * $minutes + 200))") python3 -m hgr_mjx.experts.ant \
-    --env-steps ${EXPERT_STEPS:-200000000} --max-minutes $minutes "${resume[@]}" --out /tmp/hgr_expert \
-    --archive "$OUT/expert.tar.gz" 2>&1 | quiet | tee "$OUT/expert.log"
+    --env-steps ${EXPERT_STEPS:-200000000} --max-minutes $minutes "${resume[@]}" --out runs/expert \
+    --archive runs/expert.tar.gz 2>&1 | quiet | tee "$OUT/expert.log"
+  cp runs/expert.tar.gz "$OUT/" 2>/dev/null
 fi
 if [[ $stages == *" data "* ]]; then
   expert=()
-  [[ -f /tmp/hgr_expert/expert.json ]] && expert=(--expert /tmp/hgr_expert)
+  [[ -f runs/expert/expert.json ]] && expert=(--expert runs/expert)
   timeout ${T_DATA:-100} python3 -m benchmarks.datagen --dataset ${ANT_DATASET:-antmaze-medium-navigate-v0} \
     "${expert[@]}" --out "$OUT/datagen" 2>&1 | quiet | tee "$OUT/datagen.log"
 fi

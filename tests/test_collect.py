@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -191,3 +192,19 @@ def test_failed_generation_leaves_no_file(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         generate.generate_dataset('pointmaze-medium-stitch-v0', path, num_episodes=TEST_EPISODES['stitch'])
     assert len(calls) == 2 and os.listdir(tmp_path) == []
+
+
+def test_collection_stats_count_goals_per_half_and_upright_ants():
+    """The sidecar's goal rate per episode half (navigate) and the ant's upright fraction."""
+    recipe = dataclasses.replace(tasks.dataset_recipe('antmaze-medium-navigate'), episode_length=11)
+    goal = np.zeros((2, 11, 2))
+    goal[0, 3:] = 1.0  # episode 0: goals reached at t = 2 (first half) and t = 7 (second half)
+    goal[0, 8:] = 2.0
+    goal[1, 9:] = 1.0  # episode 1: one goal, at t = 8
+    qpos = np.zeros((22, 15))
+    qpos[:, 3] = 1.0  # upright: identity quaternion
+    qpos[:5, 3:7] = [0.0, 1.0, 0.0, 0.0]  # flipped: rotated by pi about x
+    stats = generate.collection_stats(recipe, dict(goal=goal.reshape(22, 2), qpos=qpos), n_train=2)
+    assert stats == dict(goals_reached_per_episode_half=[0.5, 1.0], upright_fraction=round(17 / 22, 4))
+    point = dataclasses.replace(tasks.dataset_recipe('pointmaze-medium-stitch'), episode_length=11)
+    assert generate.collection_stats(point, dict(goal=goal.reshape(22, 2), qpos=qpos[:, :2]), n_train=2) == {}

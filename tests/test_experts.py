@@ -81,6 +81,7 @@ def test_ant_expert_archive_unpacks_to_a_loadable_expert(tmp_path):
     path = ant.archive(str(tmp_path / 'trained'), str(tmp_path / 'expert.tar.gz'))
     with tarfile.open(path) as tar:
         assert {m.name.split('/')[0] for m in tar.getmembers()} == {'ant'}
+        assert not [m.name for m in tar.getmembers() if m.name.endswith('commit_success.txt')]  # they name paths
         tar.extractall(tmp_path / 'unpacked', filter='data')
     obs, z = jax.random.normal(jax.random.PRNGKey(4), (3, 29)), jnp.tile(jnp.array([1.0, 0.0]), (3, 1))
     np.testing.assert_array_equal(ant.load_policy(str(tmp_path / 'unpacked' / 'ant'))(obs, z),

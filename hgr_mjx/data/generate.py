@@ -16,6 +16,25 @@ from hgr_mjx.data.dataset import save_stored
 from hgr_mjx.files import write_json
 
 
+def collection_stats(recipe: tasks.DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
+    """How the training episodes went, beyond the mean goal count: for navigate, the goals reached
+    in each half of an episode (a steady rate means equal halves); for the ant, the fraction of
+    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on)."""
+    out = {}
+    length = recipe.episode_length
+    if recipe.dataset_type == 'navigate':
+        goal = rows['goal'][: n_train * length].reshape(n_train, length, -1)
+        new_goal = np.any(goal[:, 1:] != goal[:, :-1], axis=-1)  # row t + 1 aims at a new goal: t succeeded
+        half = (length - 1) // 2
+        out['goals_reached_per_episode_half'] = [round(float(new_goal[:, :half].sum(1).mean()), 3),
+                                                 round(float(new_goal[:, half:].sum(1).mean()), 3)]
+    if recipe.needs_expert:
+        q = rows['qpos'][: n_train * length, 3:7]  # the torso quaternion (w, x, y, z)
+        up_z = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+        out['upright_fraction'] = round(float(np.mean(up_z > 0.0)), 4)
+    return out
+
+
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
                      chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
                      expert_dir: str | None = None) -> dict:
@@ -38,6 +57,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress, policy)
     seconds = time.time() - start
     goals = rows.pop('goals_reached')
+    stats = collection_stats(recipe, rows, n_train)
     for k in ('direction', 'goal'):
         rows.pop(k)
     split = n_train * recipe.episode_length
@@ -64,6 +84,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
         generation_seconds=round(seconds, 2),
         # Steps that ended at the goal; for navigate, each one draws a new goal (= goals reached).
         success_steps_per_episode=float(np.mean(goals[:n_train])),
+        **stats,
         files=[os.path.basename(out_path), os.path.basename(vpath)],
     )
     write_json(out_path[: -len('.npz')] + '.json', sidecar)

@@ -51,12 +51,16 @@ def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: p
 def archive(expert_dir: str, path: str) -> str:
     """One .tar.gz of a saved expert whose top folder is `ant`, written atomically. A device call
     returns single files, not orbax's nested folders; unpack it into the package with
-    `tar xzf PATH -C hgr_mjx/experts`."""
+    `tar xzf PATH -C hgr_mjx/experts`. Orbax's commit markers are left out: they name the
+    machine's path, and restoring does not read them."""
     import tarfile
+
+    def keep(info: tarfile.TarInfo) -> tarfile.TarInfo | None:
+        return None if os.path.basename(info.name) == 'commit_success.txt' else info
 
     with atomic_output(path) as tmp:
         with tarfile.open(tmp, 'w:gz') as tar:
-            tar.add(expert_dir, arcname='ant')
+            tar.add(expert_dir, arcname='ant', filter=keep)
     return path
 
 

@@ -5,6 +5,8 @@
 # (see README "GPU runs"); a dataset that is not carried is generated on the device.
 #   run: STEPS=100000 INTERVAL=10000 DATASETS="pointmaze-medium-navigate" bash benchmarks/gpu_paper.sh
 # RUN_WITH=precision:dtype (e.g. default:bfloat16) skips the probes and runs with that pair.
+# EPISODES / FINAL_EPISODES: episodes per task at each evaluation (50) and for the final policy
+# (1000); an ant episode costs 1000 MJX steps, so AntMaze calls lower the final count.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets
@@ -31,5 +33,6 @@ PY
 echo "runs use matmul precision $prec, compute dtype $dtype" | tee -a "$OUT/probe.log"
 timeout ${T_RUNS:-420} python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
   --agents ${AGENTS:-hiql hiql-contrastive gcbc} --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} \
-  --eval-interval ${INTERVAL:-100000} --matmul-precision $prec --compute-dtype $dtype --out "$OUT/paper" \
+  --eval-interval ${INTERVAL:-100000} --eval-episodes ${EPISODES:-50} --final-eval-episodes ${FINAL_EPISODES:-1000} \
+  --matmul-precision $prec --compute-dtype $dtype --out "$OUT/paper" \
   2>&1 | quiet | tee "$OUT/paper.log"

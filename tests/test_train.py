@@ -120,9 +120,13 @@ def test_dataset_that_does_not_fit_the_task(tmp_path, capsys):
 
 
 def test_antmaze_without_data_or_expert_says_how_to_get_one(tmp_path, monkeypatch, capsys):
-    """AntMaze trains on OGBench's files; without one the CLI says why it cannot generate it."""
+    """AntMaze data is generated with the package's ant expert; with neither a dataset nor an
+    expert (here the shipped one is hidden) the CLI says how to get one."""
+    from hgr_mjx.experts import ant
+
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'ogbench'))
     monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'cache'))
+    monkeypatch.setattr(ant, 'PACKAGE_DIR', str(tmp_path / 'no_expert'))
     assert train.main(['--task', 'antmaze-large-explore', '--agent', 'gcbc', '--preset', 'smoke',
                        '--out', str(tmp_path / 'run')]) == 2
     assert 'no ant expert' in capsys.readouterr().err

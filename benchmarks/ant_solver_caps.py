@@ -4,8 +4,9 @@ For each (line-search steps, Newton iterations, contact points) cap: from the 15
 MuJoCo rollout beside a wall (OGBench's own env when `ogbench` is installed, else C MuJoCo on
 hgr_mjx's model, which is OGBench's), one MJX env step is compared with the rollout's next state
 (parity) and with the uncapped MJX step (what the cap changes); then env steps/s of
-`env_throughput`'s rollout (random actions, vmapped, jitted) at --batch. Uncapped is MuJoCo's 50 and 100 and all 121 contacts of the 32 kept
-pairs per collision function ("none"); hgr_mjx's default is 4:4:32.
+`env_throughput`'s rollout (random actions, vmapped, jitted) at --batch. Uncapped is MuJoCo's
+50 and 100 and all 121 contacts of the 32 kept pairs per collision function ("none");
+hgr_mjx's default is 4:4:32.
 
   python -m benchmarks.ant_solver_caps --batch 64 --caps 50:100:none 8:100:none 4:4:none 4:4:32 4:4:16
 """
@@ -28,7 +29,8 @@ UNCAPPED = '50:100:none'
 
 
 def wall_rollout(steps: int = 150, seed: int = 0) -> tuple[np.ndarray, ...]:
-    """(qpos, qvel, action, next qpos) of a C MuJoCo rollout that starts 0.8 m from a wall face."""
+    """(qpos, qvel, action, next qpos, wall contact after the step) of a C MuJoCo rollout that
+    starts 0.8 m from a wall face (the legs reach it); tests/test_antmaze_parity.py replays it too."""
     try:
         import gymnasium
         import ogbench.locomaze  # noqa: F401
@@ -54,7 +56,8 @@ def wall_rollout(steps: int = 150, seed: int = 0) -> tuple[np.ndarray, ...]:
         a = rng.uniform(-1, 1, 8)
         qp, qv = data.qpos.copy(), data.qvel.copy()
         step(a)
-        rows.append((qp, qv, a, data.qpos.copy()))
+        names = {model.geom(g).name for c in data.contact[:data.ncon] for g in c.geom}
+        rows.append((qp, qv, a, data.qpos.copy(), any(n.startswith('block') for n in names)))
     print(f'wall rollout from {source}')
     return tuple(np.stack(x) for x in zip(*rows))
 
@@ -69,7 +72,7 @@ def main():
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
-    qpos, qvel, actions, nxt = wall_rollout()
+    qpos, qvel, actions, nxt, _ = wall_rollout()
     states = tuple(jnp.asarray(x, jnp.float32) for x in (qpos, qvel, actions))
     rows, uncapped = [], None
     for cap in [UNCAPPED] + [c for c in args.caps if c != UNCAPPED]:

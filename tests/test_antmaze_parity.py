@@ -17,6 +17,7 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
+from benchmarks.ant_solver_caps import wall_rollout
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import AntMaze
 
@@ -80,21 +81,12 @@ def test_step_without_contacts_equals_ogbench(ant):
 def test_one_step_parity_with_wall_contacts(ant):
     """From each state of an OGBench rollout beside a wall, one MJX step lands near OGBench's."""
     env, step = ant
-    ref = _ogbench()
-    q = np.array(ref.model.qpos0, float)
-    q[:2] = [0.0, -1.2]  # 0.8 m from the wall face at y = -2: the legs reach it
-    ref.set_state(q, np.zeros(14))
-    rng = np.random.default_rng(0)
-    errs, wall = [], 0
-    for _ in range(150):
-        a = rng.uniform(-1, 1, 8)
-        qp, qv = ref.data.qpos.copy(), ref.data.qvel.copy()
-        ref.step(a)
+    qpos, qvel, actions, nxt, wall = wall_rollout()  # OGBench's env: ogbench is installed for the tests
+    errs = []
+    for qp, qv, a, ref_next in zip(qpos, qvel, actions, nxt):
         got, _ = step(jnp.asarray(qp, jnp.float32), jnp.asarray(qv, jnp.float32), jnp.asarray(a, jnp.float32))
-        errs.append(np.abs(np.asarray(got) - ref.data.qpos).max())
-        names = {ref.model.geom(g).name for c in ref.data.contact[:ref.data.ncon] for g in c.geom}
-        wall += any(n.startswith('block') for n in names)
-    assert wall >= 5, 'the rollout must include wall contacts'
+        errs.append(np.abs(np.asarray(got) - ref_next).max())
+    assert wall.sum() >= 5, 'the rollout must include wall contacts'
     assert np.median(errs) < 5e-3 and max(errs) < 3e-2, (np.median(errs), max(errs))
 
 

@@ -2,6 +2,9 @@
 
   python benchmarks/datagen.py --dataset pointmaze-medium-navigate-v0
 
+`--keep` writes the files into the dataset cache instead of a temporary directory, so a run
+that follows trains on them (the device scripts time the generation that way).
+
 `--ogbench-episodes K` also times OGBench's own generator loop (its CPU gymnasium env and BFS
 oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it) for K
 episodes and extrapolates to the recipe's N + N // 10; it needs `pip install ogbench`.
@@ -18,6 +21,7 @@ import numpy as np
 
 from benchmarks.common import print_table, write_result
 from hgr_mjx import tasks
+from hgr_mjx.data import locate
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.envs.mazes import maze_tables
 
@@ -57,22 +61,30 @@ def main():
     p.add_argument('--chunk-steps', type=int, default=1001)
     p.add_argument('--ogbench-episodes', type=int, default=0)
     p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
+    p.add_argument('--keep', action='store_true',
+                   help="keep the files in the dataset cache ($HGR_MJX_CACHE), where training finds them")
+    p.add_argument('--no-compress', action='store_true',
+                   help='write plain .npz files instead of compressed ones (faster for GB-sized sets)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     recipe = tasks.dataset_recipe(args.dataset)
     n = recipe.num_episodes if args.episodes is None else args.episodes
+    if args.keep and n != recipe.num_episodes:  # the cache must hold the recipe's dataset, not a part
+        p.error(f'--keep needs the recipe\'s {recipe.num_episodes} episodes, not --episodes {n}')
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, f'{recipe.name}.npz')
+        path = locate.cache_path(recipe.name) if args.keep else os.path.join(tmp, f'{recipe.name}.npz')
+        os.makedirs(os.path.dirname(path), exist_ok=True)
         start = time.perf_counter()
         info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps,
-                                expert_dir=args.expert)
+                                expert_dir=args.expert, compress=not args.no_compress)
         total = time.perf_counter() - start
         size_mb = (os.path.getsize(path) + os.path.getsize(path[:-4] + '-val.npz')) / 2**20
     steps = (n + max(n // 10, 1)) * recipe.episode_length
     rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, env_steps=steps,
                  seconds_total=round(total, 2), seconds_collect=info['generation_seconds'],
                  env_steps_per_s=round(steps / total, 1), files_mb=round(size_mb, 1),
+                 compressed=not args.no_compress,
                  success_steps_per_episode=info['success_steps_per_episode'],
                  **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction') if k in info})]
     if args.ogbench_episodes:
@@ -82,7 +94,7 @@ def main():
                          episodes=n, env_steps=steps, seconds_total=round(per_ep * (n + n // 10), 1),
                          measured_episodes=args.ogbench_episodes,
                          env_steps_per_s=round(recipe.episode_length / per_ep, 1)))
-    out = write_result('datagen', rows, out_dir=args.out)
+    out = write_result(f"datagen_{recipe.name.removesuffix('-v0')}", rows, out_dir=args.out)
     print(f'\nwrote {out}\n')
     print_table(rows, ['generator', 'dataset', 'episodes', 'seconds_total', 'env_steps_per_s'])
 

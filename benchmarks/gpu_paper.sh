@@ -2,15 +2,23 @@
 # One device call for the paper study: price a 4-seed HIQL step under each (matmul precision,
 # compute dtype) probe, pick the fastest finite one, then run the paper rows
 # (benchmarks/paper_runs.py) with it. Carry .whl, .git_rev and the datasets' runs/datasets files
-# (see README "GPU runs"); a dataset that is not carried is generated on the device.
+# (see README "GPU runs"); a dataset that is neither carried nor left in runs/datasets by an
+# earlier call on the same warm machine is generated first, timed (benchmarks/datagen.py --keep,
+# results under $OUT/datagen, within T_DATA seconds each).
 #   run: STEPS=100000 INTERVAL=10000 DATASETS="pointmaze-medium-navigate" bash benchmarks/gpu_paper.sh
 # RUN_WITH=precision:dtype (e.g. default:bfloat16) skips the probes and runs with that pair.
 # EPISODES / FINAL_EPISODES: episodes per task at each evaluation (50) and for the final policy
-# (1000); an ant episode costs 1000 MJX steps, so AntMaze calls lower the final count.
+# (1000). All evaluation points run as one batched rollout after training; an ant step is
+# latency-bound up to ~8k lanes, so AntMaze calls keep points x tasks x episodes x seeds near 8k.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+for dataset in ${DATASETS:-pointmaze-medium-navigate}; do
+  [[ -f runs/datasets/$dataset-v0.npz ]] && { echo "dataset $dataset-v0: in runs/datasets"; continue; }
+  timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
+    2>&1 | quiet | tee -a "$OUT/datagen.log"
+done
 probes=${PROBES:-default:float32 default:bfloat16}
 [[ -n "${RUN_WITH:-}" ]] && probes=""
 for probe in $probes; do
@@ -31,7 +39,8 @@ print(best['matmul_precision'], best['compute_dtype'])
 PY
 )
 echo "runs use matmul precision $prec, compute dtype $dtype" | tee -a "$OUT/probe.log"
-timeout ${T_RUNS:-420} python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
+# the runs get what is left of T_TOTAL (default 580 s: a device call's 600 less the copy back)
+timeout $(( ${T_TOTAL:-580} - SECONDS )) python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
   --agents ${AGENTS:-hiql hiql-contrastive gcbc} --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} \
   --eval-interval ${INTERVAL:-100000} --eval-episodes ${EPISODES:-50} --final-eval-episodes ${FINAL_EPISODES:-1000} \
   --matmul-precision $prec --compute-dtype $dtype --out "$OUT/paper" \

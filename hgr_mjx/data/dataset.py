@@ -113,14 +113,18 @@ def load_stored(path: str, obs_dim: int | None = None, action_dim: int | None = 
     return arrays
 
 
-def save_stored(path: str, arrays: dict[str, np.ndarray]) -> None:
-    """Write the stored format with OGBench's dtypes, atomically (no partial file on failure)."""
+def save_stored(path: str, arrays: dict[str, np.ndarray], compress: bool = True) -> None:
+    """Write the stored format with OGBench's dtypes, atomically (no partial file on failure).
+
+    compress=True writes a compressed .npz as OGBench does; False a plain one (np.load reads
+    both), which saves minutes on the ant's GB-sized explore sets at little cost in size.
+    """
     validate_stored(arrays, path)
     out = {}
     for k, v in arrays.items():
         out[k] = np.asarray(v, dtype=bool if k == 'terminals' else np.float32)
     with atomic_output(path, suffix='.tmp.npz') as tmp:  # np.savez adds .npz to other names
-        np.savez_compressed(tmp, **out)
+        (np.savez_compressed if compress else np.savez)(tmp, **out)
 
 
 def compact(arrays: dict[str, np.ndarray]) -> Dataset:

@@ -37,10 +37,11 @@ def collection_stats(recipe: tasks.DatasetRecipe, rows: dict[str, np.ndarray], n
 
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
                      chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
-                     expert_dir: str | None = None) -> dict:
+                     expert_dir: str | None = None, compress: bool = True) -> dict:
     """Collect `name`'s recipe, write `out_path` and its `-val` file plus a JSON sidecar.
 
     `num_episodes` overrides the recipe's N (for tests and smoke runs; the sidecar records it).
+    `compress` as in `save_stored`.
     Files appear only once complete: each is written to a temporary name and renamed.
     Returns the sidecar dict.
     """
@@ -65,8 +66,8 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     val = {k: v[split:] for k, v in rows.items()}
     vpath = locate.val_path(out_path)
     try:
-        save_stored(out_path, train)
-        save_stored(vpath, val)
+        save_stored(out_path, train, compress)
+        save_stored(vpath, val, compress)
     except BaseException:
         for p in (out_path, vpath):
             if os.path.exists(p):
@@ -86,6 +87,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
         success_steps_per_episode=float(np.mean(goals[:n_train])),
         **stats,
         files=[os.path.basename(out_path), os.path.basename(vpath)],
+        compressed=compress,
     )
     write_json(out_path[: -len('.npz')] + '.json', sidecar)
     return sidecar

@@ -181,7 +181,7 @@ def test_failed_generation_leaves_no_file(tmp_path, monkeypatch):
     calls = []
     real = generate.save_stored
 
-    def fail_on_val(path, arrays):
+    def fail_on_val(path, arrays, compress=True):
         calls.append(path)
         if path.endswith('-val.npz'):
             raise OSError('disk full')

@@ -133,6 +133,19 @@ def test_save_is_atomic(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
 
 
+def test_plain_and_compressed_files_load_the_same(tmp_path):
+    """compress=False (the device's GB-sized ant sets) stores the same arrays, uncompressed."""
+    arrays = _ogbench_layout()
+    for compress in (True, False):
+        path = str(tmp_path / f'{compress}.npz')
+        ds.save_stored(path, arrays, compress=compress)
+        with np.load(path) as f:
+            assert {k: f[k].dtype for k in f} == {k: (bool if k == 'terminals' else np.float32) for k in arrays}
+            for k, v in arrays.items():
+                np.testing.assert_array_equal(f[k], np.asarray(v, f[k].dtype))
+    assert os.path.getsize(tmp_path / 'False.npz') > os.path.getsize(tmp_path / 'True.npz')
+
+
 def test_locate_order(tmp_path, monkeypatch):
     name = 'pointmaze-medium-navigate-v0'
     og, cache, user = tmp_path / 'og', tmp_path / 'cache', tmp_path / 'user'

@@ -31,6 +31,8 @@ PUBLISHED = {
     'pointmaze-large-stitch': dict(gcbc='7 ± 5', hiql='13 ± 6', method='23'),
     'antmaze-medium-explore': dict(gcbc='2 ± 1', hiql='37 ± 10', method='47'),
     'antmaze-large-explore': dict(gcbc='0 ± 0', hiql='4 ± 5', method='22'),
+    # not in the paper's table: OGBench's HIQL row, the AntMaze sanity anchor
+    'antmaze-large-navigate': dict(gcbc='24 ± 2', hiql='91 ± 2'),
 }
 AGENTS = ('gcbc', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(VARIANTS)}  # the sweep's order; unknown names last
@@ -53,7 +55,7 @@ def pct(mean: float, std: float) -> str:
 def paper_table(runs: list[dict]) -> str:
     by = {(r['dataset'], r['agent']): r for r in runs}
     datasets = sorted({r['dataset'] for r in runs})
-    lines = ['| dataset | agent | steps | seeds | success (OGBench protocol) | final, 1000 ep./task | '
+    lines = ['| dataset | agent | steps | seeds | success (OGBench protocol) | final (ep./task) | '
              'published | compute dtype | device | file |',
              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for d in datasets:
@@ -63,7 +65,8 @@ def paper_table(runs: list[dict]) -> str:
             if r is None:
                 lines.append(f'| {d} | {a} | not run | | | | {pub} | | | |')
                 continue
-            final = pct(r['final_mean'], r['final_std']) if 'final_mean' in r else '-'
+            final = (f"{pct(r['final_mean'], r['final_std'])} ({r['final_eval_episodes']})" if 'final_mean' in r
+                     else '-')
             lines.append(f'| {d} | {a} | {r["run_config"]["steps"]:,} | {r["seeds"]} | '
                          f'{pct(r["reported_mean"], r["reported_std"])} | {final} | {pub} | '
                          f'{r["agent_config"].get("compute_dtype", "float32")} | {r["versions"]["device"]} | '

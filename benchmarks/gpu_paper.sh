@@ -8,8 +8,9 @@
 #   run: STEPS=100000 INTERVAL=10000 DATASETS="pointmaze-medium-navigate" bash benchmarks/gpu_paper.sh
 # RUN_WITH=precision:dtype (e.g. default:bfloat16) skips the probes and runs with that pair.
 # EPISODES / FINAL_EPISODES: episodes per task at each evaluation (50) and for the final policy
-# (1000). All evaluation points run as one batched rollout after training; an ant step is
-# latency-bound up to ~8k lanes, so AntMaze calls keep points x tasks x episodes x seeds near 8k.
+# (1000). All evaluation points run as one batched rollout after training. An ant episode is
+# 1000 MJX steps and 8k lanes already fill the GPU, so AntMaze calls keep points x tasks x
+# episodes x seeds near 8k (FINAL_EPISODES=200 with INTERVAL=STEPS/4).
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets

@@ -69,6 +69,8 @@ def main():
     p.add_argument('--caps', nargs='+',
                    default=['8:100:none', '8:4:none', '4:4:none', '4:2:none', '2:2:none', '4:4:32', '4:4:16'],
                    help='line-search steps:Newton iterations:contact points (none: all); 50:100:none runs first')
+    p.add_argument('--untimed-reference', action='store_true',
+                   help='compute the uncapped reference step but do not time it (it is slow at large batches)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
@@ -83,7 +85,8 @@ def main():
         got = np.asarray(one_step(*states))
         uncapped = got if uncapped is None else uncapped
         err, moved = np.abs(got - nxt).max(1), np.abs(got - uncapped).max(1)
-
+        if cap == UNCAPPED and args.untimed_reference:
+            continue
         compiled, c_s = compile_seconds(make_rollout(env, args.batch, args.steps), jax.random.PRNGKey(0))
         timed(compiled, jax.random.PRNGKey(0))  # warm-up
         _, seconds = timed(compiled, jax.random.PRNGKey(1))

@@ -10,8 +10,9 @@ import shutil
 import sys
 
 import numpy as np
+import pytest
 
-from benchmarks import ablations, paper_report
+from benchmarks import ablations, datagen, paper_report
 
 
 def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
@@ -71,3 +72,15 @@ def test_ablation_table_merges_files_and_pairs_seeds():
     assert '| +5.0 ± 15.0 |' in lines[1]  # differences -10 and +20 points
     assert '| 0.850 | gpu |' in lines[1] and '| cpu |' in lines[0]
     assert '| base |' in second and 'H=5' not in second
+
+
+def test_datagen_keeps_only_whole_recipes(monkeypatch, tmp_path, capsys):
+    """--keep writes into the dataset cache that training reads, so a partial dataset
+    (--episodes below the recipe's N) is refused before anything is collected."""
+    monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'cache'))
+    monkeypatch.setattr(sys, 'argv', ['datagen', '--dataset', 'pointmaze-medium-navigate-v0', '--keep',
+                                      '--episodes', '2', '--out', str(tmp_path / 'results')])
+    with pytest.raises(SystemExit):
+        datagen.main()
+    assert "--keep needs the recipe's 1000 episodes, not --episodes 2" in capsys.readouterr().err
+    assert not (tmp_path / 'cache').exists()

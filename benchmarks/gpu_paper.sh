@@ -41,7 +41,9 @@ PY
 )
 echo "runs use matmul precision $prec, compute dtype $dtype" | tee -a "$OUT/probe.log"
 # the runs get what is left of T_TOTAL (default 580 s: a device call's 600 less the copy back)
-timeout $(( ${T_TOTAL:-580} - SECONDS )) python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
+left=$(( ${T_TOTAL:-580} - SECONDS ))
+(( left > 60 )) || { echo "only ${left} s of T_TOTAL left after the data and probes: no runs"; exit 1; }
+timeout $left python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
   --agents ${AGENTS:-hiql hiql-contrastive gcbc} --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} \
   --eval-interval ${INTERVAL:-100000} --eval-episodes ${EPISODES:-50} --final-eval-episodes ${FINAL_EPISODES:-1000} \
   --matmul-precision $prec --compute-dtype $dtype --out "$OUT/paper" \

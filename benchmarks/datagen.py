@@ -3,7 +3,8 @@
   python benchmarks/datagen.py --dataset pointmaze-medium-navigate-v0
 
 `--keep` writes the files into the dataset cache instead of a temporary directory, so a run
-that follows trains on them (the device scripts time the generation that way).
+that follows trains on them (the device scripts time the generation that way); when training
+would already find the dataset (cache or OGBench's directory), it generates nothing.
 
 `--ogbench-episodes K` also times OGBench's own generator loop (its CPU gymnasium env and BFS
 oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it) for K
@@ -62,7 +63,8 @@ def main():
     p.add_argument('--ogbench-episodes', type=int, default=0)
     p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
     p.add_argument('--keep', action='store_true',
-                   help="keep the files in the dataset cache ($HGR_MJX_CACHE), where training finds them")
+                   help="keep the files in the dataset cache ($HGR_MJX_CACHE), where training finds them; "
+                        "generate nothing when training already finds the dataset")
     p.add_argument('--no-compress', action='store_true',
                    help='write plain .npz files instead of compressed ones (faster for GB-sized sets)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
@@ -72,6 +74,11 @@ def main():
     n = recipe.num_episodes if args.episodes is None else args.episodes
     if args.keep and n != recipe.num_episodes:  # the cache must hold the recipe's dataset, not a part
         p.error(f'--keep needs the recipe\'s {recipe.num_episodes} episodes, not --episodes {n}')
+    if args.keep:  # training would load a file found here (locate's order), so there is nothing to add
+        found, source = locate.find_dataset(recipe.name)
+        if found is not None:
+            print(f'{recipe.name}: found ({source}: {found}); nothing generated')
+            return
     with tempfile.TemporaryDirectory() as tmp:
         path = locate.cache_path(recipe.name) if args.keep else os.path.join(tmp, f'{recipe.name}.npz')
         os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -84,7 +91,7 @@ def main():
     rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, env_steps=steps,
                  seconds_total=round(total, 2), seconds_collect=info['generation_seconds'],
                  env_steps_per_s=round(steps / total, 1), files_mb=round(size_mb, 1),
-                 compressed=not args.no_compress,
+                 compressed=info['compressed'],
                  success_steps_per_episode=info['success_steps_per_episode'],
                  **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction') if k in info})]
     if args.ogbench_episodes:

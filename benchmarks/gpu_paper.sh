@@ -15,8 +15,7 @@ set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-for dataset in ${DATASETS:-pointmaze-medium-navigate}; do
-  [[ -f runs/datasets/$dataset-v0.npz ]] && { echo "dataset $dataset-v0: in runs/datasets"; continue; }
+for dataset in ${DATASETS:-pointmaze-medium-navigate}; do  # --keep: generates only what is missing
   timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
     2>&1 | quiet | tee -a "$OUT/datagen.log"
 done

@@ -84,3 +84,18 @@ def test_datagen_keeps_only_whole_recipes(monkeypatch, tmp_path, capsys):
         datagen.main()
     assert "--keep needs the recipe's 1000 episodes, not --episodes 2" in capsys.readouterr().err
     assert not (tmp_path / 'cache').exists()
+
+
+def test_datagen_keep_skips_a_dataset_training_already_finds(monkeypatch, tmp_path, capsys):
+    """--keep generates only what is missing: a file where training would load it is left alone."""
+    cache = tmp_path / 'cache'
+    cache.mkdir()
+    (cache / 'pointmaze-medium-navigate-v0.npz').write_bytes(b'kept')
+    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    monkeypatch.setattr(sys, 'argv', ['datagen', '--dataset', 'pointmaze-medium-navigate-v0', '--keep',
+                                      '--out', str(tmp_path / 'results')])
+    datagen.main()
+    assert 'nothing generated' in capsys.readouterr().out
+    assert (cache / 'pointmaze-medium-navigate-v0.npz').read_bytes() == b'kept'
+    assert not (tmp_path / 'results').exists()

@@ -11,6 +11,7 @@
 # (1000). All evaluation points run as one batched rollout after training. An ant episode is
 # 1000 MJX steps and 8k lanes already fill the GPU, so AntMaze calls keep points x tasks x
 # episodes x seeds near 8k (FINAL_EPISODES=200 with INTERVAL=STEPS/4).
+# AGENT_OVERRIDES="KEY=VALUE ..." with VARIANT=NAME: a variant run, written to its own file and row.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets
@@ -46,4 +47,5 @@ timeout $left python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-
   --agents ${AGENTS:-hiql hiql-contrastive gcbc} --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} \
   --eval-interval ${INTERVAL:-100000} --eval-episodes ${EPISODES:-50} --final-eval-episodes ${FINAL_EPISODES:-1000} \
   --matmul-precision $prec --compute-dtype $dtype --out "$OUT/paper" \
+  ${VARIANT:+--variant $VARIANT} $(for kv in ${AGENT_OVERRIDES:-}; do printf -- '--agent %s ' "$kv"; done) \
   2>&1 | quiet | tee "$OUT/paper.log"

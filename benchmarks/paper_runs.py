@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 
 import jax
 import numpy as np
@@ -124,8 +125,13 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--datasets', nargs='+', default=['pointmaze-medium-navigate', 'pointmaze-large-stitch'])
     p.add_argument('--agents', nargs='+', default=['gcbc', 'hiql', 'hiql-contrastive'])
+    p.add_argument('--variant', default=None, metavar='NAME',
+                   help='name of a run with --agent / --pretrain overrides: it goes into the file name '
+                        '(paper_<dataset>_<agent>_<NAME>_<device>.json) and the report shows it as its own row')
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
+    if args.variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', args.variant):
+        p.error(f'--variant {args.variant!r}: use letters, digits, ".", "=" and "-" only (it names a file)')
     agent_over, pre_over = start(args)
     mesh = sharding.make_mesh(args.seeds, args.devices)
 
@@ -141,6 +147,7 @@ def main():
             total_steps = rc.steps + (spec.pretrain.steps if spec.pretrain else 0)
             summary = summarise(result, rc)
             record = dict(dataset=dataset, dataset_file=dict(name=recipe.name, source=source), agent=agent,
+                          variant=args.variant,
                           seeds=args.seeds, base_seed=args.seed, agent_config=dataclasses.asdict(spec.config),
                           pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
                           run_config=dataclasses.asdict(rc), env=dict(name=env.name,
@@ -148,8 +155,9 @@ def main():
                           matmul_precision=args.matmul_precision, devices=int(mesh.devices.size),
                           mesh=dict(mesh.shape), compile_s=round(c_s, 2), wall_s=round(wall, 2),
                           seed_steps_per_s=round(args.seeds * total_steps / wall, 1), **summary)
-            write_result(f'paper_{dataset}_{agent}', [], extra=record, out_dir=args.out)
-            row = dict(dataset=dataset, agent=agent, seeds=args.seeds, steps=rc.steps,
+            name = f'paper_{dataset}_{agent}' + (f'_{args.variant}' if args.variant else '')
+            write_result(name, [], extra=record, out_dir=args.out)
+            row = dict(dataset=dataset, agent=agent + (f' ({args.variant})' if args.variant else ''), seeds=args.seeds, steps=rc.steps,
                        reported=f'{100 * summary["reported_mean"]:.1f} ± {100 * summary["reported_std"]:.1f}',
                        final=(f'{100 * summary["final_mean"]:.1f} ± {100 * summary["final_std"]:.1f}'
                               if 'final_mean' in summary else '-'),

@@ -1,8 +1,8 @@
 """Tables and success-curve plots from the paper-row and ablation results in benchmarks/results/.
 
-Reads every paper_<dataset>_<agent>_<device>.json and ablations_<dataset>_<device>.json, writes
+Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json and ablations_<dataset>_<device>.json, writes
 benchmarks/results/paper_table.md (the README quotes it), one plot per dataset,
-benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's curve), and
+benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's and variant's curve), and
 one per ablation study, plots/ablations_<dataset>.png.
 
   python -m benchmarks.paper_report
@@ -52,22 +52,33 @@ def pct(mean: float, std: float) -> str:
     return f'{100 * mean:.1f} ± {100 * std:.1f}'
 
 
+def label(run: dict) -> str:
+    """The run's row name: its agent, and its variant (paper_runs --variant) in brackets."""
+    return run['agent'] + (f' ({run["variant"]})' if run.get('variant') else '')
+
+
+def ordered(runs: list[dict], dataset: str) -> list[tuple[str, dict | None]]:
+    """(label, run or None if not run) for the three agents, then the dataset's variant runs."""
+    by = {(r['dataset'], r['agent']): r for r in runs if not r.get('variant')}
+    variants = sorted((r for r in runs if r['dataset'] == dataset and r.get('variant')), key=label)
+    return [(a, by.get((dataset, a))) for a in AGENTS] + [(label(r), r) for r in variants]
+
+
 def paper_table(runs: list[dict]) -> str:
-    by = {(r['dataset'], r['agent']): r for r in runs}
     datasets = sorted({r['dataset'] for r in runs})
     lines = ['| dataset | agent | steps | seeds | success (OGBench protocol) | final (ep./task) | '
              'published | compute dtype | device | file |',
              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for d in datasets:
-        for a in AGENTS:
-            r = by.get((d, a))
-            pub = PUBLISHED.get(d, {}).get('method' if a == 'hiql-contrastive' else a, '-')
+        for name, r in ordered(runs, d):
+            pub = '-' if r is not None and r.get('variant') else PUBLISHED.get(d, {}).get(
+                'method' if name == 'hiql-contrastive' else name, '-')
             if r is None:
-                lines.append(f'| {d} | {a} | not run | | | | {pub} | | | |')
+                lines.append(f'| {d} | {name} | not run | | | | {pub} | | | |')
                 continue
             final = (f"{pct(r['final_mean'], r['final_std'])} ({r['final_eval_episodes']})" if 'final_mean' in r
                      else '-')
-            lines.append(f'| {d} | {a} | {r["run_config"]["steps"]:,} | {r["seeds"]} | '
+            lines.append(f'| {d} | {name} | {r["run_config"]["steps"]:,} | {r["seeds"]} | '
                          f'{pct(r["reported_mean"], r["reported_std"])} | {final} | {pub} | '
                          f'{r["agent_config"].get("compute_dtype", "float32")} | {r["versions"]["device"]} | '
                          f'`{r["_file"]}` |')
@@ -181,11 +192,11 @@ def plot(runs: list[dict], checks: list[dict], ablations: list[dict], plots_dir:
         paths.append(_ablation_plot(os.path.join(plots_dir, f'ablations_{dataset}.png'), dataset,
                                     [r for r, _ in rows], eval_steps, seeds))
     for d in sorted({r['dataset'] for r in runs}):
-        chosen = [(r['agent'], r) for a in AGENTS for r in runs if r['dataset'] == d and r['agent'] == a]
+        chosen = [(name, r) for name, r in ordered(runs, d) if r is not None]
         paths.append(_curves_plot(os.path.join(plots_dir, f'paper_{d}.png'), d, chosen))
     for c in checks:
         ref = [(f'{r["agent"]}, {r["agent_config"].get("compute_dtype", "float32")}', r) for r in runs
-               if (r['dataset'], r['agent']) == (c['dataset'], c['agent'])]
+               if (r['dataset'], r['agent']) == (c['dataset'], c['agent']) and not r.get('variant')]
         pair = ref + [(f'{c["agent"]}, {c["agent_config"]["compute_dtype"]}', c)]
         paths.append(_curves_plot(os.path.join(plots_dir, f'compute_dtype_{c["dataset"]}_{c["agent"]}.png'),
                                   f'{c["dataset"]}: compute dtype', pair))

@@ -74,6 +74,27 @@ def test_ablation_table_merges_files_and_pairs_seeds():
     assert '| base |' in second and 'H=5' not in second
 
 
+def _paper_run(agent: str, mean: float, variant: str | None = None) -> dict:
+    return dict(dataset='antmaze-medium-explore', agent=agent, variant=variant, run_config=dict(steps=100),
+                seeds=4, reported_mean=mean, reported_std=0.0, agent_config=dict(compute_dtype='bfloat16'),
+                versions=dict(device='gpu'), _file=f'{agent}-{variant}.json')
+
+
+def test_paper_table_gives_a_variant_its_own_row_after_the_agents():
+    """A --variant run of hiql-contrastive is listed after the three agents under its own name,
+    without the paper's number (that belongs to the method as published), and the plain run keeps
+    its row and the paper's number; an agent never run is listed as such."""
+    table = paper_report.paper_table([_paper_run('hiql-contrastive', 0.1, 'raw-state'), _paper_run('hiql', 0.3),
+                                      _paper_run('hiql-contrastive', 0.0)])
+    cells = [[c.strip() for c in ln.split('|')[1:-1]] for ln in table.splitlines()[2:]]
+    rows = [c[1:4] + c[6:7] for c in cells]
+    assert rows == [['gcbc', 'not run', '', '2 ± 1'],
+                    ['hiql', '100', '4', '37 ± 10'],
+                    ['hiql-contrastive', '100', '4', '47'],
+                    ['hiql-contrastive (raw-state)', '100', '4', '-']]
+    assert '| 10.0 ± 0.0 |' in table.splitlines()[-1]
+
+
 def test_datagen_keeps_only_whole_recipes(monkeypatch, tmp_path, capsys):
     """--keep writes into the dataset cache that training reads, so a partial dataset
     (--episodes below the recipe's N) is refused before anything is collected."""

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks import ablations, datagen, paper_report
+from benchmarks import ablations, code_probe, datagen, paper_report
 
 
 def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
@@ -93,6 +93,35 @@ def test_paper_table_gives_a_variant_its_own_row_after_the_agents():
                     ['hiql-contrastive', '100', '4', '47'],
                     ['hiql-contrastive (raw-state)', '100', '4', '-']]
     assert '| 10.0 ± 0.0 |' in table.splitlines()[-1]
+
+
+def test_ridge_probe_scores_what_the_input_determines():
+    """Held-out R^2 is ~1 for a target linear in the input, ~0 for one independent of it, and
+    rows that do not pair up are an error naming both shapes."""
+    rng = np.random.default_rng(0)
+    x, x_test = rng.normal(size=(500, 3)), rng.normal(size=(200, 3))
+    w = rng.normal(size=(3, 2))
+    assert code_probe.ridge_r2(x, x @ w, x_test, x_test @ w) > 0.999
+    assert abs(code_probe.ridge_r2(x, rng.normal(size=(500, 2)), x_test, rng.normal(size=(200, 2)))) < 0.05
+    with pytest.raises(ValueError, match='rows differ'):
+        code_probe.ridge_r2(x, x[:10] @ w, x_test, x_test @ w)
+
+
+def test_code_probe_end_to_end_on_a_point_maze(monkeypatch, tmp_path, generated):
+    """Pre-train tiny encoders, probe from code, state and both: the state holds the point's
+    position exactly, a 2-D state has no body target, and the record names its pre-training."""
+    path, _ = generated('navigate')
+    out = tmp_path / 'results'
+    monkeypatch.setattr(sys, 'argv', ['code_probe', '--dataset', 'pointmaze-medium-navigate', '--data',
+                                      os.path.dirname(path), '--pretrain', 'steps=30', '--pretrain', 'batch_size=32',
+                                      '--pretrain', 'hidden_dims=[16]', '--out', str(out)])
+    code_probe.main()
+    (record,) = [json.loads(f.read_text()) for f in out.glob('code_probe_pointmaze-medium-navigate_pre30_*.json')]
+    rows = {r['input']: r for r in record['rows']}
+    assert list(rows) == list(code_probe.INPUTS)
+    assert rows['state']['r2_position'] > 0.999 and rows['code+state']['r2_position'] > 0.999
+    assert 'r2_body' not in rows['code'] and rows['code']['dims'] == 10
+    assert record['pretrain_config']['steps'] == 30 and 'rep/accuracy' in record['pretrain_metrics']
 
 
 def test_datagen_keeps_only_whole_recipes(monkeypatch, tmp_path, capsys):

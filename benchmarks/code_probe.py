@@ -11,7 +11,8 @@ targets: the position (obs[:2]), the body (obs[2:]) and the action taken.
 A linear probe bounds from below what an MLP could decode. The code has rep_dim dimensions (10)
 against the body's 27, so it cannot hold the whole body in any case.
 
-Results: benchmarks/results/code_probe_<dataset>_pre<pre-training steps>_<device>.json.
+Results: benchmarks/results/code_probe_<dataset>_pre<pre-training steps>_<device>.json (its
+pretrain_s includes the compile).
 
   python -m hgr_mjx.data generate --dataset antmaze-medium-explore-v0 --episodes 100 --out runs/probe_data
   python -m benchmarks.code_probe --dataset antmaze-medium-explore --data runs/probe_data --pretrain steps=2000
@@ -132,7 +133,8 @@ def main():
                  val_rows=int(len(vidx)), pretrain_config=dataclasses.asdict(spec.pretrain),
                  pretrain_metrics=metrics, pretrain_s=round(seconds, 1), ridge=args.ridge)
     path = write_result(f'code_probe_{args.dataset}_pre{spec.pretrain.steps}', rows, extra=extra, out_dir=args.out)
-    print(f'pre-training: {spec.pretrain.steps} steps in {seconds:.0f} s, accuracy {metrics.get("rep/accuracy", 0):.3f}')
+    print(f'pre-training: {spec.pretrain.steps} steps in {seconds:.0f} s (compile included), '
+          f'pair accuracy {metrics["rep/accuracy"]:.3f}')
     print_table(rows, list(rows[0]))
     print('wrote', path)
 

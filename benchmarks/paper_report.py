@@ -1,9 +1,9 @@
 """Tables and success-curve plots from the paper-row and ablation results in benchmarks/results/.
 
-Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json and ablations_<dataset>_<device>.json, writes
-benchmarks/results/paper_table.md (the README quotes it), one plot per dataset,
-benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds of each agent's and variant's curve), and
-one per ablation study, plots/ablations_<dataset>.png.
+Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json and
+ablations_<dataset>_<device>.json, writes benchmarks/results/paper_table.md (the README quotes
+it), one plot per dataset, benchmarks/results/plots/paper_<dataset>.png (mean ± std over seeds
+of each agent's and variant's curve), and one per ablation study, plots/ablations_<dataset>.png.
 
   python -m benchmarks.paper_report
 """

@@ -6,7 +6,9 @@ training, and the batched evaluation of every evaluation point (OGBench's protoc
 config's report steps) plus `--final-eval-episodes` per task for the final policy. Agent
 hyperparameters come from configs/<dataset>.yaml. One JSON per run, written as soon as it ends:
 benchmarks/results/paper_<dataset>_<agent>_<device>.json with per-seed, per-task success at every
-point, the config, the device, the compile and wall times and the git revision.
+point, the config, the device, the compile and wall times and the git revision. A run with
+overrides (--agent / --pretrain) can be named with --variant: it then gets its own file,
+paper_<dataset>_<agent>_<variant>_<device>.json, and its own row in the report.
 
   python -m benchmarks.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \\
       --agents gcbc hiql hiql-contrastive --seeds 4
@@ -157,7 +159,8 @@ def main():
                           seed_steps_per_s=round(args.seeds * total_steps / wall, 1), **summary)
             name = f'paper_{dataset}_{agent}' + (f'_{args.variant}' if args.variant else '')
             write_result(name, [], extra=record, out_dir=args.out)
-            row = dict(dataset=dataset, agent=agent + (f' ({args.variant})' if args.variant else ''), seeds=args.seeds, steps=rc.steps,
+            row = dict(dataset=dataset, agent=agent + (f' ({args.variant})' if args.variant else ''),
+                       seeds=args.seeds, steps=rc.steps,
                        reported=f'{100 * summary["reported_mean"]:.1f} ± {100 * summary["reported_std"]:.1f}',
                        final=(f'{100 * summary["final_mean"]:.1f} ± {100 * summary["final_std"]:.1f}'
                               if 'final_mean' in summary else '-'),

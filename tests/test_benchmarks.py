@@ -1,6 +1,7 @@
 """The ablation sweep and the paper report, end to end on a tiny dataset: the vmapped variants
 train and evaluate, their records carry what the report needs, and studies split over several
-files merge into one table. Also the data benchmark's guard on the dataset cache."""
+files merge into one table; a variant run gets its own row. Also the code probe, and the data
+benchmark's guard on the dataset cache."""
 
 from __future__ import annotations
 

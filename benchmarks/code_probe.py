@@ -8,8 +8,8 @@ on the training rows from three inputs: the code phi'(s), the raw state s, and [
 `concat_raw_state` feeds). It reports the R^2 of each fit on the validation file's rows, for three
 targets: the position (obs[:2]), the body (obs[2:]) and the action taken.
 
-A linear probe bounds from below what an MLP could decode. The code has rep_dim dimensions (10)
-against the body's 27, so it cannot hold the whole body in any case.
+A linear probe bounds from below what an MLP could decode. A continuous code of rep_dim (10)
+dimensions cannot hold the body's 27 independent ones in any case.
 
 Results: benchmarks/results/code_probe_<dataset>_pre<pre-training steps>_<device>.json (its
 pretrain_s includes the compile).

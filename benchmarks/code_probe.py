@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import os
 import time
 
@@ -33,7 +32,7 @@ import numpy as np
 from benchmarks.common import print_table, write_result
 from benchmarks.paper_runs import key_values
 from hgr_mjx import config as task_config
-from hgr_mjx import tasks
+from hgr_mjx import pipeline, tasks
 from hgr_mjx.agents import contrastive, registry
 from hgr_mjx.data import locate
 from hgr_mjx.data.dataset import from_npz
@@ -57,15 +56,13 @@ def ridge_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_tes
     return float(np.mean(1.0 - sse / sst))
 
 
-def pretrain(key: jax.Array, cfg: contrastive.Config, ds, chunk_steps: int = 500):
-    """phi', psi' parameters after cfg.steps updates (chunks of `chunk_steps`), and the last metrics."""
-    state = contrastive.init(jax.random.split(key, 3)[0], ds.obs_dim, cfg)  # the pipeline's key use
-    step = jax.jit(functools.partial(registry.train_steps, contrastive, cfg), static_argnums=2)
-    metrics = {}
-    full, rest = divmod(cfg.steps, chunk_steps)
-    for n in [chunk_steps] * full + ([rest] if rest else []):
-        state, metrics = step(state, ds, n)
-    return state.params, {k: float(v) for k, v in metrics.items()}
+def pretrain(key: jax.Array, spec: registry.AgentSpec, ds, chunk_steps: int = 500):
+    """phi', psi' as a hiql-contrastive run with seed key `key` pre-trains them (`pipeline.init_run`),
+    and the mean metrics of the last `chunk_steps` steps (pre-training steps must be a multiple)."""
+    chunk = min(chunk_steps, spec.pretrain.steps)
+    run = jax.jit(lambda k, d: pipeline.init_run(k, spec, d, d.obs_dim, d.action_dim, chunk))
+    state, metrics = run(key, ds)
+    return {k: state.params[k] for k in ('phi', 'psi')}, {k: float(v) for k, v in metrics.items()}
 
 
 def codes(params, obs: np.ndarray, cfg: contrastive.Config, rows: int = 65536) -> np.ndarray:
@@ -119,7 +116,7 @@ def main():
     val = from_npz(locate.val_path(path), env.observation_size, env.action_size)
 
     t0 = time.perf_counter()
-    params, metrics = pretrain(jax.random.PRNGKey(args.seed), spec.pretrain, train)
+    params, metrics = pretrain(jax.random.PRNGKey(args.seed), spec, train)
     seconds = time.perf_counter() - t0
     rng = np.random.default_rng(args.seed)
     idx = np.asarray(train.valid_idx)

@@ -8,8 +8,10 @@ on the training rows from three inputs: the code phi'(s), the raw state s, and [
 `concat_raw_state` feeds). It reports the R^2 of each fit on the validation file's rows, for three
 targets: the position (obs[:2]), the body (obs[2:]) and the action taken.
 
-A linear probe bounds from below what an MLP could decode. A continuous code of rep_dim (10)
-dimensions cannot hold the body's 27 independent ones in any case.
+A linear probe bounds from below what a network could decode, so with `--mlp-steps N` (default
+3000) each pair also gets an MLP probe (2 x 256 GELU, Adam, minibatches of 1024, N steps),
+scored the same way. A continuous code of rep_dim (10) dimensions cannot hold the body's 27
+independent ones in any case.
 
 Results: benchmarks/results/code_probe_<dataset>_pre<pre-training steps>_<device>.json (its
 pretrain_s includes the compile).
@@ -28,6 +30,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
 from benchmarks.common import print_table, write_result
 from benchmarks.paper_runs import key_values
@@ -38,6 +41,14 @@ from hgr_mjx.data import locate
 from hgr_mjx.data.dataset import from_npz
 
 INPUTS = ('code', 'state', 'code+state')
+MLP = dict(hidden=256, batch=1024, lr=1e-3)  # the MLP probe's settings, recorded with its results
+
+
+def held_out_r2(y_test: np.ndarray, pred: np.ndarray, train_mean: np.ndarray) -> float:
+    """Mean over target dims of 1 - SSE / SST, SST about the training rows' mean."""
+    sse = ((y_test - pred) ** 2).sum(0)
+    sst = ((y_test - train_mean) ** 2).sum(0) + 1e-12
+    return float(np.mean(1.0 - sse / sst))
 
 
 def ridge_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
@@ -51,9 +62,45 @@ def ridge_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_tes
     reg = ridge * len(a) * np.eye(a.shape[1])
     reg[-1, -1] = 0.0  # the bias is not shrunk
     w = np.linalg.solve(a.T @ a + reg, a.T @ y_train.astype(np.float64))
-    sse = ((y_test - b @ w) ** 2).sum(0)
-    sst = ((y_test - y_train.mean(0)) ** 2).sum(0) + 1e-12
-    return float(np.mean(1.0 - sse / sst))
+    return held_out_r2(y_test, b @ w, y_train.mean(0))
+
+
+def mlp_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray, steps: int,
+           key: jax.Array, hidden: int = MLP['hidden'], batch: int = MLP['batch'],
+           lr: float = MLP['lr']) -> float:
+    """Mean over target dims of the held-out R^2 of an MLP regression (2 x `hidden` GELU; inputs
+    and targets standardised on the training rows; Adam on minibatches of `batch` rows)."""
+    if x_train.shape[0] != y_train.shape[0] or x_test.shape[0] != y_test.shape[0]:
+        raise ValueError(f'rows differ: x {x_train.shape}, y {y_train.shape}; x {x_test.shape}, y {y_test.shape}')
+    mu, sd = x_train.mean(0), x_train.std(0) + 1e-6
+    ymu, ysd = y_train.mean(0), y_train.std(0) + 1e-6
+    xt, yt = jnp.asarray((x_train - mu) / sd, jnp.float32), jnp.asarray((y_train - ymu) / ysd, jnp.float32)
+    sizes = (x_train.shape[1], hidden, hidden, y_train.shape[1])
+    keys = jax.random.split(key, len(sizes))
+    params = [(jax.random.normal(k, (i, o)) * np.sqrt(2.0 / i), jnp.zeros(o))
+              for k, i, o in zip(keys[:-1], sizes[:-1], sizes[1:])]
+
+    def predict(params, x):
+        for i, (w, b) in enumerate(params):
+            x = x @ w + b
+            x = jax.nn.gelu(x) if i < len(params) - 1 else x
+        return x
+
+    opt = optax.adam(lr)
+
+    @jax.jit
+    def fit(params, x, y, key):
+        def step(carry, k):
+            params, opt_state = carry
+            idx = jax.random.randint(k, (min(batch, len(x)),), 0, len(x))
+            grads = jax.grad(lambda p: jnp.mean((predict(p, x[idx]) - y[idx]) ** 2))(params)
+            updates, opt_state = opt.update(grads, opt_state)
+            return (optax.apply_updates(params, updates), opt_state), None
+        return jax.lax.scan(step, (params, opt.init(params)), jax.random.split(key, steps))[0][0]
+
+    params = fit(params, xt, yt, keys[-1])
+    pred = np.asarray(predict(params, jnp.asarray((x_test - mu) / sd, jnp.float32))) * ysd + ymu
+    return held_out_r2(y_test, pred, y_train.mean(0))
 
 
 def pretrain(key: jax.Array, spec: registry.AgentSpec, ds, chunk_steps: int = 500):
@@ -70,8 +117,10 @@ def codes(params, obs: np.ndarray, cfg: contrastive.Config, rows: int = 65536) -
     return np.concatenate([np.asarray(enc(jnp.asarray(obs[i:i + rows]))) for i in range(0, len(obs), rows)])
 
 
-def probe(code_train, obs_train, act_train, code_val, obs_val, act_val, ridge: float) -> list[dict]:
-    """R^2 of every (input, target) pair; the body target only where the state has more than xy."""
+def probe(code_train, obs_train, act_train, code_val, obs_val, act_val, ridge: float, mlp_steps: int = 0,
+          seed: int = 0) -> list[dict]:
+    """Ridge R^2 (`r2_*`) of every (input, target) pair, and MLP R^2 (`mlp_r2_*`) when `mlp_steps`;
+    the body target only where the state has more than xy."""
     inputs = {'code': (code_train, code_val), 'state': (obs_train, obs_val),
               'code+state': (np.concatenate([code_train, obs_train], 1), np.concatenate([code_val, obs_val], 1))}
     targets = {'position': (obs_train[:, :2], obs_val[:, :2]), 'body': (obs_train[:, 2:], obs_val[:, 2:]),
@@ -84,6 +133,8 @@ def probe(code_train, obs_train, act_train, code_val, obs_val, act_val, ridge: f
         row = dict(input=name, dims=int(xt.shape[1]))
         for target, (yt, yv) in targets.items():
             row[f'r2_{target}'] = round(ridge_r2(xt, yt, xv, yv, ridge), 4)
+        for target, (yt, yv) in (targets.items() if mlp_steps else ()):
+            row[f'mlp_r2_{target}'] = round(mlp_r2(xt, yt, xv, yv, mlp_steps, jax.random.PRNGKey(seed)), 4)
         rows.append(row)
     return rows
 
@@ -98,6 +149,8 @@ def main():
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--max-rows', type=int, default=200_000, help='training rows the ridge fit uses (random subset)')
     p.add_argument('--ridge', type=float, default=1e-3, help='ridge strength per row')
+    p.add_argument('--mlp-steps', type=int, default=3000,
+                   help='Adam steps of the MLP probes (2 x 256 GELU) beside the ridge fits; 0: ridge only')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
@@ -125,10 +178,11 @@ def main():
     obs_t, act_t = np.asarray(train.observations)[idx], np.asarray(train.actions)[idx]
     obs_v, act_v = np.asarray(val.observations)[vidx], np.asarray(val.actions)[vidx]
     rows = probe(codes(params, obs_t, spec.pretrain), obs_t, act_t, codes(params, obs_v, spec.pretrain), obs_v,
-                 act_v, args.ridge)
+                 act_v, args.ridge, args.mlp_steps, args.seed)
     extra = dict(dataset=args.dataset, train_rows=int(len(train.valid_idx)), probe_rows=int(len(idx)),
                  val_rows=int(len(vidx)), pretrain_config=dataclasses.asdict(spec.pretrain),
-                 pretrain_metrics=metrics, pretrain_s=round(seconds, 1), ridge=args.ridge)
+                 pretrain_metrics=metrics, pretrain_s=round(seconds, 1), ridge=args.ridge,
+                 mlp=dict(MLP, steps=args.mlp_steps, layers=2))
     path = write_result(f'code_probe_{args.dataset}_pre{spec.pretrain.steps}', rows, extra=extra, out_dir=args.out)
     print(f'pre-training: {spec.pretrain.steps} steps in {seconds:.0f} s (compile included), '
           f'pair accuracy {metrics["rep/accuracy"]:.3f}')

@@ -10,6 +10,7 @@ import os
 import shutil
 import sys
 
+import jax
 import numpy as np
 import pytest
 
@@ -108,6 +109,20 @@ def test_ridge_probe_scores_what_the_input_determines():
         code_probe.ridge_r2(x, x[:10] @ w, x_test, x_test @ w)
 
 
+def test_mlp_probe_decodes_what_a_linear_one_cannot():
+    """A target that is a product and a square of the inputs: ridge R^2 ~0, the MLP's near 1; an
+    independent target stays ~0 for the MLP too, and unpaired rows are an error."""
+    rng = np.random.default_rng(0)
+    x, x_test = rng.normal(size=(4000, 3)), rng.normal(size=(1000, 3))
+    target = lambda v: np.stack([v[:, 0] * v[:, 1], v[:, 2] ** 2], 1)
+    key = jax.random.PRNGKey(0)
+    assert code_probe.ridge_r2(x, target(x), x_test, target(x_test)) < 0.05
+    assert code_probe.mlp_r2(x, target(x), x_test, target(x_test), 1500, key) > 0.9
+    assert abs(code_probe.mlp_r2(x, rng.normal(size=(4000, 2)), x_test, rng.normal(size=(1000, 2)), 300, key)) < 0.1
+    with pytest.raises(ValueError, match='rows differ'):
+        code_probe.mlp_r2(x, target(x)[:10], x_test, target(x_test), 10, key)
+
+
 def test_code_probe_end_to_end_on_a_point_maze(monkeypatch, tmp_path, generated):
     """Pre-train tiny encoders, probe from code, state and both: the state holds the point's
     position exactly, a 2-D state has no body target, and the record names its pre-training."""
@@ -115,12 +130,13 @@ def test_code_probe_end_to_end_on_a_point_maze(monkeypatch, tmp_path, generated)
     out = tmp_path / 'results'
     monkeypatch.setattr(sys, 'argv', ['code_probe', '--dataset', 'pointmaze-medium-navigate', '--data',
                                       os.path.dirname(path), '--pretrain', 'steps=30', '--pretrain', 'batch_size=32',
-                                      '--pretrain', 'hidden_dims=[16]', '--out', str(out)])
+                                      '--pretrain', 'hidden_dims=[16]', '--mlp-steps', '200', '--out', str(out)])
     code_probe.main()
     (record,) = [json.loads(f.read_text()) for f in out.glob('code_probe_pointmaze-medium-navigate_pre30_*.json')]
     rows = {r['input']: r for r in record['rows']}
     assert list(rows) == list(code_probe.INPUTS)
     assert rows['state']['r2_position'] > 0.999 and rows['code+state']['r2_position'] > 0.999
+    assert rows['state']['mlp_r2_position'] > 0.9 and record['mlp']['steps'] == 200
     assert 'r2_body' not in rows['code'] and rows['code']['dims'] == 10
     assert record['pretrain_config']['steps'] == 30 and 'rep/accuracy' in record['pretrain_metrics']
 

@@ -44,6 +44,12 @@ INPUTS = ('code', 'state', 'code+state')
 MLP = dict(hidden=256, batch=1024, lr=1e-3)  # the MLP probe's settings, recorded with its results
 
 
+def check_rows(x_train, y_train, x_test, y_test) -> None:
+    """Inputs and targets must pair up row for row, in the fit and in the held-out set."""
+    if x_train.shape[0] != y_train.shape[0] or x_test.shape[0] != y_test.shape[0]:
+        raise ValueError(f'rows differ: x {x_train.shape}, y {y_train.shape}; x {x_test.shape}, y {y_test.shape}')
+
+
 def held_out_r2(y_test: np.ndarray, pred: np.ndarray, train_mean: np.ndarray) -> float:
     """Mean over target dims of 1 - SSE / SST, SST about the training rows' mean."""
     sse = ((y_test - pred) ** 2).sum(0)
@@ -54,8 +60,7 @@ def held_out_r2(y_test: np.ndarray, pred: np.ndarray, train_mean: np.ndarray) ->
 def ridge_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test: np.ndarray,
              ridge: float = 1e-3) -> float:
     """Mean over target dims of the held-out R^2 of a ridge fit (inputs standardised, with a bias)."""
-    if x_train.shape[0] != y_train.shape[0] or x_test.shape[0] != y_test.shape[0]:
-        raise ValueError(f'rows differ: x {x_train.shape}, y {y_train.shape}; x {x_test.shape}, y {y_test.shape}')
+    check_rows(x_train, y_train, x_test, y_test)
     mu, sd = x_train.mean(0), x_train.std(0) + 1e-6
     a = np.concatenate([(x_train - mu) / sd, np.ones((len(x_train), 1))], 1).astype(np.float64)
     b = np.concatenate([(x_test - mu) / sd, np.ones((len(x_test), 1))], 1).astype(np.float64)
@@ -70,8 +75,7 @@ def mlp_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test:
            lr: float = MLP['lr']) -> float:
     """Mean over target dims of the held-out R^2 of an MLP regression (2 x `hidden` GELU; inputs
     and targets standardised on the training rows; Adam on minibatches of `batch` rows)."""
-    if x_train.shape[0] != y_train.shape[0] or x_test.shape[0] != y_test.shape[0]:
-        raise ValueError(f'rows differ: x {x_train.shape}, y {y_train.shape}; x {x_test.shape}, y {y_test.shape}')
+    check_rows(x_train, y_train, x_test, y_test)
     mu, sd = x_train.mean(0), x_train.std(0) + 1e-6
     ymu, ysd = y_train.mean(0), y_train.std(0) + 1e-6
     xt, yt = jnp.asarray((x_train - mu) / sd, jnp.float32), jnp.asarray((y_train - ymu) / ysd, jnp.float32)
@@ -147,7 +151,7 @@ def main():
     p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',
                    help='pre-training override (repeatable), e.g. steps=2000 or rep_dim=64')
     p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--max-rows', type=int, default=200_000, help='training rows the ridge fit uses (random subset)')
+    p.add_argument('--max-rows', type=int, default=200_000, help='training rows the probes fit on (random subset)')
     p.add_argument('--ridge', type=float, default=1e-3, help='ridge strength per row')
     p.add_argument('--mlp-steps', type=int, default=3000,
                    help='Adam steps of the MLP probes (2 x 256 GELU) beside the ridge fits; 0: ridge only')

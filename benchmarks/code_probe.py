@@ -1,17 +1,17 @@
-"""What the frozen contrastive code keeps of the state: linear probes from phi'(s).
+"""What the frozen contrastive code keeps of the state: linear and MLP probes from phi'(s).
 
 hiql-contrastive gives its low-level actor phi'(s) instead of s (the paper's pi_l(a | phi'(s),
 psi'(s_{t+k}))). For a point mass the state is its position. The ant's low-level actor also needs
 its body: 13 joint and torso coordinates and 14 velocities. This script pre-trains phi', psi' on a
-dataset with the run's pre-training config (agents/contrastive.py), then fits ridge regressions
-on the training rows from three inputs: the code phi'(s), the raw state s, and [phi'(s), s] (what
+dataset with the run's pre-training config (agents/contrastive.py), then fits probes on the
+training rows from three inputs: the code phi'(s), the raw state s, and [phi'(s), s] (what
 `concat_raw_state` feeds). It reports the R^2 of each fit on the validation file's rows, for three
 targets: the position (obs[:2]), the body (obs[2:]) and the action taken.
 
 A linear probe bounds from below what a network could decode, so with `--mlp-steps N` (default
-3000) each pair also gets an MLP probe (2 x 256 GELU, Adam, minibatches of 1024, N steps),
-scored the same way. A continuous code of rep_dim (10) dimensions cannot hold the body's 27
-independent ones in any case.
+3000) each pair also gets an MLP probe (the agents' `nets.MLP`, 2 x 256 GELU; Adam, minibatches
+of 1024, N steps), scored the same way. A continuous code of rep_dim (10) dimensions cannot hold
+the body's 27 independent ones in any case.
 
 Results: benchmarks/results/code_probe_<dataset>_pre<pre-training steps>_<device>.json (its
 pretrain_s includes the compile).
@@ -36,7 +36,7 @@ from benchmarks.common import print_table, write_result
 from benchmarks.paper_runs import key_values
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, tasks
-from hgr_mjx.agents import contrastive, registry
+from hgr_mjx.agents import contrastive, nets, registry
 from hgr_mjx.data import locate
 from hgr_mjx.data.dataset import from_npz
 
@@ -79,17 +79,9 @@ def mlp_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test:
     mu, sd = x_train.mean(0), x_train.std(0) + 1e-6
     ymu, ysd = y_train.mean(0), y_train.std(0) + 1e-6
     xt, yt = jnp.asarray((x_train - mu) / sd, jnp.float32), jnp.asarray((y_train - ymu) / ysd, jnp.float32)
-    sizes = (x_train.shape[1], hidden, hidden, y_train.shape[1])
-    keys = jax.random.split(key, len(sizes))
-    params = [(jax.random.normal(k, (i, o)) * np.sqrt(2.0 / i), jnp.zeros(o))
-              for k, i, o in zip(keys[:-1], sizes[:-1], sizes[1:])]
-
-    def predict(params, x):
-        for i, (w, b) in enumerate(params):
-            x = x @ w + b
-            x = jax.nn.gelu(x) if i < len(params) - 1 else x
-        return x
-
+    net = nets.MLP(hidden_dims=(hidden, hidden, y_train.shape[1]))
+    init_key, fit_key = jax.random.split(key)
+    params = net.init(init_key, xt[:1])
     opt = optax.adam(lr)
 
     @jax.jit
@@ -97,13 +89,13 @@ def mlp_r2(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, y_test:
         def step(carry, k):
             params, opt_state = carry
             idx = jax.random.randint(k, (min(batch, len(x)),), 0, len(x))
-            grads = jax.grad(lambda p: jnp.mean((predict(p, x[idx]) - y[idx]) ** 2))(params)
+            grads = jax.grad(lambda p: jnp.mean((net.apply(p, x[idx]) - y[idx]) ** 2))(params)
             updates, opt_state = opt.update(grads, opt_state)
             return (optax.apply_updates(params, updates), opt_state), None
         return jax.lax.scan(step, (params, opt.init(params)), jax.random.split(key, steps))[0][0]
 
-    params = fit(params, xt, yt, keys[-1])
-    pred = np.asarray(predict(params, jnp.asarray((x_test - mu) / sd, jnp.float32))) * ysd + ymu
+    params = fit(params, xt, yt, fit_key)
+    pred = np.asarray(net.apply(params, jnp.asarray((x_test - mu) / sd, jnp.float32))) * ysd + ymu
     return held_out_r2(y_test, pred, y_train.mean(0))
 
 

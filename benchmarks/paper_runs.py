@@ -8,7 +8,10 @@ hyperparameters come from configs/<dataset>.yaml. One JSON per run, written as s
 benchmarks/results/paper_<dataset>_<agent>_<device>.json with per-seed, per-task success at every
 point, the config, the device, the compile and wall times and the git revision. A run with
 overrides (--agent / --pretrain) can be named with --variant: it then gets its own file,
-paper_<dataset>_<agent>_<variant>_<device>.json, and its own row in the report.
+paper_<dataset>_<agent>_<variant>_<device>.json, and its own row in the report. With
+--compile-only each run is compiled into the persistent compilation cache ($HGR_MJX_JAX_CACHE) and
+not run: a later process with the same flags on the same machine then loads it instead of compiling
+(the device scripts compile the next call's run beside the current one this way).
 
   python -m benchmarks.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \\
       --agents gcbc hiql hiql-contrastive --seeds 4
@@ -82,14 +85,17 @@ def start(args) -> tuple[dict, dict]:
     return run_overrides(args)
 
 
-def run_seeds(spec, env, ds, rc: pipeline.RunConfig, seeds: int, base_seed: int, mesh):
+def run_seeds(spec, env, ds, rc: pipeline.RunConfig, seeds: int, base_seed: int, mesh, compile_only: bool = False):
     """`pipeline.run` for `seeds` seeds split from `base_seed`, the seeds spread over `mesh`, jitted
-    whole; returns (RunResult, compile seconds, wall seconds)."""
+    whole; returns (RunResult, compile seconds, wall seconds), or (None, compile seconds, 0.0) with
+    `compile_only`."""
     with jax.set_mesh(mesh):
         keys = sharding.shard_lanes(jax.random.split(jax.random.PRNGKey(base_seed), seeds), mesh)
         data = sharding.replicate(ds, mesh)
         fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
         compiled, c_s = compile_seconds(fn, keys, data)
+        if compile_only:
+            return None, c_s, 0.0
         result, wall = timed(compiled, keys, data)
     return result, c_s, wall
 
@@ -130,6 +136,10 @@ def main():
     p.add_argument('--variant', default=None, metavar='NAME',
                    help='name of a run with --agent / --pretrain overrides: it goes into the file name '
                         '(paper_<dataset>_<agent>_<NAME>_<device>.json) and the report shows it as its own row')
+    p.add_argument('--compile-only', action='store_true',
+                   help='compile every run into the persistent compilation cache ($HGR_MJX_JAX_CACHE, default '
+                        '~/.cache/hgr_mjx/jax) and stop, writing no results: a later process with the same flags '
+                        'on the same machine then skips the compile')
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
     if args.variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', args.variant):
@@ -145,7 +155,10 @@ def main():
             over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}
             spec = task_config.resolve_agent(dataset, agent, over,
                                              pre_over if agent == 'hiql-contrastive' else None)
-            result, c_s, wall = run_seeds(spec, env, ds, rc, args.seeds, args.seed, mesh)
+            result, c_s, wall = run_seeds(spec, env, ds, rc, args.seeds, args.seed, mesh, args.compile_only)
+            if args.compile_only:
+                print(dict(dataset=dataset, agent=agent, compiled_into_cache_s=round(c_s, 1)), flush=True)
+                continue
             total_steps = rc.steps + (spec.pretrain.steps if spec.pretrain else 0)
             summary = summarise(result, rc)
             record = dict(dataset=dataset, dataset_file=dict(name=recipe.name, source=source), agent=agent,
@@ -167,8 +180,9 @@ def main():
                        compile_s=round(c_s, 1), wall_s=round(wall, 1))
             rows.append(row)
             print(row, flush=True)
-    print()
-    print_table(rows, ['dataset', 'agent', 'seeds', 'steps', 'reported', 'final', 'compile_s', 'wall_s'])
+    if rows:
+        print()
+        print_table(rows, ['dataset', 'agent', 'seeds', 'steps', 'reported', 'final', 'compile_s', 'wall_s'])
 
 
 if __name__ == '__main__':

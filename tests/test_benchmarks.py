@@ -14,7 +14,7 @@ import jax
 import numpy as np
 import pytest
 
-from benchmarks import ablations, code_probe, datagen, paper_report
+from benchmarks import ablations, code_probe, datagen, paper_report, paper_runs
 
 
 def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
@@ -60,6 +60,31 @@ def _record(variants: dict[str, list[float]], steps: int = 100, device: str = 'c
                  pretrain_metrics={'rep/accuracy': [0.8, 0.9]}) for v, s in variants.items()]
     return dict(dataset='d', run_config=dict(steps=steps, eval_interval=50), seeds=2, base_seed=0,
                 compute_dtype='bfloat16', versions=dict(device=device), rows=rows, _file='f.json')
+
+
+def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path, generated, capsys):
+    """--compile-only (the device scripts' compile-ahead for the next call) compiles each run and
+    stops: nothing is executed and no result file is written."""
+    path, _ = generated('navigate')
+    cache = tmp_path / 'cache'
+    cache.mkdir()
+    shutil.copy(path, cache / 'pointmaze-medium-navigate-v0.npz')
+    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+
+    def never(*_):
+        raise AssertionError('--compile-only ran the compiled program')
+
+    monkeypatch.setattr(paper_runs, 'timed', never)
+    out = tmp_path / 'results'
+    monkeypatch.setattr(sys, 'argv', ['paper_runs', '--datasets', 'pointmaze-medium-navigate', '--agents', 'gcbc',
+                                      '--seeds', '2', '--steps', '20', '--eval-interval', '20', '--eval-episodes', '2',
+                                      '--final-eval-episodes', '0', '--max-episode-steps', '10', '--agent',
+                                      'actor_hidden_dims=[16]', '--agent', 'batch_size=32', '--out', str(out),
+                                      '--compile-only'])
+    paper_runs.main()
+    assert "'compiled_into_cache_s'" in capsys.readouterr().out
+    assert not out.exists() or not list(out.iterdir())
 
 
 def test_ablation_table_merges_files_and_pairs_seeds():

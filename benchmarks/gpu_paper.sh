@@ -12,15 +12,30 @@
 # 1000 MJX steps and 8k lanes already fill the GPU, so AntMaze calls keep points x tasks x
 # episodes x seeds near 8k (FINAL_EPISODES=200 with INTERVAL=STEPS/4).
 # AGENT_OVERRIDES="KEY=VALUE ..." with VARIANT=NAME: a variant run, written to its own file and row.
-# NEXT_DATASETS / NEXT_AGENTS (and NEXT_OVERRIDES): the next call's runs, with the same flags. Beside
-# this call's runs, a background process generates their data if missing and compiles them into
-# the persistent compilation cache (runs/jax_cache, paper_runs --compile-only, log $OUT/next.log),
-# so the next call on the same warm machine loads them instead of compiling (~130 s for an ant run).
-# This call's run then holds 70 % of the GPU memory, and its wall time shares the host with them.
+# AHEAD_DATASETS / AHEAD_AGENTS (and AHEAD_OVERRIDES), with RUN_WITH: runs to compile ahead, with
+# this call's flags. From the call's start, a background process compiles them into the persistent
+# compilation cache (runs/jax_cache; paper_runs --compile-only, zeros of the recipe's shapes
+# standing in for data not yet generated; log $OUT/ahead.log). A run of this call named there
+# loads its program once its data exist (an ant run compiles ~130 s, about as long as its
+# dataset takes to generate); one for the next call on the same warm machine is ready then.
+# Beside it, this call's runs hold 70 % of the GPU memory and share the host.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+run_flags() {  # the flags every run of this call shares: run_flags PRECISION DTYPE
+  echo --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} --eval-interval ${INTERVAL:-100000} \
+    --eval-episodes ${EPISODES:-50} --final-eval-episodes ${FINAL_EPISODES:-1000} --matmul-precision $1 --compute-dtype $2
+}
+overrides() { for kv in "$@"; do printf -- '--agent %s ' "$kv"; done; }
+if [[ -n "${AHEAD_DATASETS:-}" ]]; then
+  [[ -n "${RUN_WITH:-}" ]] || { echo "AHEAD_DATASETS needs RUN_WITH (the runs' precision and dtype)"; exit 1; }
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=0.7  # this call's processes; the background allocates as it goes
+  XLA_PYTHON_CLIENT_PREALLOCATE=false XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 python3 -m benchmarks.paper_runs \
+    --datasets $AHEAD_DATASETS --agents ${AHEAD_AGENTS:-hiql} $(run_flags ${RUN_WITH%%:*} ${RUN_WITH##*:}) \
+    $(overrides ${AHEAD_OVERRIDES:-}) --compile-only 2>&1 | quiet > "$OUT/ahead.log" &
+  ahead_pid=$!
+fi
 for dataset in ${DATASETS:-pointmaze-medium-navigate}; do  # --keep: generates only what is missing
   timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
     2>&1 | quiet | tee -a "$OUT/datagen.log"
@@ -48,26 +63,11 @@ echo "runs use matmul precision $prec, compute dtype $dtype" | tee -a "$OUT/prob
 # the runs get what is left of T_TOTAL (default 580 s: a device call's 600 less the copy back)
 left=$(( ${T_TOTAL:-580} - SECONDS ))
 (( left > 60 )) || { echo "only ${left} s of T_TOTAL left after the data and probes: no runs"; exit 1; }
-flags="--seeds ${SEEDS:-4} --steps ${STEPS:-1000000} --eval-interval ${INTERVAL:-100000} --eval-episodes ${EPISODES:-50}
-  --final-eval-episodes ${FINAL_EPISODES:-1000} --matmul-precision $prec --compute-dtype $dtype"
-overrides() { for kv in "$@"; do printf -- '--agent %s ' "$kv"; done; }
-if [[ -n "${NEXT_DATASETS:-}" ]]; then
-  export XLA_PYTHON_CLIENT_MEM_FRACTION=0.7  # this call's run; the background allocates as it goes
-  ( export XLA_PYTHON_CLIENT_PREALLOCATE=false XLA_PYTHON_CLIENT_MEM_FRACTION=0.25
-    for dataset in $NEXT_DATASETS; do
-      python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen"
-    done
-    python3 -m benchmarks.paper_runs --datasets $NEXT_DATASETS --agents ${NEXT_AGENTS:-hiql} $flags \
-      $(overrides ${NEXT_OVERRIDES:-}) --compile-only
-  ) 2>&1 | quiet > "$OUT/next.log" &
-  next_pid=$!
-fi
 timeout $left python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
-  --agents ${AGENTS:-hiql hiql-contrastive gcbc} $flags --out "$OUT/paper" \
+  --agents ${AGENTS:-hiql hiql-contrastive gcbc} $(run_flags $prec $dtype) --out "$OUT/paper" \
   ${VARIANT:+--variant $VARIANT} $(overrides ${AGENT_OVERRIDES:-}) 2>&1 | quiet | tee "$OUT/paper.log"
-# the background must not outlive the call: wait for it within what is left of T_TOTAL
-left=$(( ${T_TOTAL:-580} - SECONDS ))
-if [[ -n "${NEXT_DATASETS:-}" ]]; then
-  (( left > 0 )) && timeout $left tail --pid=$next_pid -f /dev/null
-  grep -h "compiled_into_cache_s\|Error" "$OUT/next.log"
+if [[ -n "${AHEAD_DATASETS:-}" ]]; then  # the background must not outlive the call
+  left=$(( ${T_TOTAL:-580} - SECONDS ))
+  (( left > 0 )) && timeout $left tail --pid=$ahead_pid -f /dev/null
+  grep -h "compiled_into_cache_s\|Error" "$OUT/ahead.log"
 fi

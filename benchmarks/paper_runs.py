@@ -10,8 +10,9 @@ point, the config, the device, the compile and wall times and the git revision. 
 overrides (--agent / --pretrain) can be named with --variant: it then gets its own file,
 paper_<dataset>_<agent>_<variant>_<device>.json, and its own row in the report. With
 --compile-only each run is compiled into the persistent compilation cache ($HGR_MJX_JAX_CACHE) and
-not run: a later process with the same flags on the same machine then loads it instead of compiling
-(the device scripts compile the next call's run beside the current one this way).
+not run; a dataset not yet on disk is not generated, zeros of its recipe's shapes stand in. A later
+process with the same flags on the same machine then loads the program instead of compiling it
+(the device scripts compile runs this way while their data are generated).
 
   python -m benchmarks.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \\
       --agents gcbc hiql hiql-contrastive --seeds 4
@@ -30,6 +31,8 @@ from benchmarks.common import compile_seconds, print_table, timed, write_result
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, sharding, tasks
 from hgr_mjx.agents import nets
+from hgr_mjx.data import locate
+from hgr_mjx.data.dataset import stand_in
 from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
 from hgr_mjx.train import load_dataset
 
@@ -100,12 +103,18 @@ def run_seeds(spec, env, ds, rc: pipeline.RunConfig, seeds: int, base_seed: int,
     return result, c_s, wall
 
 
-def load_task(dataset: str, max_episode_steps: int | None):
-    """(task config, recipe, eval env, dataset, dataset source) of a task."""
+def load_task(dataset: str, max_episode_steps: int | None, stand_in_if_missing: bool = False):
+    """(task config, recipe, eval env, dataset, dataset source) of a task. With
+    `stand_in_if_missing`, a dataset not on disk is not generated: zeros of its recipe's shapes
+    stand in (source 'stand-in'), which is all a compile needs."""
     doc = task_config.load_task_config(dataset)
     recipe = tasks.dataset_recipe(doc['dataset'])
     env = tasks.make_env(recipe.env_name, **({} if max_episode_steps is None
                                               else dict(max_episode_steps=max_episode_steps)))
+    if stand_in_if_missing and locate.find_dataset(recipe.name)[0] is None:
+        ds = stand_in(recipe.num_episodes, recipe.episode_length, env.observation_size, env.action_size)
+        print(f'dataset: {recipe.name} not on disk; compiling for zeros of its recipe\'s shapes', flush=True)
+        return doc, recipe, env, ds, 'stand-in'
     ds, _, source = load_dataset(recipe.name, None, env.observation_size, env.action_size)
     return doc, recipe, env, ds, source
 
@@ -138,8 +147,9 @@ def main():
                         '(paper_<dataset>_<agent>_<NAME>_<device>.json) and the report shows it as its own row')
     p.add_argument('--compile-only', action='store_true',
                    help='compile every run into the persistent compilation cache ($HGR_MJX_JAX_CACHE, default '
-                        '~/.cache/hgr_mjx/jax) and stop, writing no results: a later process with the same flags '
-                        'on the same machine then skips the compile')
+                        '~/.cache/hgr_mjx/jax) and stop, writing no results (a missing dataset is not generated: '
+                        "zeros of its recipe's shapes stand in); a later process with the same flags on the same "
+                        'machine then skips the compile')
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
     if args.variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', args.variant):
@@ -149,7 +159,7 @@ def main():
 
     rows = []
     for dataset in args.datasets:
-        doc, recipe, env, ds, source = load_task(dataset, args.max_episode_steps)
+        doc, recipe, env, ds, source = load_task(dataset, args.max_episode_steps, args.compile_only)
         rc = run_config(doc, args)
         for agent in args.agents:
             over = {k: v for k, v in agent_over.items() if not (agent == 'gcbc' and k.startswith('value'))}

@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from benchmarks import ablations, code_probe, datagen, paper_report, paper_runs
+from hgr_mjx import tasks
+from hgr_mjx.data.dataset import from_npz, stand_in
 
 
 def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
@@ -62,20 +64,18 @@ def _record(variants: dict[str, list[float]], steps: int = 100, device: str = 'c
                 compute_dtype='bfloat16', versions=dict(device=device), rows=rows, _file='f.json')
 
 
-def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path, generated, capsys):
-    """--compile-only (the device scripts' compile-ahead for the next call) compiles each run and
-    stops: nothing is executed and no result file is written."""
-    path, _ = generated('navigate')
-    cache = tmp_path / 'cache'
-    cache.mkdir()
-    shutil.copy(path, cache / 'pointmaze-medium-navigate-v0.npz')
-    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path, capsys):
+    """--compile-only (the device scripts' compile-ahead) compiles each run and stops: nothing is
+    executed, no result file is written, and a dataset not on disk is not generated (zeros of
+    its recipe's shapes stand in)."""
+    monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
 
     def never(*_):
         raise AssertionError('--compile-only ran the compiled program')
 
     monkeypatch.setattr(paper_runs, 'timed', never)
+    monkeypatch.setattr(paper_runs, 'load_dataset', never)
     out = tmp_path / 'results'
     monkeypatch.setattr(sys, 'argv', ['paper_runs', '--datasets', 'pointmaze-medium-navigate', '--agents', 'gcbc',
                                       '--seeds', '2', '--steps', '20', '--eval-interval', '20', '--eval-episodes', '2',
@@ -83,8 +83,24 @@ def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path
                                       'actor_hidden_dims=[16]', '--agent', 'batch_size=32', '--out', str(out),
                                       '--compile-only'])
     paper_runs.main()
-    assert "'compiled_into_cache_s'" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "recipe's shapes" in printed and "'compiled_into_cache_s'" in printed
     assert not out.exists() or not list(out.iterdir())
+    assert not (tmp_path / 'empty-cache' / 'pointmaze-medium-navigate-v0.npz').exists()
+
+
+def test_stand_in_has_the_shapes_of_generated_data(generated):
+    """A program compiled for the stand-in serves the real data only if every array's shape and
+    dtype match: checked against a generated dataset of the same episode count."""
+    path, _ = generated('navigate')
+    real = from_npz(path)
+    recipe = tasks.dataset_recipe('pointmaze-medium-navigate-v0')
+    n_episodes = real.observations.shape[0] // recipe.episode_length
+    fake = stand_in(n_episodes, recipe.episode_length, real.observations.shape[1], real.actions.shape[1])
+    spec = lambda ds: jax.tree.map(lambda x: (x.shape, x.dtype), ds)
+    assert spec(fake) == spec(real)
+    np.testing.assert_array_equal(fake.start_idx, real.start_idx)
+    np.testing.assert_array_equal(fake.valid_idx, real.valid_idx)
 
 
 def test_ablation_table_merges_files_and_pairs_seeds():

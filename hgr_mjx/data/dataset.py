@@ -155,6 +155,17 @@ def from_npz(path: str, obs_dim: int | None = None, action_dim: int | None = Non
     return compact(load_stored(path, obs_dim, action_dim))
 
 
+def stand_in(num_episodes: int, episode_length: int, obs_dim: int, action_dim: int) -> Dataset:
+    """Zeros with a recipe's shapes (episodes of `episode_length` rows, the last one terminal):
+    a program compiled for it is the program for the recipe's real data, so runs can be compiled
+    ahead of the data (`benchmarks/paper_runs.py --compile-only`)."""
+    n = num_episodes * episode_length
+    terminals = np.zeros(n, bool)
+    terminals[episode_length - 1::episode_length] = True
+    return compact(dict(observations=np.zeros((n, obs_dim), np.float32), actions=np.zeros((n, action_dim), np.float32),
+                        terminals=terminals))
+
+
 def to_stored(dataset: Dataset) -> dict[str, np.ndarray]:
     """Compact Dataset -> stored format (stored terminals = 1 - valids)."""
     return {

@@ -19,6 +19,7 @@
 # loads its program once its data exist (an ant run compiles ~130 s, about as long as its
 # dataset takes to generate); one for the next call on the same warm machine is ready then.
 # Beside it, this call's runs hold 70 % of the GPU memory and share the host.
+# This call's first run waits for its program there (T_AHEAD_WAIT, 150 s) rather than compile it twice.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
@@ -40,6 +41,14 @@ for dataset in ${DATASETS:-pointmaze-medium-navigate}; do  # --keep: generates o
   timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
     2>&1 | quiet | tee -a "$OUT/datagen.log"
 done
+if [[ -n "${AHEAD_DATASETS:-}" ]]; then  # this call's first run waits (T_AHEAD_WAIT s at most) for its program
+  first="'dataset': '$(set -- ${DATASETS:-pointmaze-medium-navigate}; echo $1)', 'agent': '$(set -- ${AGENTS:-hiql}; echo $1)'"
+  for (( t = 0; t < ${T_AHEAD_WAIT:-150}; t += 2 )); do
+    grep -q "$first" "$OUT/ahead.log" 2>/dev/null || ! kill -0 $ahead_pid 2>/dev/null && break
+    sleep 2
+  done
+  echo "waited ${t} s for the background compile of the first run" | tee -a "$OUT/probe.log"
+fi
 probes=${PROBES:-default:float32 default:bfloat16}
 [[ -n "${RUN_WITH:-}" ]] && probes=""
 for probe in $probes; do

@@ -19,10 +19,12 @@
 # loads its program once its data exist (an ant run compiles ~130 s, about as long as its
 # dataset takes to generate); one for the next call on the same warm machine is ready then.
 # Beside it, this call's runs hold 70 % of the GPU memory and share the host.
-# This call's first run waits for its program there (T_AHEAD_WAIT, 150 s) rather than compile it twice.
+# When that process compiles this call's first run (same dataset, agent and overrides), the run
+# waits for its program there (T_AHEAD_WAIT, 150 s) rather than compile it twice.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
+datasets=${DATASETS:-pointmaze-medium-navigate} agents=${AGENTS:-hiql hiql-contrastive gcbc}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 run_flags() {  # the flags every run of this call shares: run_flags PRECISION DTYPE
   echo --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} --eval-interval ${INTERVAL:-100000} \
@@ -37,12 +39,13 @@ if [[ -n "${AHEAD_DATASETS:-}" ]]; then
     $(overrides ${AHEAD_OVERRIDES:-}) --compile-only 2>&1 | quiet > "$OUT/ahead.log" &
   ahead_pid=$!
 fi
-for dataset in ${DATASETS:-pointmaze-medium-navigate}; do  # --keep: generates only what is missing
+for dataset in $datasets; do  # --keep: generates only what is missing
   timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
     2>&1 | quiet | tee -a "$OUT/datagen.log"
 done
-if [[ -n "${AHEAD_DATASETS:-}" ]]; then  # this call's first run waits (T_AHEAD_WAIT s at most) for its program
-  first="'dataset': '$(set -- ${DATASETS:-pointmaze-medium-navigate}; echo $1)', 'agent': '$(set -- ${AGENTS:-hiql}; echo $1)'"
+if [[ " ${AHEAD_DATASETS:-} " == *" ${datasets%% *} "* && " ${AHEAD_AGENTS:-hiql} " == *" ${agents%% *} "* \
+      && "${AHEAD_OVERRIDES:-}" == "${AGENT_OVERRIDES:-}" ]]; then  # the background compiles this call's first run:
+  first="'dataset': '${datasets%% *}', 'agent': '${agents%% *}'"  # it waits (T_AHEAD_WAIT s at most) for its program
   for (( t = 0; t < ${T_AHEAD_WAIT:-150}; t += 2 )); do
     grep -q "$first" "$OUT/ahead.log" 2>/dev/null || ! kill -0 $ahead_pid 2>/dev/null && break
     sleep 2
@@ -72,8 +75,8 @@ echo "runs use matmul precision $prec, compute dtype $dtype" | tee -a "$OUT/prob
 # the runs get what is left of T_TOTAL (default 580 s: a device call's 600 less the copy back)
 left=$(( ${T_TOTAL:-580} - SECONDS ))
 (( left > 60 )) || { echo "only ${left} s of T_TOTAL left after the data and probes: no runs"; exit 1; }
-timeout $left python3 -m benchmarks.paper_runs --datasets ${DATASETS:-pointmaze-medium-navigate} \
-  --agents ${AGENTS:-hiql hiql-contrastive gcbc} $(run_flags $prec $dtype) --out "$OUT/paper" \
+timeout $left python3 -m benchmarks.paper_runs --datasets $datasets \
+  --agents $agents $(run_flags $prec $dtype) --out "$OUT/paper" \
   ${VARIANT:+--variant $VARIANT} $(overrides ${AGENT_OVERRIDES:-}) 2>&1 | quiet | tee "$OUT/paper.log"
 if [[ -n "${AHEAD_DATASETS:-}" ]]; then  # the background must not outlive the call
   left=$(( ${T_TOTAL:-580} - SECONDS ))

@@ -24,7 +24,8 @@
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
-datasets=${DATASETS:-pointmaze-medium-navigate} agents=${AGENTS:-hiql hiql-contrastive gcbc}
+datasets=${DATASETS:-pointmaze-medium-navigate} agents=${AGENTS:-hiql hiql-contrastive gcbc}  # the defaults, set once
+ahead_agents=${AHEAD_AGENTS:-hiql}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 run_flags() {  # the flags every run of this call shares: run_flags PRECISION DTYPE
   echo --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} --eval-interval ${INTERVAL:-100000} \
@@ -35,7 +36,7 @@ if [[ -n "${AHEAD_DATASETS:-}" ]]; then
   [[ -n "${RUN_WITH:-}" ]] || { echo "AHEAD_DATASETS needs RUN_WITH (the runs' precision and dtype)"; exit 1; }
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.7  # this call's processes; the background allocates as it goes
   XLA_PYTHON_CLIENT_PREALLOCATE=false XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 python3 -m benchmarks.paper_runs \
-    --datasets $AHEAD_DATASETS --agents ${AHEAD_AGENTS:-hiql} $(run_flags ${RUN_WITH%%:*} ${RUN_WITH##*:}) \
+    --datasets $AHEAD_DATASETS --agents $ahead_agents $(run_flags ${RUN_WITH%%:*} ${RUN_WITH##*:}) \
     $(overrides ${AHEAD_OVERRIDES:-}) --compile-only 2>&1 | quiet > "$OUT/ahead.log" &
   ahead_pid=$!
 fi
@@ -43,7 +44,7 @@ for dataset in $datasets; do  # --keep: generates only what is missing
   timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
     2>&1 | quiet | tee -a "$OUT/datagen.log"
 done
-if [[ " ${AHEAD_DATASETS:-} " == *" ${datasets%% *} "* && " ${AHEAD_AGENTS:-hiql} " == *" ${agents%% *} "* \
+if [[ " ${AHEAD_DATASETS:-} " == *" ${datasets%% *} "* && " $ahead_agents " == *" ${agents%% *} "* \
       && "${AHEAD_OVERRIDES:-}" == "${AGENT_OVERRIDES:-}" ]]; then  # the background compiles this call's first run:
   first="'dataset': '${datasets%% *}', 'agent': '${agents%% *}'"  # it waits (T_AHEAD_WAIT s at most) for its program
   for (( t = 0; t < ${T_AHEAD_WAIT:-150}; t += 2 )); do

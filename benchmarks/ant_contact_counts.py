@@ -1,0 +1,93 @@
+"""How many contacts the ant has at once in a dataset's states (C MuJoCo, no caps).
+
+MJX's `max_contact_points` keeps the K most penetrating contacts of a step. When a state has at
+most K contacts, the cap changes nothing, so the largest count over a dataset's states says which
+K is exact for that data. Each row of the dataset is put into C MuJoCo's uncapped antmaze model
+(`mj_forward`) and its `ncon` (contacts within the geoms' margin) is counted, walls apart. Then,
+from --mjx-rows of those states and their actions, one MJX env step under each --points cap is
+compared with the step under 32 contact points (max |Δ(qpos, qvel)|).
+
+  python -m benchmarks.ant_contact_counts --data runs/datasets/antmaze-large-navigate-v0.npz --points 16 8
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from benchmarks.common import print_table, write_result
+from hgr_mjx.data import dataset
+from hgr_mjx.envs import mjcf
+from hgr_mjx.envs.antmaze import AntMaze
+
+
+def contact_counts(model: mujoco.MjModel, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(contacts, contacts with a maze wall) for each (qpos ‖ qvel) row."""
+    data = mujoco.MjData(model)
+    wall = np.array([model.geom(g).name.startswith('block') for g in range(model.ngeom)])
+    total, walls = np.zeros(len(observations), int), np.zeros(len(observations), int)
+    for i, row in enumerate(observations):
+        data.qpos[:], data.qvel[:] = row[:model.nq], row[model.nq:model.nq + model.nv]
+        mujoco.mj_forward(model, data)
+        geoms = np.array([c.geom for c in data.contact[:data.ncon]], int).reshape(-1, 2)
+        total[i], walls[i] = data.ncon, int(wall[geoms].any(1).sum())
+    return total, walls
+
+
+def mjx_steps(maze: str, points: int, obs: np.ndarray, actions: np.ndarray, chunk: int = 512) -> np.ndarray:
+    """(qpos ‖ qvel) after one MJX env step capped at `points` contacts from each row (one compile:
+    the rows are padded to whole chunks)."""
+    env = AntMaze(maze, max_contact_points=points)
+    nq = env.mj_model.nq
+
+    def one(o, a):
+        data = env.physics_step(env.make_data(o[:nq], o[nq:]), a)
+        return jnp.concatenate([data.qpos, data.qvel])
+
+    step, n = jax.jit(jax.vmap(one)), len(obs)
+    pad = -n % chunk
+    obs, actions = (np.concatenate([x, np.repeat(x[-1:], pad, 0)]).astype(np.float32) for x in (obs, actions))
+    return np.concatenate([np.asarray(step(obs[i:i + chunk], actions[i:i + chunk]))
+                           for i in range(0, n + pad, chunk)])[:n]
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--data', nargs='+', required=True, help='antmaze dataset .npz files (OGBench format)')
+    p.add_argument('--max-rows', type=int, default=None, help='count only the first N rows of each file')
+    p.add_argument('--points', type=int, nargs='*', default=[16], help='contact-point caps to compare with 32')
+    p.add_argument('--mjx-rows', type=int, default=2048, help='rows (evenly spaced) for the MJX step comparison')
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+
+    rows = []
+    for path in args.data:
+        name = os.path.basename(path).removesuffix('.npz')
+        maze = name.split('-')[1]
+        model = mjcf.antmaze_model(maze)
+        stored = dataset.load_stored(path, obs_dim=model.nq + model.nv)
+        obs, actions = stored['observations'][:args.max_rows], stored['actions'][:args.max_rows]
+        total, walls = contact_counts(model, obs)
+        pick = np.linspace(0, len(obs) - 1, min(args.mjx_rows, len(obs))).astype(int)
+        pick = np.union1d(pick, np.flatnonzero(total == total.max())[:256])  # the most crowded states too
+        ref = mjx_steps(maze, 32, obs[pick], actions[pick])
+        gaps = {f'step_gap_{k}_vs_32': float(np.abs(mjx_steps(maze, k, obs[pick], actions[pick]) - ref).max())
+                for k in args.points}
+        rows.append(dict(dataset=name, rows=len(obs), mean=round(float(total.mean()), 2),
+                         p99=int(np.percentile(total, 99)), max=int(total.max()),
+                         max_wall_contacts=int(walls.max()), rows_touching_walls=round(float((walls > 0).mean()), 4),
+                         histogram={int(k): int(v) for k, v in zip(*np.unique(total, return_counts=True))},
+                         mjx_rows=len(pick), **gaps))
+        print(rows[-1], flush=True)
+    write_result('ant_contact_counts', rows, out_dir=args.out)
+    print_table(rows, ['dataset', 'rows', 'mean', 'p99', 'max', 'max_wall_contacts', 'rows_touching_walls', 'mjx_rows',
+                       *(f'step_gap_{k}_vs_32' for k in args.points)])
+
+
+if __name__ == '__main__':
+    main()

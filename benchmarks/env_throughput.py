@@ -17,7 +17,7 @@ the first variant listed, `naive` by default).
 
 Ant variants: `ant-uncapped` (32 candidate pairs per collision function, all their 121 contacts,
 MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_mjx's default:
-also at most 32 contact points, and the solver capped at 4 and 4, see `hgr_mjx/envs/antmaze.py`)
+also at most 16 contact points, and the solver capped at 4 and 4, see `hgr_mjx/envs/antmaze.py`)
 and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
 --batches, the others at --naive-batches.
 """

@@ -52,9 +52,12 @@ class AntMaze(MazeEnv):
     of one slot for each of the ~500 (C MuJoCo replays needed at least 14 for the ant). The
     parity tests cover wall contacts with it. MJX limits each collision function separately, so
     the 32 kept capsule-box pairs, 32 sphere-box pairs and 12 capsule-plane pairs still make 121
-    contact slots (484 constraint rows); max_contact_points = 32 keeps the 32 most penetrating of
-    them. C MuJoCo rollouts with random actions had at most 4 contacts at once. From the states of
-    the wall-contact rollout the step is then the same to 1.2e-7, and 2.0x faster on the CPU.
+    contact slots (484 constraint rows); max_contact_points = 16 keeps the 16 most penetrating of
+    them. The generated expert datasets have at most 6 contacts at once (C MuJoCo over 55k rows,
+    `benchmarks/ant_contact_counts.py`), and from 4.3k of those states caps of 16 and 8 step
+    exactly like 32 (4 moves the step by up to 0.14). From the states of the wall-contact rollout the
+    step is the same as uncapped to 1.2e-7. Against 32 points, 16 run 1.26x faster on the H100 at
+    batch 8k (109.2k against 86.6k env steps/s) and 1.25x on the CPU.
 
     The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
     50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
@@ -67,7 +70,7 @@ class AntMaze(MazeEnv):
     """
 
     max_geom_pairs: int | None = 32
-    max_contact_points: int | None = 32
+    max_contact_points: int | None = 16
     ls_iterations: int | None = ANT_LS_ITERATIONS
     solver_iterations: int | None = ANT_SOLVER_ITERATIONS
 

@@ -13,6 +13,7 @@ compared with the step under 32 contact points (max |Δ(qpos, qvel)|).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 import jax
@@ -78,7 +79,10 @@ def main():
         ref = mjx_steps(maze, 32, obs[pick], actions[pick])
         gaps = {f'step_gap_{k}_vs_32': float(np.abs(mjx_steps(maze, k, obs[pick], actions[pick]) - ref).max())
                 for k in args.points}
-        rows.append(dict(dataset=name, rows=len(obs), mean=round(float(total.mean()), 2),
+        sidecar = path.removesuffix('.npz') + '.json'  # written by `python -m hgr_mjx.data generate`
+        made = json.load(open(sidecar)) if os.path.exists(sidecar) else {}
+        rows.append(dict(dataset=name, generated={k: made.get(k) for k in ('num_train_episodes', 'seed', 'device')},
+                         rows=len(obs), mean=round(float(total.mean()), 2),
                          p99=int(np.percentile(total, 99)), max=int(total.max()),
                          max_wall_contacts=int(walls.max()), rows_touching_walls=round(float((walls > 0).mean()), 4),
                          histogram={int(k): int(v) for k, v in zip(*np.unique(total, return_counts=True))},

@@ -1,7 +1,7 @@
 """The ablation sweep and the paper report, end to end on a tiny dataset: the vmapped variants
 train and evaluate, their records carry what the report needs, and studies split over several
 files merge into one table; a variant run gets its own row. Also the code probe, and the data
-benchmark's guard on the dataset cache."""
+benchmark's guard on the dataset cache, and the ant's contact counter."""
 
 from __future__ import annotations
 
@@ -14,9 +14,11 @@ import jax
 import numpy as np
 import pytest
 
-from benchmarks import ablations, code_probe, datagen, paper_report, paper_runs
+from benchmarks import ablations, ant_contact_counts, code_probe, datagen, paper_report, paper_runs
+from benchmarks.ant_solver_caps import wall_rollout
 from hgr_mjx import tasks
 from hgr_mjx.data.dataset import from_npz, stand_in
+from hgr_mjx.envs import mjcf
 
 
 def _ablation_cli(monkeypatch, tmp_path, generated, variants: list[str], tag: str):
@@ -148,6 +150,20 @@ def test_ridge_probe_scores_what_the_input_determines():
     assert abs(code_probe.ridge_r2(x, rng.normal(size=(500, 2)), x_test, rng.normal(size=(200, 2)))) < 0.05
     with pytest.raises(ValueError, match='rows differ'):
         code_probe.ridge_r2(x, x[:10] @ w, x_test, x_test @ w)
+
+
+def test_contact_counter_sees_the_floor_and_the_walls():
+    """An ant lifted 5 m has no contacts. The wall rollout's ant touches the floor in most rows,
+    and a wall where the rollout flags one; wall contacts are a part of all contacts."""
+    model = mjcf.antmaze_model('medium')
+    _, _, _, nxt, wall = wall_rollout()
+    rows = np.concatenate([nxt, np.zeros((len(nxt), model.nv))], 1)
+    lifted = rows[:1].copy()
+    lifted[0, 2] = 5.0
+    total, walls = ant_contact_counts.contact_counts(model, np.concatenate([lifted, rows]))
+    assert total[0] == 0 and walls[0] == 0
+    assert (total[1:] > 0).mean() > 0.5 and (walls <= total).all()  # random actions: the ant hops
+    assert (walls[1:] > 0).sum() >= 5 and ((walls[1:] > 0) <= wall | np.roll(wall, 1)).mean() > 0.9
 
 
 def test_mlp_probe_decodes_what_a_linear_one_cannot():

@@ -69,6 +69,8 @@ def main():
     rows = []
     for path in args.data:
         name = os.path.basename(path).removesuffix('.npz')
+        if not name.startswith('antmaze-'):
+            p.error(f'{path}: not an antmaze dataset (its name must start with antmaze-<maze>-)')
         maze = name.split('-')[1]
         model = mjcf.antmaze_model(maze)
         stored = dataset.load_stored(path, obs_dim=model.nq + model.nv)

@@ -55,9 +55,9 @@ class AntMaze(MazeEnv):
     contact slots (484 constraint rows); max_contact_points = 16 keeps the 16 most penetrating of
     them. The generated expert datasets have at most 6 contacts at once (C MuJoCo over 55k rows,
     `benchmarks/ant_contact_counts.py`), and from 4.3k of those states caps of 16 and 8 step
-    exactly like 32 (4 moves the step by up to 0.14). From the states of the wall-contact rollout the
-    step is the same as uncapped to 1.2e-7. Against 32 points, 16 run 1.26x faster on the H100 at
-    batch 8k (109.2k against 86.6k env steps/s) and 1.25x on the CPU.
+    exactly like 32 (4 moves the step by up to 0.14). From the states of the wall-contact
+    rollout the step is the same as uncapped to 1.2e-7. Against 32 points, 16 run 1.26x faster
+    on the H100 at batch 8k (109.2k against 86.6k env steps/s) and 1.25x on the CPU.
 
     The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
     50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as

@@ -4,10 +4,11 @@ MJX's `max_contact_points` keeps the K most penetrating contacts of a step. When
 most K contacts, the cap changes nothing, so the largest count over a dataset's states says which
 K is exact for that data. Each row of the dataset is put into C MuJoCo's uncapped antmaze model
 (`mj_forward`) and its `ncon` (contacts within the geoms' margin) is counted, walls apart. Then,
-from --mjx-rows of those states and their actions, one MJX env step under each --points cap is
-compared with the step under 32 contact points (max |Δ(qpos, qvel)|).
+from --mjx-rows of those states and their actions, one MJX env step under each --points cap, and
+under 16 points with each --pairs budget of candidate pairs per collision function, is compared
+with the step under 32 points and 32 pairs (max |Δ(qpos, qvel)|).
 
-  python -m benchmarks.ant_contact_counts --data runs/datasets/antmaze-large-navigate-v0.npz --points 16 8
+  python -m benchmarks.ant_contact_counts --data runs/datasets/antmaze-large-navigate-v0.npz --points 16 8 --pairs 16
 """
 
 from __future__ import annotations
@@ -40,10 +41,11 @@ def contact_counts(model: mujoco.MjModel, observations: np.ndarray) -> tuple[np.
     return total, walls
 
 
-def mjx_steps(maze: str, points: int, obs: np.ndarray, actions: np.ndarray, chunk: int = 512) -> np.ndarray:
-    """(qpos ‖ qvel) after one MJX env step capped at `points` contacts from each row (one compile:
-    the rows are padded to whole chunks)."""
-    env = AntMaze(maze, max_contact_points=points)
+def mjx_steps(maze: str, points: int, obs: np.ndarray, actions: np.ndarray, pairs: int = 32,
+              chunk: int = 512) -> np.ndarray:
+    """(qpos ‖ qvel) after one MJX env step capped at `points` contacts and `pairs` candidate pairs
+    from each row (one compile: the rows are padded to whole chunks)."""
+    env = AntMaze(maze, max_contact_points=points, max_geom_pairs=pairs)
     nq = env.mj_model.nq
 
     def one(o, a):
@@ -62,6 +64,8 @@ def main():
     p.add_argument('--data', nargs='+', required=True, help='antmaze dataset .npz files (OGBench format)')
     p.add_argument('--max-rows', type=int, default=None, help='count only the first N rows of each file')
     p.add_argument('--points', type=int, nargs='*', default=[16], help='contact-point caps to compare with 32')
+    p.add_argument('--pairs', type=int, nargs='*', default=[],
+                   help='candidate-pair budgets (at 16 points) to compare with 32 pairs and 32 points')
     p.add_argument('--mjx-rows', type=int, default=2048, help='rows (evenly spaced) for the MJX step comparison')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
@@ -81,6 +85,8 @@ def main():
         ref = mjx_steps(maze, 32, obs[pick], actions[pick])
         gaps = {f'step_gap_{k}_vs_32': float(np.abs(mjx_steps(maze, k, obs[pick], actions[pick]) - ref).max())
                 for k in args.points}
+        gaps.update({f'step_gap_16pts_{k}pairs_vs_32': float(np.abs(
+            mjx_steps(maze, 16, obs[pick], actions[pick], pairs=k) - ref).max()) for k in args.pairs})
         sidecar = path.removesuffix('.npz') + '.json'  # written by `python -m hgr_mjx.data generate`
         made = json.load(open(sidecar)) if os.path.exists(sidecar) else {}
         rows.append(dict(dataset=name, generated={k: made.get(k) for k in ('num_train_episodes', 'seed', 'device')},
@@ -92,7 +98,8 @@ def main():
         print(rows[-1], flush=True)
     write_result('ant_contact_counts', rows, out_dir=args.out)
     print_table(rows, ['dataset', 'rows', 'mean', 'p99', 'max', 'max_wall_contacts', 'rows_touching_walls', 'mjx_rows',
-                       *(f'step_gap_{k}_vs_32' for k in args.points)])
+                       *(f'step_gap_{k}_vs_32' for k in args.points),
+                       *(f'step_gap_16pts_{k}pairs_vs_32' for k in args.pairs)])
 
 
 if __name__ == '__main__':

@@ -31,7 +31,7 @@ from hgr_mjx.envs.antmaze import AntMaze
 def contact_counts(model: mujoco.MjModel, observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(contacts, contacts with a maze wall) for each (qpos ‖ qvel) row."""
     data = mujoco.MjData(model)
-    wall = np.array([model.geom(g).name.startswith('block') for g in range(model.ngeom)])
+    wall = np.array([model.geom(g).name.startswith(mjcf.WALL_GEOM_PREFIX) for g in range(model.ngeom)])
     total, walls = np.zeros(len(observations), int), np.zeros(len(observations), int)
     for i, row in enumerate(observations):
         data.qpos[:], data.qvel[:] = row[:model.nq], row[model.nq:model.nq + model.nv]

@@ -58,7 +58,7 @@ def wall_rollout(steps: int = 150, seed: int = 0) -> tuple[np.ndarray, ...]:
         qp, qv = data.qpos.copy(), data.qvel.copy()
         step(a)
         names = {model.geom(g).name for c in data.contact[:data.ncon] for g in c.geom}
-        rows.append((qp, qv, a, data.qpos.copy(), any(n.startswith('block') for n in names)))
+        rows.append((qp, qv, a, data.qpos.copy(), any(n.startswith(mjcf.WALL_GEOM_PREFIX) for n in names)))
     print(f'wall rollout from {source}')
     return tuple(np.stack(x) for x in zip(*rows))
 

@@ -42,6 +42,9 @@ _POINT_AGENT = """
 """
 
 
+WALL_GEOM_PREFIX = 'block'  # the wall geoms' names, block_<i>_<j>, as in OGBench's models
+
+
 def wall_geoms_xml(maze_type: str) -> str:
     """OGBench's wall boxes for a maze, as MJCF geoms on the world body."""
     walls = maze_map(maze_type)
@@ -53,8 +56,8 @@ def wall_geoms_xml(maze_type: str) -> str:
             if walls[i, j] == 1:
                 x, y = j * MAZE_UNIT - OFFSET, i * MAZE_UNIT - OFFSET
                 geoms.append(
-                    f'<geom name="block_{i}_{j}" type="box" pos="{x} {y} {z}" size="{half} {half} {z}" '
-                    f'contype="1" conaffinity="1" rgba="1 1 1 1"/>'
+                    f'<geom name="{WALL_GEOM_PREFIX}_{i}_{j}" type="box" pos="{x} {y} {z}" '
+                    f'size="{half} {half} {z}" contype="1" conaffinity="1" rgba="1 1 1 1"/>'
                 )
     return '\n    '.join(geoms)
 

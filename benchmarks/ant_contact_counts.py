@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from benchmarks.common import print_table, write_result
+from hgr_mjx import tasks
 from hgr_mjx.data import dataset
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import AntMaze
@@ -73,9 +74,13 @@ def main():
     rows = []
     for path in args.data:
         name = os.path.basename(path).removesuffix('.npz')
-        if not name.startswith('antmaze-'):
-            p.error(f'{path}: not an antmaze dataset (its name must start with antmaze-<maze>-)')
-        maze = name.split('-')[1]
+        try:
+            recipe = tasks.dataset_recipe(name.removesuffix('-val'))
+        except ValueError as e:
+            p.error(f'{path}: {e}')
+        if not recipe.env_name.startswith('antmaze-'):
+            p.error(f'{path}: not an antmaze dataset ({recipe.env_name})')
+        maze = recipe.maze_type
         model = mjcf.antmaze_model(maze)
         stored = dataset.load_stored(path, obs_dim=model.nq + model.nv)
         obs, actions = stored['observations'][:args.max_rows], stored['actions'][:args.max_rows]

@@ -5,10 +5,12 @@ most K contacts, the cap changes nothing, so the largest count over a dataset's 
 K is exact for that data. Each row of the dataset is put into C MuJoCo's uncapped antmaze model
 (`mj_forward`) and its `ncon` (contacts within the geoms' margin) is counted, walls apart. Then,
 from --mjx-rows of those states and their actions, one MJX env step under each --points cap, and
-under 16 points with each --pairs budget of candidate pairs per collision function, is compared
-with the step under 32 points and 32 pairs (max |Δ(qpos, qvel)|).
+under 16 points with each --pairs budget of candidate pairs per collision function, and under
+each --combined points:pairs cap, is compared with the step under 32 points and 32 pairs
+(max |Δ(qpos, qvel)|).
 
-  python -m benchmarks.ant_contact_counts --data runs/datasets/antmaze-large-navigate-v0.npz --points 16 8 --pairs 16
+  python -m benchmarks.ant_contact_counts --data runs/datasets/antmaze-large-navigate-v0.npz --points 16 8 --pairs 16 \
+      --combined 8:16 8:12
 """
 
 from __future__ import annotations
@@ -67,9 +69,17 @@ def main():
     p.add_argument('--points', type=int, nargs='*', default=[16], help='contact-point caps to compare with 32')
     p.add_argument('--pairs', type=int, nargs='*', default=[],
                    help='candidate-pair budgets (at 16 points) to compare with 32 pairs and 32 points')
+    p.add_argument('--combined', nargs='*', default=[], metavar='POINTS:PAIRS',
+                   help='contact-point caps with candidate-pair budgets, compared with 32 points and 32 pairs')
     p.add_argument('--mjx-rows', type=int, default=2048, help='rows (evenly spaced) for the MJX step comparison')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
+    try:
+        combined = [tuple(int(x) for x in c.split(':')) for c in args.combined]
+    except ValueError:
+        p.error(f'--combined takes POINTS:PAIRS, got {args.combined}')
+    if any(len(c) != 2 for c in combined):
+        p.error(f'--combined takes POINTS:PAIRS, got {args.combined}')
 
     rows = []
     for path in args.data:
@@ -92,6 +102,8 @@ def main():
                 for k in args.points}
         gaps.update({f'step_gap_16pts_{k}pairs_vs_32': float(np.abs(
             mjx_steps(maze, 16, obs[pick], actions[pick], pairs=k) - ref).max()) for k in args.pairs})
+        gaps.update({f'step_gap_{k}pts_{n}pairs_vs_32': float(np.abs(
+            mjx_steps(maze, k, obs[pick], actions[pick], pairs=n) - ref).max()) for k, n in combined})
         sidecar = path.removesuffix('.npz') + '.json'  # written by `python -m hgr_mjx.data generate`
         made = json.load(open(sidecar)) if os.path.exists(sidecar) else {}
         rows.append(dict(dataset=name, generated={k: made.get(k) for k in ('num_train_episodes', 'seed', 'device')},
@@ -104,7 +116,8 @@ def main():
     write_result('ant_contact_counts', rows, out_dir=args.out)
     print_table(rows, ['dataset', 'rows', 'mean', 'p99', 'max', 'max_wall_contacts', 'rows_touching_walls', 'mjx_rows',
                        *(f'step_gap_{k}_vs_32' for k in args.points),
-                       *(f'step_gap_16pts_{k}pairs_vs_32' for k in args.pairs)])
+                       *(f'step_gap_16pts_{k}pairs_vs_32' for k in args.pairs),
+                       *(f'step_gap_{k}pts_{n}pairs_vs_32' for k, n in combined)])
 
 
 if __name__ == '__main__':

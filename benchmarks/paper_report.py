@@ -58,10 +58,16 @@ def label(run: dict) -> str:
 
 
 def ordered(runs: list[dict], dataset: str) -> list[tuple[str, dict | None]]:
-    """(label, run or None if not run) for the three agents, then the dataset's variant runs."""
-    by = {(r['dataset'], r['agent']): r for r in runs if not r.get('variant')}
+    """(label, run or None if not run) for the three agents, then the dataset's variant runs. An
+    agent's longest run is its row; its shorter runs follow it, labelled with their steps."""
+    out = []
+    for a in AGENTS:
+        plain = sorted((r for r in runs if (r['dataset'], r['agent']) == (dataset, a) and not r.get('variant')),
+                       key=lambda r: -r['run_config']['steps'])
+        out += [(a, plain[0] if plain else None)]
+        out += [(f'{a} ({r["run_config"]["steps"] // 1000}k steps)', r) for r in plain[1:]]
     variants = sorted((r for r in runs if r['dataset'] == dataset and r.get('variant')), key=label)
-    return [(a, by.get((dataset, a))) for a in AGENTS] + [(label(r), r) for r in variants]
+    return out + [(label(r), r) for r in variants]
 
 
 def paper_table(runs: list[dict]) -> str:

@@ -119,10 +119,10 @@ def test_ablation_table_merges_files_and_pairs_seeds():
     assert '| base |' in second and 'H=5' not in second
 
 
-def _paper_run(agent: str, mean: float, variant: str | None = None) -> dict:
-    return dict(dataset='antmaze-medium-explore', agent=agent, variant=variant, run_config=dict(steps=100),
+def _paper_run(agent: str, mean: float, variant: str | None = None, steps: int = 100) -> dict:
+    return dict(dataset='antmaze-medium-explore', agent=agent, variant=variant, run_config=dict(steps=steps),
                 seeds=4, reported_mean=mean, reported_std=0.0, agent_config=dict(compute_dtype='bfloat16'),
-                versions=dict(device='gpu'), _file=f'{agent}-{variant}.json')
+                versions=dict(device='gpu'), _file=f'{agent}-{variant}-{steps}.json')
 
 
 def test_paper_table_gives_a_variant_its_own_row_after_the_agents():
@@ -138,6 +138,16 @@ def test_paper_table_gives_a_variant_its_own_row_after_the_agents():
                     ['hiql-contrastive', '100', '4', '47'],
                     ['hiql-contrastive (raw-state)', '100', '4', '-']]
     assert '| 10.0 ± 0.0 |' in table.splitlines()[-1]
+
+
+def test_paper_table_rows_an_agent_by_its_longest_run():
+    """Of two plain runs of one agent, the longer (whichever file comes first) is the agent's row,
+    with the published number; the shorter follows it, labelled with its steps."""
+    runs = [_paper_run('gcbc', 0.2, steps=100_000), _paper_run('gcbc', 0.1, steps=1_000_000)]
+    for order in (runs, runs[::-1]):
+        cells = [[c.strip() for c in ln.split('|')[1:-1]] for ln in paper_report.paper_table(order).splitlines()[2:]]
+        assert [c[1:3] + c[4:5] + c[6:7] for c in cells[:2]] == [['gcbc', '1,000,000', '10.0 ± 0.0', '2 ± 1'],
+                                                                 ['gcbc (100k steps)', '100,000', '20.0 ± 0.0', '-']]
 
 
 def test_ridge_probe_scores_what_the_input_determines():

@@ -74,6 +74,9 @@ def main():
     p.add_argument('--mjx-rows', type=int, default=2048, help='rows (evenly spaced) for the MJX step comparison')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
+    # Twice on the CPU (jax 0.10.2) a run hung at its second file: the main thread waited on a
+    # step's result while every XLA thread sat idle. XLA reads this when its backend starts.
+    os.environ['XLA_FLAGS'] = (os.environ.get('XLA_FLAGS', '') + ' --xla_cpu_multi_thread_eigen=false').strip()
     try:
         combined = [tuple(int(x) for x in c.split(':')) for c in args.combined]
     except ValueError:

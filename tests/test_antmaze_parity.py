@@ -91,11 +91,11 @@ def test_one_step_parity_with_wall_contacts(ant):
 
 
 def test_contact_budget_is_exact(ant):
-    """From the same states, 32 candidate pairs per collision function and 16 contact points step
+    """From the same states, 16 candidate pairs per collision function and 8 contact points step
     like MJX's one slot per pair, walls included. (Free rollouts of the two drift apart from float
     rounding alone: the ant is chaotic.)"""
     env, step = ant
-    assert (env.max_geom_pairs, env.max_contact_points) == (32, 16)
+    assert (env.max_geom_pairs, env.max_contact_points) == (16, 8)
     full = AntMaze('medium', max_geom_pairs=None, max_contact_points=None)
     full_step = jax.jit(lambda q, v, a: (lambda d: (d.qpos, d.qvel))(full.physics_step(full.make_data(q, v), a)))
     q = np.array(env.mj_model.qpos0, np.float32)

@@ -48,16 +48,19 @@ def ant_reset_data(model: mjx.Model, mj_model: mujoco.MjModel, key: jax.Array) -
 class AntMaze(MazeEnv):
     """An ant maze (see `MazeEnv` for the attributes).
 
-    max_geom_pairs defaults to 32: MJX then keeps the 32 nearest candidate pairs per step instead
-    of one slot for each of the ~500 (C MuJoCo replays needed at least 14 for the ant). The
-    parity tests cover wall contacts with it. MJX limits each collision function separately, so
-    the 32 kept capsule-box pairs, 32 sphere-box pairs and 12 capsule-plane pairs still make 121
-    contact slots (484 constraint rows); max_contact_points = 16 keeps the 16 most penetrating of
-    them. The generated expert datasets have at most 6 contacts at once (C MuJoCo over 55k rows,
-    `benchmarks/ant_contact_counts.py`), and from 4.3k of those states caps of 16 and 8 step
-    exactly like 32 (4 moves the step by up to 0.14). From the states of the wall-contact
-    rollout the step is the same as uncapped to 1.2e-7. Against 32 points, 16 run 1.26x faster
-    on the H100 at batch 8k (109.2k against 86.6k env steps/s) and 1.25x on the CPU.
+    max_geom_pairs defaults to 16: MJX then keeps the 16 nearest candidate pairs of each collision
+    function per step instead of one slot for each of the ~500 (C MuJoCo replays needed at least
+    14 for the ant). The parity tests cover wall contacts with it. MJX limits each collision
+    function separately, so the 16 kept capsule-box pairs, 16 sphere-box pairs and 12
+    capsule-plane pairs still make 73 contact slots (292 rows); max_contact_points = 8 keeps the
+    8 most penetrating of them. The generated expert datasets have at most 6 contacts at once
+    (C MuJoCo over 55k rows, `benchmarks/ant_contact_counts.py`). From 4.3k of those states, the
+    most crowded included, the step under 8 points and 16 pairs is the step under 32 and 32 to
+    float rounding (2.8e-5 at most in qpos and qvel; 4 points move it by up to 0.14). From the
+    states of the wall-contact rollout its gaps to the uncapped step and to OGBench are those of
+    32 and 32. On the CPU at batch 64 it steps 1.55x faster than 16 points with 32 pairs, the
+    default until then (`ant_solver_caps_combined_cpu.json`), which ran 1.26x faster than 32
+    points on the H100 (109.2k against 86.6k env steps/s at batch 8k).
 
     The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
     50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
@@ -69,8 +72,8 @@ class AntMaze(MazeEnv):
     the median gap and triples the max, so 4 it is.
     """
 
-    max_geom_pairs: int | None = 32
-    max_contact_points: int | None = 16
+    max_geom_pairs: int | None = 16
+    max_contact_points: int | None = 8
     ls_iterations: int | None = ANT_LS_ITERATIONS
     solver_iterations: int | None = ANT_SOLVER_ITERATIONS
 

@@ -7,7 +7,7 @@ hgr_mjx's model, which is OGBench's), one MJX env step is compared with the roll
 (parity) and with the uncapped MJX step (what the cap changes); then env steps/s of
 `env_throughput`'s rollout (random actions, vmapped, jitted) at --batch. Uncapped is MuJoCo's
 50 and 100 and all 121 contacts of the 32 kept pairs per collision function ("none");
-hgr_mjx's default is 4:4:16 (4:4:16:32).
+hgr_mjx's default is 4:4:8:16.
 
   python -m benchmarks.ant_solver_caps --batch 64 --caps 50:100:none 8:100:none 4:4:none 4:4:32 4:4:16 4:4:16:16
 """

@@ -17,7 +17,8 @@ the first variant listed, `naive` by default).
 
 Ant variants: `ant-uncapped` (32 candidate pairs per collision function, all their 121 contacts,
 MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_mjx's default:
-also at most 16 contact points, and the solver capped at 4 and 4, see `hgr_mjx/envs/antmaze.py`)
+16 candidate pairs, at most 8 contact points, and the solver capped at 4 and 4, see
+`hgr_mjx/envs/antmaze.py`)
 and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
 --batches, the others at --naive-batches.
 """
@@ -99,7 +100,7 @@ def main():
     p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'],
                    choices=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls', 'scan+pairs+ls+it4'])
     p.add_argument('--ant-mazes', nargs='*', default=[],
-                   help="antmaze mazes to time as well: variant 'ant' (32-pair contact budget) and, at "
+                   help="antmaze mazes to time as well: variant 'ant' (the default contact and solver caps) and, at "
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
@@ -108,7 +109,7 @@ def main():
     rows = []
     for maze in args.ant_mazes:
         variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None,
-                                            max_contact_points=None),
+                                            max_geom_pairs=32, max_contact_points=None),
                     'ant': AntMaze(maze, terminate_at_goal=False),
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from benchmarks.common import print_table, write_result
+from benchmarks.common import int_pairs, print_table, write_result
 from hgr_mjx import tasks
 from hgr_mjx.data import dataset
 from hgr_mjx.envs import mjcf
@@ -77,12 +77,7 @@ def main():
     # Twice on the CPU (jax 0.10.2) a run hung at its second file: the main thread waited on a
     # step's result while every XLA thread sat idle. XLA reads this when its backend starts.
     os.environ['XLA_FLAGS'] = (os.environ.get('XLA_FLAGS', '') + ' --xla_cpu_multi_thread_eigen=false').strip()
-    try:
-        combined = [tuple(int(x) for x in c.split(':')) for c in args.combined]
-    except ValueError:
-        p.error(f'--combined takes POINTS:PAIRS, got {args.combined}')
-    if any(len(c) != 2 for c in combined):
-        p.error(f'--combined takes POINTS:PAIRS, got {args.combined}')
+    combined = int_pairs(p, args.combined, '--combined', 'POINTS:PAIRS')
 
     rows = []
     for path in args.data:

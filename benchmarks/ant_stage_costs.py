@@ -19,7 +19,7 @@ import numpy as np
 from mujoco.mjx._src import collision_driver, constraint, forward, smooth, solver
 
 from benchmarks.ant_solver_caps import wall_rollout
-from benchmarks.common import print_table, timed, write_result
+from benchmarks.common import int_pairs, print_table, timed, write_result
 from hgr_mjx.envs.antmaze import AntMaze
 
 STAGES = (('kinematics', smooth.kinematics), ('com_pos', smooth.com_pos), ('crb', smooth.crb),
@@ -58,12 +58,7 @@ def main():
     p.add_argument('--repeats', type=int, default=5)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
-    try:
-        caps = [tuple(int(x) for x in c.split(':')) for c in args.caps]
-    except ValueError:
-        p.error(f'--caps takes PAIRS:POINTS, got {args.caps}')
-    if any(len(c) != 2 for c in caps):
-        p.error(f'--caps takes PAIRS:POINTS, got {args.caps}')
+    caps = int_pairs(p, args.caps, '--caps', 'PAIRS:POINTS')
     qpos, qvel, actions, _, _ = wall_rollout()
     rows = []
     for pairs, points in caps:

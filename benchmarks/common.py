@@ -31,6 +31,17 @@ def git_revision() -> str:
         return 'unknown'
 
 
+def int_pairs(parser, values: list[str], flag: str, form: str) -> list[tuple[int, int]]:
+    """'A:B' strings as (A, B) integer pairs; anything else is `parser`'s error naming `flag` and `form`."""
+    try:
+        pairs = [tuple(int(x) for x in v.split(':')) for v in values]
+    except ValueError:
+        pairs = None
+    if pairs is None or any(len(p) != 2 for p in pairs):
+        parser.error(f'{flag} takes {form}, got {values}')
+    return pairs
+
+
 def command_line() -> str:
     """The command as a user would type it in the repo root: `python -m benchmarks.<name> ...`,
     with the device's $OUT folder written as $OUT and no machine paths."""

@@ -16,6 +16,7 @@ import pytest
 
 from benchmarks import ablations, ant_contact_counts, code_probe, datagen, paper_report, paper_runs
 from benchmarks.ant_solver_caps import wall_rollout
+from benchmarks.common import int_pairs
 from hgr_mjx import tasks
 from hgr_mjx.data.dataset import from_npz, stand_in
 from hgr_mjx.envs import mjcf
@@ -148,6 +149,18 @@ def test_paper_table_rows_an_agent_by_its_longest_run():
         cells = [[c.strip() for c in ln.split('|')[1:-1]] for ln in paper_report.paper_table(order).splitlines()[2:]]
         assert [c[1:3] + c[4:5] + c[6:7] for c in cells[:2]] == [['gcbc', '1,000,000', '10.0 ± 0.0', '2 ± 1'],
                                                                  ['gcbc (100k steps)', '100,000', '20.0 ± 0.0', '-']]
+
+
+def test_cap_pairs_parse_or_name_the_flag(capsys):
+    """'A:B' caps become integer pairs; a malformed one is an error naming the flag and the form."""
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    assert int_pairs(parser, ['8:16', '32:32'], '--caps', 'PAIRS:POINTS') == [(8, 16), (32, 32)]
+    for bad in (['16'], ['8:x'], ['1:2:3']):
+        with pytest.raises(SystemExit):
+            int_pairs(parser, bad, '--caps', 'PAIRS:POINTS')
+        assert '--caps takes PAIRS:POINTS' in capsys.readouterr().err
 
 
 def test_ridge_probe_scores_what_the_input_determines():

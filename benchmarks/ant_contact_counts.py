@@ -78,6 +78,9 @@ def main():
     # step's result while every XLA thread sat idle. XLA reads this when its backend starts.
     os.environ['XLA_FLAGS'] = (os.environ.get('XLA_FLAGS', '') + ' --xla_cpu_multi_thread_eigen=false').strip()
     combined = int_pairs(p, args.combined, '--combined', 'POINTS:PAIRS')
+    caps = ([(k, 32, f'step_gap_{k}_vs_32') for k in args.points]  # (points, pairs, result key)
+            + [(16, k, f'step_gap_16pts_{k}pairs_vs_32') for k in args.pairs]
+            + [(k, n, f'step_gap_{k}pts_{n}pairs_vs_32') for k, n in combined])
 
     rows = []
     for path in args.data:
@@ -96,12 +99,8 @@ def main():
         pick = np.linspace(0, len(obs) - 1, min(args.mjx_rows, len(obs))).astype(int)
         pick = np.union1d(pick, np.flatnonzero(total == total.max())[:256])  # the most crowded states too
         ref = mjx_steps(maze, 32, obs[pick], actions[pick])
-        gaps = {f'step_gap_{k}_vs_32': float(np.abs(mjx_steps(maze, k, obs[pick], actions[pick]) - ref).max())
-                for k in args.points}
-        gaps.update({f'step_gap_16pts_{k}pairs_vs_32': float(np.abs(
-            mjx_steps(maze, 16, obs[pick], actions[pick], pairs=k) - ref).max()) for k in args.pairs})
-        gaps.update({f'step_gap_{k}pts_{n}pairs_vs_32': float(np.abs(
-            mjx_steps(maze, k, obs[pick], actions[pick], pairs=n) - ref).max()) for k, n in combined})
+        gaps = {key: float(np.abs(mjx_steps(maze, k, obs[pick], actions[pick], pairs=n) - ref).max())
+                for k, n, key in caps}
         sidecar = path.removesuffix('.npz') + '.json'  # written by `python -m hgr_mjx.data generate`
         made = json.load(open(sidecar)) if os.path.exists(sidecar) else {}
         rows.append(dict(dataset=name, generated={k: made.get(k) for k in ('num_train_episodes', 'seed', 'device')},
@@ -113,9 +112,7 @@ def main():
         print(rows[-1], flush=True)
     write_result('ant_contact_counts', rows, out_dir=args.out)
     print_table(rows, ['dataset', 'rows', 'mean', 'p99', 'max', 'max_wall_contacts', 'rows_touching_walls', 'mjx_rows',
-                       *(f'step_gap_{k}_vs_32' for k in args.points),
-                       *(f'step_gap_16pts_{k}pairs_vs_32' for k in args.pairs),
-                       *(f'step_gap_{k}pts_{n}pairs_vs_32' for k, n in combined)])
+                       *(key for _, _, key in caps)])
 
 
 if __name__ == '__main__':

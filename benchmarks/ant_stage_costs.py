@@ -6,7 +6,7 @@ solve) is jitted alone over a batch of states from the wall-contact rollout and 
 --repeats) on the output of the stages before it; the whole forward pass is timed too. Stages
 timed alone lose the fusion across their borders, so their sum exceeds the whole.
 
-  python -m benchmarks.ant_stage_costs --batch 256 --caps 16:8 32:16
+  python -m benchmarks.ant_stage_costs --batch 256 --caps 8:16 16:32
 """
 
 from __future__ import annotations
@@ -35,14 +35,14 @@ def best_ms(fn, x, repeats: int) -> tuple[float, object]:
     return 1e3 * min(timed(fn, x)[1] for _ in range(repeats)), out
 
 
-def stage_costs(pairs: int, points: int, batch: int, repeats: int, states) -> dict:
+def stage_costs(points: int, pairs: int, batch: int, repeats: int, states) -> dict:
     env = AntMaze('medium', max_geom_pairs=pairs, max_contact_points=points)
     m = env.model
     qpos, qvel, actions = states
     idx = np.arange(batch) % len(qpos)
     data = jax.vmap(lambda q, v, a: env.make_data(q, v).replace(ctrl=a))(
         *(jnp.asarray(x[idx], jnp.float32) for x in (qpos, qvel, actions)))
-    row, d = dict(max_geom_pairs=pairs, max_contact_points=points, batch=batch), data
+    row, d = dict(max_contact_points=points, max_geom_pairs=pairs, batch=batch), data
     for name, stage in STAGES:
         row[f'{name}_ms'], d = best_ms(jax.jit(jax.vmap(lambda x, f=stage: f(m, x))), d, repeats)
     row['stages_sum_ms'] = sum(row[f'{n}_ms'] for n, _ in STAGES)
@@ -53,19 +53,20 @@ def stage_costs(pairs: int, points: int, batch: int, repeats: int, states) -> di
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--batch', type=int, default=256)
-    p.add_argument('--caps', nargs='+', default=['16:8', '32:16'], metavar='PAIRS:POINTS',
-                   help='candidate pairs per collision function : contact points (the default is 16:8)')
+    p.add_argument('--caps', nargs='+', default=['8:16', '16:32'], metavar='POINTS:PAIRS',
+                   help='contact points : candidate pairs per collision function, the order of '
+                        'ant_contact_counts --combined (the default is 8:16)')
     p.add_argument('--repeats', type=int, default=5)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
-    caps = int_pairs(p, args.caps, '--caps', 'PAIRS:POINTS')
+    caps = int_pairs(p, args.caps, '--caps', 'POINTS:PAIRS')
     qpos, qvel, actions, _, _ = wall_rollout()
     rows = []
-    for pairs, points in caps:
-        rows.append(stage_costs(pairs, points, args.batch, args.repeats, (qpos, qvel, actions)))
+    for points, pairs in caps:
+        rows.append(stage_costs(points, pairs, args.batch, args.repeats, (qpos, qvel, actions)))
         print(rows[-1], flush=True)
         write_result('ant_stage_costs', rows, out_dir=args.out)
-    print_table(rows, ['max_geom_pairs', 'max_contact_points', 'batch', *(f'{n}_ms' for n, _ in STAGES),
+    print_table(rows, ['max_contact_points', 'max_geom_pairs', 'batch', *(f'{n}_ms' for n, _ in STAGES),
                        'stages_sum_ms', 'forward_ms'])
 
 

@@ -3,7 +3,8 @@
 Runs `--scan-steps` updates (as in `train_throughput.py`, seeds vmapped) under `jax.profiler.trace`,
 reads the trace back with `jax.profiler.ProfileData`, and sums the device events by name. Prints
 the top kernels with their share of device time and calls per step, plus the device-busy
-fraction of the wall time (low = launch-bound, high = kernel-bound).
+fraction of the wall time (low = launch-bound, high = kernel-bound), and the kernels binned by
+duration: many short kernels in a row bound a step by their count, not their work.
 
   python -m benchmarks.step_profile --agent hiql --seeds 4
 """
@@ -22,8 +23,11 @@ import jax
 from benchmarks.common import write_result
 from benchmarks.train_throughput import random_walk_dataset
 from hgr_mjx import pipeline
-from hgr_mjx.agents import registry
+from hgr_mjx.agents import nets, registry
 from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
+
+
+DURATION_BINS_US = (3, 10, 30, 100, float('inf'))  # upper edges of the kernel-duration bins
 
 
 def device_events(trace_dir: str):
@@ -53,12 +57,15 @@ def main():
     p.add_argument('--scan-steps', type=int, default=100)
     p.add_argument('--top', type=int, default=25)
     p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--out', default=None)
+    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
+                   help="activations' dtype of every network")
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
 
     ds = random_walk_dataset(1000, 1001, 2, 2)
-    spec = registry.make_agent(args.agent)
+    dtype = dict(compute_dtype=args.compute_dtype)
+    spec = registry.make_agent(args.agent, dtype, dtype if args.agent == 'hiql-contrastive' else None)
     init = lambda k: spec.module.init(k, 2, 2, spec.config)  # noqa: E731
     cfg, train_ds = pipeline.training_inputs(spec, init(jax.random.PRNGKey(0)).params, ds)
     state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), args.seeds))
@@ -71,21 +78,30 @@ def main():
         jax.block_until_ready(fn(state, train_ds))
         wall = time.perf_counter() - start
     totals, counts = collections.Counter(), collections.Counter()
+    bin_ns, bin_counts = collections.Counter(), collections.Counter()
     for name, dur in device_events(trace_dir):
         totals[name] += dur
         counts[name] += 1
+        edge = next(e for e in DURATION_BINS_US if dur < 1e3 * e)
+        bin_ns[edge] += dur
+        bin_counts[edge] += 1
     busy = sum(totals.values()) / 1e9
     rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
                  us_per_step=round(ns / 1e3 / args.scan_steps, 2), calls_per_step=round(counts[name] / args.scan_steps, 2))
             for name, ns in totals.most_common(args.top)]
+    label = lambda e: f'under_{e:g}us' if e != float('inf') else f'over_{DURATION_BINS_US[-2]:g}us'  # noqa: E731
+    bins = {label(e): dict(kernels_per_step=round(bin_counts[e] / args.scan_steps, 1),
+                           us_per_step=round(bin_ns[e] / 1e3 / args.scan_steps, 1)) for e in DURATION_BINS_US}
     summary = dict(agent=args.agent, seeds=args.seeds, matmul_precision=args.matmul_precision,
+                   compute_dtype=args.compute_dtype, duration_bins=bins,
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))
     print(summary)
     for r in rows:
         print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')
-    write_result(f'step_profile_{args.agent}_s{args.seeds}', rows, extra=summary, out_dir=args.out)
+    suffix = '' if args.compute_dtype == 'float32' else f'_{args.compute_dtype}'
+    write_result(f'step_profile_{args.agent}_s{args.seeds}{suffix}', rows, extra=summary, out_dir=args.out)
 
 
 if __name__ == '__main__':

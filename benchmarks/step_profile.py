@@ -28,6 +28,16 @@ from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
 
 
 DURATION_BINS_US = (3, 10, 30, 100, float('inf'))  # upper edges of the kernel-duration bins
+# kernel kinds by name, first match wins: library and Triton GEMMs, XLA's reduction ("input")
+# and elementwise ("loop") fusions, concatenations, copies and transposes
+KINDS = (('gemm', ('gemm', 'xmma', 'cutlass', 'cublas', 'dot')), ('reduction', ('input_', 'reduce')),
+         ('concatenate', ('concatenate',)), ('copy_transpose', ('copy', 'transpose')),
+         ('elementwise', ('loop_',)))
+
+
+def kernel_kind(name: str) -> str:
+    low = name.lower()
+    return next((kind for kind, keys in KINDS if any(k in low for k in keys)), 'other')
 
 
 def device_events(trace_dir: str):
@@ -79,12 +89,15 @@ def main():
         wall = time.perf_counter() - start
     totals, counts = collections.Counter(), collections.Counter()
     bin_ns, bin_counts = collections.Counter(), collections.Counter()
+    kind_ns, kind_counts = collections.Counter(), collections.Counter()
     for name, dur in device_events(trace_dir):
         totals[name] += dur
         counts[name] += 1
         edge = next(e for e in DURATION_BINS_US if dur < 1e3 * e)
         bin_ns[edge] += dur
         bin_counts[edge] += 1
+        kind_ns[kernel_kind(name)] += dur
+        kind_counts[kernel_kind(name)] += 1
     busy = sum(totals.values()) / 1e9
     rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
                  us_per_step=round(ns / 1e3 / args.scan_steps, 2), calls_per_step=round(counts[name] / args.scan_steps, 2))
@@ -94,6 +107,8 @@ def main():
                            us_per_step=round(bin_ns[e] / 1e3 / args.scan_steps, 1)) for e in DURATION_BINS_US}
     summary = dict(agent=args.agent, seeds=args.seeds, matmul_precision=args.matmul_precision,
                    compute_dtype=args.compute_dtype, duration_bins=bins,
+                   kinds={k: dict(kernels_per_step=round(kind_counts[k] / args.scan_steps, 1),
+                                  us_per_step=round(kind_ns[k] / 1e3 / args.scan_steps, 1)) for k, _ in kind_ns.most_common()},
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))

@@ -14,7 +14,7 @@ import jax
 import numpy as np
 import pytest
 
-from benchmarks import ablations, ant_contact_counts, code_probe, datagen, paper_report, paper_runs
+from benchmarks import ablations, ant_contact_counts, code_probe, datagen, paper_report, paper_runs, step_profile
 from benchmarks.ant_solver_caps import wall_rollout
 from benchmarks.common import int_pairs
 from hgr_mjx import tasks
@@ -156,11 +156,20 @@ def test_cap_pairs_parse_or_name_the_flag(capsys):
     import argparse
 
     parser = argparse.ArgumentParser()
-    assert int_pairs(parser, ['8:16', '32:32'], '--caps', 'PAIRS:POINTS') == [(8, 16), (32, 32)]
+    assert int_pairs(parser, ['8:16', '32:32'], '--caps', 'POINTS:PAIRS') == [(8, 16), (32, 32)]
     for bad in (['16'], ['8:x'], ['1:2:3']):
         with pytest.raises(SystemExit):
-            int_pairs(parser, bad, '--caps', 'PAIRS:POINTS')
-        assert '--caps takes PAIRS:POINTS' in capsys.readouterr().err
+            int_pairs(parser, bad, '--caps', 'POINTS:PAIRS')
+        assert '--caps takes POINTS:PAIRS' in capsys.readouterr().err
+
+
+def test_profile_sorts_kernels_into_kinds_by_name():
+    """The GPU kernel names of a recorded HIQL profile land in the kinds the README sums."""
+    names = {'sm90_xmma_gemm_f32f32_tf32f32_f32_nn_n': 'gemm', 'void cutlass::Kernel2<cutlass_80_tensorop>': 'gemm',
+             'gemm_fusion_dot_general_126': 'gemm', 'input_reduce_fusion_32': 'reduction',
+             'wrapped_concatenate_2': 'concatenate', 'loop_multiply_tanh_fusion': 'elementwise',
+             'loop_transpose_fusion': 'copy_transpose', 'rng_bit_generator': 'other'}
+    assert {n: step_profile.kernel_kind(n) for n in names} == names
 
 
 def test_ridge_probe_scores_what_the_input_determines():

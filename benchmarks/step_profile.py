@@ -40,6 +40,21 @@ def kernel_kind(name: str) -> str:
     return next((kind for kind, keys in KINDS if any(k in low for k in keys)), 'other')
 
 
+def duration_bin(duration_ns: int) -> str:
+    edge = next(e for e in DURATION_BINS_US if duration_ns < 1e3 * e)
+    return f'under_{edge:g}us' if edge != float('inf') else f'over_{DURATION_BINS_US[-2]:g}us'
+
+
+def per_step(events, group, steps: int) -> dict:
+    """Kernels and microseconds per step of each group(name, duration) of the events, largest first."""
+    ns, count = collections.Counter(), collections.Counter()
+    for name, dur in events:
+        ns[group(name, dur)] += dur
+        count[group(name, dur)] += 1
+    return {g: dict(kernels_per_step=round(count[g] / steps, 1), us_per_step=round(t / 1e3 / steps, 1))
+            for g, t in ns.most_common()}
+
+
 def device_events(trace_dir: str):
     """(name, duration in ns) of every event on a GPU plane of the trace in `trace_dir`."""
     from jax.profiler import ProfileData
@@ -87,28 +102,19 @@ def main():
         start = time.perf_counter()
         jax.block_until_ready(fn(state, train_ds))
         wall = time.perf_counter() - start
+    events = list(device_events(trace_dir))
     totals, counts = collections.Counter(), collections.Counter()
-    bin_ns, bin_counts = collections.Counter(), collections.Counter()
-    kind_ns, kind_counts = collections.Counter(), collections.Counter()
-    for name, dur in device_events(trace_dir):
+    for name, dur in events:
         totals[name] += dur
         counts[name] += 1
-        edge = next(e for e in DURATION_BINS_US if dur < 1e3 * e)
-        bin_ns[edge] += dur
-        bin_counts[edge] += 1
-        kind_ns[kernel_kind(name)] += dur
-        kind_counts[kernel_kind(name)] += 1
     busy = sum(totals.values()) / 1e9
     rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
                  us_per_step=round(ns / 1e3 / args.scan_steps, 2), calls_per_step=round(counts[name] / args.scan_steps, 2))
             for name, ns in totals.most_common(args.top)]
-    label = lambda e: f'under_{e:g}us' if e != float('inf') else f'over_{DURATION_BINS_US[-2]:g}us'  # noqa: E731
-    bins = {label(e): dict(kernels_per_step=round(bin_counts[e] / args.scan_steps, 1),
-                           us_per_step=round(bin_ns[e] / 1e3 / args.scan_steps, 1)) for e in DURATION_BINS_US}
     summary = dict(agent=args.agent, seeds=args.seeds, matmul_precision=args.matmul_precision,
-                   compute_dtype=args.compute_dtype, duration_bins=bins,
-                   kinds={k: dict(kernels_per_step=round(kind_counts[k] / args.scan_steps, 1),
-                                  us_per_step=round(kind_ns[k] / 1e3 / args.scan_steps, 1)) for k, _ in kind_ns.most_common()},
+                   compute_dtype=args.compute_dtype,
+                   duration_bins=per_step(events, lambda name, dur: duration_bin(dur), args.scan_steps),
+                   kinds=per_step(events, lambda name, dur: kernel_kind(name), args.scan_steps),
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))

@@ -163,13 +163,21 @@ def test_cap_pairs_parse_or_name_the_flag(capsys):
         assert '--caps takes POINTS:PAIRS' in capsys.readouterr().err
 
 
-def test_profile_sorts_kernels_into_kinds_by_name():
-    """The GPU kernel names of a recorded HIQL profile land in the kinds the README sums."""
+def test_profile_sorts_kernels_into_kinds_and_duration_bins():
+    """The GPU kernel names of a recorded HIQL profile land in their kinds, and a trace's events
+    are summed per step by kind and by duration."""
     names = {'sm90_xmma_gemm_f32f32_tf32f32_f32_nn_n': 'gemm', 'void cutlass::Kernel2<cutlass_80_tensorop>': 'gemm',
              'gemm_fusion_dot_general_126': 'gemm', 'input_reduce_fusion_32': 'reduction',
              'wrapped_concatenate_2': 'concatenate', 'loop_multiply_tanh_fusion': 'elementwise',
              'loop_transpose_fusion': 'copy_transpose', 'rng_bit_generator': 'other'}
     assert {n: step_profile.kernel_kind(n) for n in names} == names
+    events = [('loop_add_fusion', 2_000), ('loop_add_fusion', 2_500), ('gemm_fusion_dot', 150_000)]
+    by_kind = step_profile.per_step(events, lambda name, dur: step_profile.kernel_kind(name), steps=2)
+    assert by_kind == {'gemm': dict(kernels_per_step=0.5, us_per_step=75.0),
+                       'elementwise': dict(kernels_per_step=1.0, us_per_step=2.2)}
+    by_bin = step_profile.per_step(events, lambda name, dur: step_profile.duration_bin(dur), steps=1)
+    assert by_bin == {'over_100us': dict(kernels_per_step=1, us_per_step=150.0),
+                      'under_3us': dict(kernels_per_step=2, us_per_step=4.5)}
 
 
 def test_ridge_probe_scores_what_the_input_determines():

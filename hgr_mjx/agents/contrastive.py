@@ -59,6 +59,7 @@ def _encoders(cfg: Config):
 
 
 def init(key: jax.Array, obs_dim: int, cfg: Config = Config()) -> AgentState:
+    """A fresh AgentState: the encoders phi', psi' and Adam's state."""
     k_phi, k_psi, k_state = jax.random.split(key, 3)
     phi, psi = _encoders(cfg)
     x = jnp.zeros((1, obs_dim))
@@ -67,6 +68,7 @@ def init(key: jax.Array, obs_dim: int, cfg: Config = Config()) -> AgentState:
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
+    """Triples (anchor, positive <= H ahead, negative > H ahead)."""
     return sampling.contrastive_triples(key, ds, cfg.batch_size, cfg.horizon, cfg.no_negative)
 
 
@@ -83,7 +85,8 @@ def in_batch_weights(n: int, dtype=jnp.float32) -> jax.Array:
     return (1.0 - jnp.eye(n, dtype=dtype)) / (n * (n - 1))
 
 
-def loss(params, batch, hparams, key, cfg: Config):
+def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config) -> tuple[jax.Array, dict]:
+    """(binary NCE over the batch's positives and negatives, metrics)."""
     del key
     phi, psi = _encoders(cfg)
     t = hparams['temperature']
@@ -105,6 +108,7 @@ def loss(params, batch, hparams, key, cfg: Config):
 
 
 def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One Adam step on the batch; returns (new state, metrics)."""
     state, _, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg), batch)
     return state, metrics
 

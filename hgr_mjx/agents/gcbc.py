@@ -35,21 +35,26 @@ class Config:
 
 
 def actor_net(cfg: Config, act_dim: int) -> nets.GaussianActor:
+    """pi(a | s, g) as a constant-std Gaussian on [s, g]."""
     return nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=nets.compute_dtype(cfg.compute_dtype))
 
 
 def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:
+    """A fresh AgentState: the actor's parameters and Adam's state."""
     k_actor, k_state = jax.random.split(key)
     params = {'actor': actor_net(cfg, act_dim).init(k_actor, jnp.zeros((1, 2 * obs_dim)))}
     return new_state(k_state, params, dict(lr=cfg.lr))
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
+    """A GC batch with the actor's goal mix for both goal keys."""
     mix = sampling.GoalMix.from_config(cfg, 'actor')
     return sampling.gc_batch(key, ds, cfg.batch_size, mix, mix, cfg.discount)
 
 
-def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
+def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, act_dim: int
+         ) -> tuple[jax.Array, dict]:
+    """(-E log pi(a | s, g), metrics)."""
     del hparams, key
     mean = actor_net(cfg, act_dim).apply(params['actor'], jnp.concatenate([batch['observations'], batch['actor_goals']], -1))
     log_prob = nets.gaussian_log_prob(mean, batch['actions'])
@@ -59,6 +64,7 @@ def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
 
 
 def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One Adam step on the batch; returns (new state, metrics)."""
     check_batch(batch, batch['observations'].shape[-1], ('observations', 'actor_goals'))
     act_dim = batch['actions'].shape[-1]
     state, _, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch)

@@ -52,6 +52,7 @@ def _nets(cfg: Config, act_dim: int):
 
 
 def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:
+    """A fresh AgentState: value heads, their target copy, the actor, Adam's state."""
     k_v, k_a, k_state = jax.random.split(key, 3)
     value, actor = _nets(cfg, act_dim)
     x = jnp.zeros((1, 2 * obs_dim))
@@ -62,6 +63,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> 
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
+    """A GC batch with the value and actor goal mixes of the config."""
     vmix, amix = sampling.GoalMix.from_config(cfg, 'value'), sampling.GoalMix.from_config(cfg, 'actor')
     return sampling.gc_batch(key, ds, cfg.batch_size, vmix, amix, cfg.discount, cfg.gc_negative)
 
@@ -75,7 +77,9 @@ def ivl_value_loss(v, next_v_t, v_t, rewards, masks, discount, expectile):
     return loss, adv
 
 
-def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
+def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, act_dim: int
+         ) -> tuple[jax.Array, dict]:
+    """(expectile value loss + AWR actor loss, metrics)."""
     del key
     value, actor = _nets(cfg, act_dim)
     s, s2, g, ga = batch['observations'], batch['next_observations'], batch['value_goals'], batch['actor_goals']
@@ -101,6 +105,7 @@ def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
 
 
 def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One Adam step, then the Polyak target update; returns (new state, metrics)."""
     check_batch(batch, batch['observations'].shape[-1], ('observations', 'next_observations', 'value_goals', 'actor_goals'))
     act_dim = batch['actions'].shape[-1]
     state, old, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch,

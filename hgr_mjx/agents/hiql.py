@@ -93,6 +93,7 @@ def _modules(cfg: Config, act_dim: int) -> dict:
 
 
 def frozen_keys(cfg: Config) -> tuple[str, ...]:
+    """Parameter entries the optimiser leaves alone: the target value, and frozen encoders."""
     if cfg.rep_mode == 'contrastive' and not cfg.finetune_encoders:
         return ('target_value', 'phi', 'psi')
     return ('target_value',)
@@ -124,6 +125,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(), enc
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
+    """A hierarchical batch: value goals, low-actor subgoals, high-actor goals and targets."""
     vmix = sampling.GoalMix.from_config(cfg, 'value')
     return sampling.hierarchical_batch(key, ds, cfg.batch_size, vmix, cfg.actor_p_randomgoal, cfg.actor_geom_sample,
                                        cfg.subgoal_steps, cfg.discount, cfg.gc_negative)
@@ -182,7 +184,9 @@ def _rep_keys(cfg: Config) -> tuple[str, ...]:
     return ('goal_rep',) if cfg.rep_mode == 'joint' else ('phi', 'psi')
 
 
-def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
+def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, act_dim: int
+         ) -> tuple[jax.Array, dict]:
+    """(value loss + low-actor + high-actor AWR losses, metrics)."""
     del key
     m = _modules(cfg, act_dim)
     b = batch['observations'].shape[0]
@@ -234,6 +238,7 @@ def loss(params, batch, hparams, key, cfg: Config, act_dim: int):
 
 
 def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One Adam step, then the Polyak target update; returns (new state, metrics)."""
     keys = ('observations', 'next_observations', 'value_goals', 'low_actor_goals', 'high_actor_goals',
             'high_actor_targets')
     check_batch(batch, batch['observations'].shape[-1], keys)

@@ -9,8 +9,9 @@ import time
 
 import jax
 
+from hgr_mjx.agents.nets import COMPUTE_DTYPES
 from hgr_mjx.files import write_json
-from hgr_mjx.runtime import versions
+from hgr_mjx.runtime import MATMUL_PRECISIONS, versions
 
 RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results')
 
@@ -29,6 +30,14 @@ def git_revision() -> str:
         return rev + ('+dirty' if dirty else '')
     except (OSError, subprocess.CalledProcessError):
         return 'unknown'
+
+
+def add_numerics_flags(parser, dtype_help: str = "activations' dtype of every network") -> None:
+    """--matmul-precision and --compute-dtype, as every training benchmark takes them."""
+    parser.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS,
+                        help="JAX's default matmul precision (default %(default)s)")
+    parser.add_argument('--compute-dtype', default='float32', choices=tuple(COMPUTE_DTYPES),
+                        help=dtype_help + ' (default %(default)s)')
 
 
 def int_pairs(parser, values: list[str], flag: str, form: str) -> list[tuple[int, int]]:

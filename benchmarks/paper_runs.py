@@ -27,13 +27,12 @@ import re
 import jax
 import numpy as np
 
-from benchmarks.common import compile_seconds, print_table, timed, write_result
+from benchmarks.common import add_numerics_flags, compile_seconds, print_table, timed, write_result
 from hgr_mjx import config as task_config
 from hgr_mjx import pipeline, sharding, tasks
-from hgr_mjx.agents import nets
 from hgr_mjx.data import locate
 from hgr_mjx.data.dataset import stand_in
-from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
+from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision
 from hgr_mjx.train import load_dataset
 
 
@@ -53,9 +52,7 @@ def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> N
     p.add_argument('--eval-episodes', type=int, default=50, help='episodes per task at every point (OGBench: 50)')
     p.add_argument('--final-eval-episodes', type=int, default=final_eval_episodes,
                    help='episodes per task for the final policy (0 = none; default %(default)s)')
-    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
-                   help="activations' dtype of every network, pre-training included (default %(default)s)")
+    add_numerics_flags(p, "activations' dtype of every network, pre-training included")
     p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
                    help='agent config override for every run (repeatable; for small CPU checks)')
     p.add_argument('--pretrain', action='append', default=[], metavar='KEY=VALUE',

@@ -20,11 +20,11 @@ import time
 
 import jax
 
-from benchmarks.common import write_result
+from benchmarks.common import add_numerics_flags, write_result
 from benchmarks.train_throughput import random_walk_dataset
 from hgr_mjx import pipeline
-from hgr_mjx.agents import nets, registry
-from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
+from hgr_mjx.agents import registry
+from hgr_mjx.runtime import set_matmul_precision
 
 
 DURATION_BINS_US = (3, 10, 30, 100, float('inf'))  # upper edges of the kernel-duration bins
@@ -81,9 +81,7 @@ def main():
     p.add_argument('--seeds', type=int, default=4)
     p.add_argument('--scan-steps', type=int, default=100)
     p.add_argument('--top', type=int, default=25)
-    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
-                   help="activations' dtype of every network")
+    add_numerics_flags(p)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)

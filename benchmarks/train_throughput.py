@@ -20,11 +20,11 @@ import os
 import jax
 import numpy as np
 
-from benchmarks.common import lower_and_compile, print_table, timed, write_result
+from benchmarks.common import add_numerics_flags, lower_and_compile, print_table, timed, write_result
 from hgr_mjx import pipeline
-from hgr_mjx.agents import contrastive, nets, registry
+from hgr_mjx.agents import contrastive, registry
 from hgr_mjx.data.dataset import compact
-from hgr_mjx.runtime import MATMUL_PRECISIONS, set_matmul_precision
+from hgr_mjx.runtime import set_matmul_precision
 
 
 def random_walk_dataset(episodes: int, length: int, obs_dim: int, act_dim: int, seed: int = 0):
@@ -72,9 +72,7 @@ def main():
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--episodes', type=int, default=1000)
     p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
-    p.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS)
-    p.add_argument('--compute-dtype', default='float32', choices=tuple(nets.COMPUTE_DTYPES),
-                   help="activations' dtype of every network")
+    add_numerics_flags(p)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)

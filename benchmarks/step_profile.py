@@ -28,9 +28,9 @@ from hgr_mjx.runtime import set_matmul_precision
 
 
 DURATION_BINS_US = (3, 10, 30, 100, float('inf'))  # upper edges of the kernel-duration bins
-# kernel kinds by name, first match wins: library and Triton GEMMs, XLA's reduction ("input")
-# and elementwise ("loop") fusions, concatenations, copies and transposes
-KINDS = (('gemm', ('gemm', 'xmma', 'cutlass', 'cublas', 'dot')), ('reduction', ('input_', 'reduce')),
+# kernel kinds by name, first match wins: library GEMMs (cuBLAS's nvjet too) and Triton ones, XLA's
+# reduction ("input") and elementwise ("loop") fusions, concatenations, copies and transposes
+KINDS = (('gemm', ('gemm', 'xmma', 'cutlass', 'cublas', 'nvjet', 'dot')), ('reduction', ('input_', 'reduce')),
          ('concatenate', ('concatenate',)), ('copy_transpose', ('copy', 'transpose')),
          ('elementwise', ('loop_',)))
 

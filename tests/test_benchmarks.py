@@ -167,7 +167,8 @@ def test_profile_sorts_kernels_into_kinds_and_duration_bins():
     """The GPU kernel names of a recorded HIQL profile land in their kinds, and a trace's events
     are summed per step by kind and by duration."""
     names = {'sm90_xmma_gemm_f32f32_tf32f32_f32_nn_n': 'gemm', 'void cutlass::Kernel2<cutlass_80_tensorop>': 'gemm',
-             'gemm_fusion_dot_general_126': 'gemm', 'input_reduce_fusion_32': 'reduction',
+             'gemm_fusion_dot_general_126': 'gemm', 'nvjet_sm90_tst_64x128_64x8_2x1_v_bz_TNN': 'gemm',
+             'input_reduce_fusion_32': 'reduction',
              'wrapped_concatenate_2': 'concatenate', 'loop_multiply_tanh_fusion': 'elementwise',
              'loop_transpose_fusion': 'copy_transpose', 'rng_bit_generator': 'other'}
     assert {n: step_profile.kernel_kind(n) for n in names} == names

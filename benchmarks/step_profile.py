@@ -45,12 +45,19 @@ def duration_bin(duration_ns: int) -> str:
     return f'under_{edge:g}us' if edge != float('inf') else f'over_{DURATION_BINS_US[-2]:g}us'
 
 
-def per_step(events, group, steps: int) -> dict:
-    """Kernels and microseconds per step of each group(name, duration) of the events, largest first."""
+def grouped(events, group) -> tuple[collections.Counter, collections.Counter]:
+    """(summed ns, event count) of each group(name, duration) of the (name, ns) events."""
     ns, count = collections.Counter(), collections.Counter()
     for name, dur in events:
-        ns[group(name, dur)] += dur
-        count[group(name, dur)] += 1
+        g = group(name, dur)
+        ns[g] += dur
+        count[g] += 1
+    return ns, count
+
+
+def per_step(events, group, steps: int) -> dict:
+    """Kernels and microseconds per step of each group(name, duration) of the events, largest first."""
+    ns, count = grouped(events, group)
     return {g: dict(kernels_per_step=round(count[g] / steps, 1), us_per_step=round(t / 1e3 / steps, 1))
             for g, t in ns.most_common()}
 
@@ -101,10 +108,7 @@ def main():
         jax.block_until_ready(fn(state, train_ds))
         wall = time.perf_counter() - start
     events = list(device_events(trace_dir))
-    totals, counts = collections.Counter(), collections.Counter()
-    for name, dur in events:
-        totals[name] += dur
-        counts[name] += 1
+    totals, counts = grouped(events, lambda name, dur: name)
     busy = sum(totals.values()) / 1e9
     rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
                  us_per_step=round(ns / 1e3 / args.scan_steps, 2), calls_per_step=round(counts[name] / args.scan_steps, 2))

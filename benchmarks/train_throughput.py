@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 
 import jax
 import numpy as np
+import optax
 
 from benchmarks.common import add_numerics_flags, lower_and_compile, print_table, timed, write_result
 from hgr_mjx import pipeline
-from hgr_mjx.agents import contrastive, registry
+from hgr_mjx.agents import common, contrastive, registry
 from hgr_mjx.data.dataset import compact
 from hgr_mjx.runtime import set_matmul_precision
 
@@ -37,23 +39,43 @@ def random_walk_dataset(episodes: int, length: int, obs_dim: int, act_dim: int, 
                         terminals=terminals.reshape(-1)))
 
 
+LAUNCHED_OPS = (' fusion(', ' custom-call(', ' dot(', ' convolution(', ' sort(')
+
+
+def hlo_computations(text: str) -> dict[str, str]:
+    """Name -> body text of every computation in an HLO module's text."""
+    comps, name, lines = {}, None, []
+    for line in text.splitlines():
+        head = re.match(r'^(?:ENTRY )?%?([\w.\-]+) .*\{$', line)
+        if head and name is None:
+            name, lines = head.group(1), []
+        elif line == '}' and name is not None:
+            comps[name], name = '\n'.join(lines), None
+        elif name is not None:
+            lines.append(line)
+    return comps
+
+
 def launched_ops(compiled) -> int:
     """Kernels per training step, roughly: fusions, library calls (GEMMs) and unfused ops in the
-    compiled program's loop body. On a GPU every one is a kernel launch, so at small sizes this
-    count, not FLOPs, sets the step time."""
-    text = compiled.as_text()
-    return sum(text.count(op) for op in (' fusion(', ' custom-call(', ' dot(', ' convolution(', ' sort('))
+    compiled program's busiest loop body (the scan over updates; with last-step metrics the final
+    update runs outside it). On a GPU every one is a kernel launch, so at small sizes this count,
+    not FLOPs, sets the step time."""
+    comps = hlo_computations(compiled.as_text())
+    bodies = [comps[b] for b in re.findall(r'body=%?([\w.\-]+)', '\n'.join(comps.values())) if b in comps]
+    return max((sum(b.count(op) for op in LAUNCHED_OPS) for b in bodies or list(comps.values())), default=0)
 
 
-def gflops_per_step(lowered) -> float | None:
+def gflops_per_step(lowered, steps_counted: int = 1) -> float | None:
     """Model GFLOPs of one training step (every seed): XLA's cost analysis of the lowered (not yet
-    optimised) scan, which counts the loop body once. The lowered program is the same on every
-    backend; a compiled GPU program hides GEMMs inside library calls and fusions that the count
-    misses. None where no cost analysis is given."""
+    optimised) scan, which counts the loop body once, divided by `steps_counted` (2 with
+    last-step metrics: the loop body and the final update after it). The lowered program is the
+    same on every backend; a compiled GPU program hides GEMMs inside library calls and fusions
+    that the count misses. None where no cost analysis is given."""
     cost = lowered.cost_analysis()
     cost = cost[0] if isinstance(cost, (list, tuple)) and cost else cost
     flops = (cost or {}).get('flops')
-    return None if flops is None else round(flops / 1e9, 2)
+    return None if flops is None else round(flops / steps_counted / 1e9, 2)
 
 
 def peak_memory_gb() -> float | None:
@@ -72,10 +94,18 @@ def main():
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--episodes', type=int, default=1000)
     p.add_argument('--small', action='store_true', help='tiny networks and batch (CPU smoke run)')
+    p.add_argument('--metrics', default='last', choices=registry.METRICS_MODES,
+                   help="'last': only each scan's last update computes metrics (the runs' default); "
+                        "'mean': every update does, averaged")
+    p.add_argument('--optimizer', default='adam', choices=('adam', 'flat-adam'),
+                   help="'flat-adam' is an A/B experiment: Adam over the parameters concatenated into one "
+                        "vector (optax.flatten), swapped in for this process before tracing; same arithmetic")
     add_numerics_flags(p)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
     set_matmul_precision(args.matmul_precision)
+    if args.optimizer == 'flat-adam':
+        common.OPTIMIZER = optax.flatten(common.OPTIMIZER)
 
     ds = random_walk_dataset(args.episodes, 1001, args.obs_dim, args.act_dim)
     dtype = dict(compute_dtype=args.compute_dtype)
@@ -99,17 +129,17 @@ def main():
         for seeds in args.seeds:
             state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), seeds))
             data = ds if name == 'contrastive' else train_ds
-            steps = jax.vmap(lambda s, d: registry.train_steps(module, cfg, s, d, args.scan_steps), in_axes=(0, None))
+            steps = jax.vmap(lambda s, d: registry.train_steps(module, cfg, s, d, args.scan_steps, args.metrics), in_axes=(0, None))
             fn = jax.jit(steps, donate_argnums=(0,))
             lowered, compiled, c_s = lower_and_compile(fn, state, data)
-            gflops = gflops_per_step(lowered)
+            gflops = gflops_per_step(lowered, 2 if args.metrics == 'last' and args.scan_steps > 1 else 1)
             (state, metrics), _ = timed(compiled, state, data)  # warm-up
             best = float('inf')
             for _ in range(args.repeats):
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
-            row = dict(agent=name, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
+            row = dict(agent=name, metrics=args.metrics, optimizer=args.optimizer, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
                        compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), gflops_per_step=gflops,
@@ -121,7 +151,7 @@ def main():
             write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
                          out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+    print_table(rows, ['agent', 'metrics', 'optimizer', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'gflops_per_step', 'achieved_tflops', 'peak_mem_gb'])
 
 

@@ -32,29 +32,44 @@ class AgentState:
 OPTIMIZER = optax.scale_by_adam()  # Adam's direction with default betas and eps; the lr is traced
 
 
-def new_state(key: jax.Array, params, hparams: dict) -> AgentState:
-    """A fresh AgentState; `hparams` must hold 'lr' and whatever the agent's losses read."""
+def trainable(params: dict, frozen: tuple[str, ...] = ()) -> dict:
+    """The top-level entries of `params` the optimiser updates: all but those named in `frozen`."""
+    unknown = sorted(set(frozen) - set(params))
+    if unknown:
+        raise KeyError(f'frozen entries {unknown} are not in the parameters (entries: {sorted(params)})')
+    return {k: v for k, v in params.items() if k not in frozen}
+
+
+def new_state(key: jax.Array, params, hparams: dict, frozen: tuple[str, ...] = ()) -> AgentState:
+    """A fresh AgentState; `hparams` must hold 'lr' and whatever the agent's losses read.
+
+    Adam's moments cover only the trainable entries (`trainable(params, frozen)`): target networks
+    and frozen encoders carry no optimiser state, and the updates spend no work on them. Pass the
+    same `frozen` to `apply_gradients`.
+    """
     hparams = {k: jnp.asarray(v, jnp.float32) for k, v in hparams.items()}
-    return AgentState(params=params, opt_state=OPTIMIZER.init(params), step=jnp.zeros((), jnp.int32), key=key,
-                      hparams=hparams)
+    return AgentState(params=params, opt_state=OPTIMIZER.init(trainable(params, frozen)),
+                      step=jnp.zeros((), jnp.int32), key=key, hparams=hparams)
 
 
 def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[str, ...] = ()
                     ) -> tuple[AgentState, Any, dict]:
     """One Adam step on loss_fn(params, batch, hparams, key) -> (loss, metrics).
 
-    This is `optax.adam(lr)` with lr read from `state.hparams`. Top-level entries named in
-    `frozen` (target networks, frozen encoders) get no update, so they stay bit-identical.
+    This is `optax.adam(lr)` with lr read from `state.hparams`, over the trainable entries only:
+    the top-level entries named in `frozen` (target networks, frozen encoders; the same tuple as
+    at `new_state`) are neither differentiated nor updated, so they stay bit-identical.
     Returns (state with new params, the pre-update params, metrics).
     """
     key, k_loss = jax.random.split(state.key)
-    grads, metrics = jax.grad(loss_fn, has_aux=True)(state.params, batch, state.hparams, k_loss)
-    direction, opt_state = OPTIMIZER.update(grads, state.opt_state, state.params)
+    fixed = {k: state.params[k] for k in frozen}
+    train = trainable(state.params, frozen)
+    grads, metrics = jax.grad(lambda p, *a: loss_fn({**p, **fixed}, *a), has_aux=True)(train, batch, state.hparams,
+                                                                                       k_loss)
+    direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
     lr = state.hparams['lr']
-    params = {k: v if k in frozen else jax.tree_util.tree_map(lambda p, d: p - lr * d, v, direction[k])
-              for k, v in state.params.items()}
-    trained = [g for k, v in grads.items() if k not in frozen for g in jax.tree_util.tree_leaves(v)]
-    metrics['grad_norm'] = jnp.sqrt(sum(jnp.sum(g**2) for g in trained))
+    params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
+    metrics['grad_norm'] = optax.global_norm(grads)
     new = state.replace(params=params, opt_state=opt_state, step=state.step + 1, key=key)
     return new, state.params, metrics
 

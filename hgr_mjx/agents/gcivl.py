@@ -45,6 +45,9 @@ class Config:
         nets.compute_dtype(self.compute_dtype)
 
 
+FROZEN = ('target_value',)  # Polyak-averaged, never trained
+
+
 def _nets(cfg: Config, act_dim: int):
     dtype = nets.compute_dtype(cfg.compute_dtype)
     return (nets.ValueEnsemble(cfg.value_hidden_dims, dtype=dtype),
@@ -59,7 +62,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> 
     v_params = value.init(k_v, x)
     params = {'value': v_params, 'target_value': jax.tree_util.tree_map(jnp.copy, v_params), 'actor': actor.init(k_a, x)}
     return new_state(k_state, params, dict(lr=cfg.lr, discount=cfg.discount, tau=cfg.tau, expectile=cfg.expectile,
-                                           alpha=cfg.alpha))
+                                           alpha=cfg.alpha), FROZEN)
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
@@ -108,8 +111,7 @@ def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[Agen
     """One Adam step, then the Polyak target update; returns (new state, metrics)."""
     check_batch(batch, batch['observations'].shape[-1], ('observations', 'next_observations', 'value_goals', 'actor_goals'))
     act_dim = batch['actions'].shape[-1]
-    state, old, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch,
-                                          frozen=('target_value',))
+    state, old, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch, frozen=FROZEN)
     target = polyak(old['value'], old['target_value'], state.hparams['tau'])  # OGBench: pre-update online params
     return state.replace(params={**state.params, 'target_value': target}), metrics
 

@@ -121,7 +121,7 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(), enc
     params['high_actor'] = m['high_actor'].init(ks[4], high_in)
     hp = dict(lr=cfg.lr, discount=cfg.discount, tau=cfg.tau, expectile=cfg.expectile, low_alpha=cfg.low_alpha,
               high_alpha=cfg.high_alpha, actor_p_randomgoal=cfg.actor_p_randomgoal)
-    return new_state(ks[5], params, hp)
+    return new_state(ks[5], params, hp, frozen_keys(cfg))
 
 
 def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:

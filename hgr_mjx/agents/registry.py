@@ -67,21 +67,34 @@ def make_agent(name: str, overrides: dict | None = None, pretrain_overrides: dic
     return AgentSpec(name=name, module=module, config=cfg, pretrain=pretrain)
 
 
-def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int):
-    """`num_steps` updates in one `lax.scan`, sampling on device; returns (state, mean metrics).
+METRICS_MODES = ('last', 'mean')
 
-    Jit it with `static_argnums` for (module, cfg, num_steps) and the dataset as an argument, so
-    the data is not baked into the program.
+
+def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int, metrics: str = 'last'):
+    """`num_steps` updates in one `lax.scan`, sampling on device; returns (state, metrics).
+
+    metrics 'last' (the default) returns the last update's metrics, which is what OGBench logs at
+    each log step; the other updates then compute none (XLA drops their reductions, about a fifth
+    of the step's ops), at the price of compiling the update twice. 'mean' returns every update's
+    metrics averaged over the scan. Both modes give the same states.
+    Jit it with `static_argnums` for (module, cfg, num_steps, metrics) and the dataset as an
+    argument, so the data is not baked into the program.
     """
+    if metrics not in METRICS_MODES:
+        raise ValueError(f'metrics must be one of {METRICS_MODES}, got {metrics!r}')
+    if num_steps < 1:
+        raise ValueError(f'num_steps must be >= 1, got {num_steps}')
 
-    def body(s, _):
+    def step(s):
         key, k_batch = jax.random.split(s.key)
         batch = module.sample_batch(k_batch, ds, cfg)
-        s, metrics = module.update(s.replace(key=key), batch, cfg)
-        return s, metrics
+        return module.update(s.replace(key=key), batch, cfg)
 
-    state, metrics = jax.lax.scan(body, state, None, length=num_steps)
-    return state, jax.tree_util.tree_map(jnp.mean, metrics)
+    if metrics == 'mean':
+        state, per_step = jax.lax.scan(lambda s, _: step(s), state, None, length=num_steps)
+        return state, jax.tree_util.tree_map(jnp.mean, per_step)
+    state, _ = jax.lax.scan(lambda s, _: (step(s)[0], None), state, None, length=num_steps - 1)
+    return step(state)
 
 
-train_steps_jit = jax.jit(train_steps, static_argnums=(0, 1, 4), donate_argnums=(2,))
+train_steps_jit = jax.jit(train_steps, static_argnums=(0, 1, 4, 5), donate_argnums=(2,))

@@ -72,7 +72,7 @@ class RunResult:
     eval_success: jax.Array  # (num_points, T, E)
     eval_length: jax.Array  # (num_points, T, E)
     pretrain_metrics: dict
-    train_metrics: dict  # mean over each evaluation period, (num_points - 1,)
+    train_metrics: dict  # per evaluation period, the mean of its chunks' last-update metrics, (num_points - 1,)
     final_success: jax.Array | None = None  # (T, final_eval_episodes) when asked for
 
 

@@ -245,10 +245,41 @@ def test_tiny_agents_fit_toy_dataset(toy, name, metric, margin, dtype):
     overrides = dict(TINY, batch_size=128) if name != 'gcbc' else dict(actor_hidden_dims=(32, 32), batch_size=128)
     spec = registry.make_agent(name, dict(overrides, compute_dtype=dtype))
     st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
-    st, first = registry.train_steps_jit(spec.module, spec.config, st, toy, 50)
+    st, first = registry.train_steps_jit(spec.module, spec.config, st, toy, 50, 'mean')  # chunk means
     for _ in range(9):
-        st, last = registry.train_steps_jit(spec.module, spec.config, st, toy, 50)
+        st, last = registry.train_steps_jit(spec.module, spec.config, st, toy, 50, 'mean')
     assert float(last[metric]) < (1 - margin) * float(first[metric]), (first[metric], last[metric])
+
+
+def test_train_steps_metric_modes_share_the_updates(toy):
+    """'last' (the default) returns the final update's metrics, 'mean' the average; same states."""
+    spec = registry.make_agent('gcivl', TINY)
+    st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
+    jitted = jax.jit(registry.train_steps, static_argnums=(0, 1, 4, 5))
+    s_last, m_last = jitted(spec.module, spec.config, st, toy, 5, 'last')
+    s_mean, m_mean = jitted(spec.module, spec.config, st, toy, 5, 'mean')
+    s_four, _ = jitted(spec.module, spec.config, st, toy, 4, 'mean')
+    key, k_batch = jax.random.split(s_four.key)  # the fifth update by hand
+    s_hand, m_hand = spec.module.update(s_four.replace(key=key), spec.module.sample_batch(k_batch, toy, spec.config),
+                                        spec.config)
+    for a, b, c in zip(*(jax.tree_util.tree_leaves(s.params) for s in (s_last, s_mean, s_hand))):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(a, c, rtol=1e-6, atol=1e-7)
+    assert sorted(m_last) == sorted(m_mean) == sorted(m_hand)
+    for k in m_last:
+        np.testing.assert_allclose(m_last[k], m_hand[k], rtol=1e-5, atol=1e-6)
+    assert not np.isclose(float(m_last['actor/loss']), float(m_mean['actor/loss']))
+    with pytest.raises(ValueError, match='metrics must be one of'):
+        registry.train_steps(spec.module, spec.config, st, toy, 5, 'median')
+
+
+def test_optimiser_state_covers_trainable_entries_only():
+    spec = registry.make_agent('hiql-contrastive', TINY, TINY_PRE)
+    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
+    mu = st.opt_state.mu
+    assert sorted(mu) == sorted(set(st.params) - {'target_value', 'phi', 'psi'})
+    with pytest.raises(KeyError, match='not in the parameters'):
+        common.trainable(st.params, ('target_vlaue',))
 
 
 def test_contrastive_pretraining_separates_pairs(toy):

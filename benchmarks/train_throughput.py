@@ -59,8 +59,8 @@ def hlo_computations(text: str) -> dict[str, str]:
 def launched_ops(compiled) -> int:
     """Kernels per training step, roughly: fusions, library calls (GEMMs) and unfused ops in the
     compiled program's busiest loop body (the scan over updates; with last-step metrics the final
-    update runs outside it). On a GPU every one is a kernel launch, so at small sizes this count,
-    not FLOPs, sets the step time."""
+    update runs outside it; XLA inlines a one-trip loop, so time at least 3 steps then). On a GPU
+    every one is a kernel launch, so at small sizes this count, not FLOPs, sets the step time."""
     comps = hlo_computations(compiled.as_text())
     bodies = [comps[b] for b in re.findall(r'body=%?([\w.\-]+)', '\n'.join(comps.values())) if b in comps]
     return max((sum(b.count(op) for op in LAUNCHED_OPS) for b in bodies or list(comps.values())), default=0)

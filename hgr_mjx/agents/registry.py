@@ -74,8 +74,9 @@ def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int, met
     """`num_steps` updates in one `lax.scan`, sampling on device; returns (state, metrics).
 
     metrics 'last' (the default) returns the last update's metrics, which is what OGBench logs at
-    each log step; the other updates then compute none (XLA drops their reductions, about a fifth
-    of the step's ops), at the price of compiling the update twice. 'mean' returns every update's
+    each log step; the other updates then compute none, and XLA drops their reductions (154 of
+    the 759 ops of a 4-seed HIQL step in the CPU program), at the price of compiling the update
+    twice. 'mean' returns every update's
     metrics averaged over the scan. Both modes give the same states.
     Jit it with `static_argnums` for (module, cfg, num_steps, metrics) and the dataset as an
     argument, so the data is not baked into the program.

@@ -69,7 +69,7 @@ def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[s
     direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
     lr = state.hparams['lr']
     params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
-    metrics['grad_norm'] = optax.global_norm(grads)
+    metrics['grad_norm'] = jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree_util.tree_leaves(grads)))
     new = state.replace(params=params, opt_state=opt_state, step=state.step + 1, key=key)
     return new, state.params, metrics
 

@@ -27,4 +27,9 @@ def restore(mgr: ocp.CheckpointManager, like) -> tuple[int | None, object]:
     step = mgr.latest_step()
     if step is None:
         return None, like
-    return step, mgr.restore(step, args=ocp.args.StandardRestore(like))
+    try:
+        return step, mgr.restore(step, args=ocp.args.StandardRestore(like))
+    except ValueError as e:  # orbax: tree structures or shapes differ
+        raise ValueError(f"checkpoint {step} in {mgr.directory} does not match this run's state: another agent, "
+                         f"config or seed count, or an older hgr_mjx whose optimiser state had another layout. "
+                         f"Resume with the run's own settings, or start a new run directory. ({e})") from e

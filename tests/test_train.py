@@ -52,6 +52,13 @@ def test_run_directory_contents(full_run):
     assert (full_run / 'checkpoints').is_dir()
 
 
+def test_mismatched_checkpoint_is_refused_clearly(full_run):
+    _, state, _, _ = _final_params(full_run)
+    wrong = {**state.params, 'extra': jax.numpy.zeros(3)}  # another agent's or version's layout
+    with pytest.raises(ValueError, match="does not match this run's state"):
+        checkpoint.restore(checkpoint.manager(str(full_run)), state.replace(params=wrong))
+
+
 def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
     # The "killed" run stops after its step-20 checkpoint; --resume then continues to step 40.
     assert train.main(BASE + ['--dataset', dataset_path, '--out', str(tmp_path), '--steps', '20']) == 0

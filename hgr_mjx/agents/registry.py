@@ -76,8 +76,8 @@ def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int, met
     metrics 'last' (the default) returns the last update's metrics, which is what OGBench logs at
     each log step; the other updates then compute none, and XLA drops their reductions (154 of
     the 759 ops of a 4-seed HIQL step in the CPU program), at the price of compiling the update
-    twice. 'mean' returns every update's
-    metrics averaged over the scan. Both modes give the same states.
+    twice. 'mean' returns every update's metrics averaged over the scan. Both modes give the same
+    states up to rounding (the final update of 'last' is compiled apart from the loop).
     Jit it with `static_argnums` for (module, cfg, num_steps, metrics) and the dataset as an
     argument, so the data is not baked into the program.
     """

@@ -4,7 +4,7 @@
 # not know fails its own row only. A variant is NAME=TRAIN_THROUGHPUT_ARGS@XLA_FLAGS.
 #   run: bash benchmarks/gpu_step_variants.sh   (carry .whl and .git_rev)
 # AGENTS (hiql) and VARIANTS override the defaults; T_VARIANT caps each process (90 s).
-# DUMP_HLO=1 also writes the first variant's optimised GPU program under $OUT/hlo.
+# DUMP_HLO=1 also writes the first variant's optimised GPU program as $OUT/hlo_<variant>.txt.gz.
 set -uo pipefail
 source benchmarks/device_setup.sh
 default_variants=(
@@ -22,13 +22,14 @@ first=1
 for v in "${variants[@]}"; do
   name=${v%%=*} rest=${v#*=}
   args=${rest%%@*} flags=${rest#*@}
-  (( first && ${DUMP_HLO:-0} )) && flags="$flags --xla_dump_to=$OUT/hlo --xla_dump_hlo_as_text --xla_dump_hlo_module_re=.*lambda.*"
+  (( first && ${DUMP_HLO:-0} )) && flags="$flags --xla_dump_to=/tmp/hlo_dump --xla_dump_hlo_as_text" dumped=$name
   first=0
   echo "== $name: $args ${flags:+XLA_FLAGS=$flags}" | tee -a "$OUT/variants.log"
   XLA_FLAGS="$flags" timeout ${T_VARIANT:-90} python3 -m benchmarks.train_throughput --agents ${AGENTS:-hiql} --seeds 4 \
     --scan-steps 500 --repeats 2 --compute-dtype bfloat16 $args --out "$OUT/variants/$name" 2>&1 | quiet \
     | grep --line-buffered "^{\|Error\|error:\|Unknown" | tee -a "$OUT/variants.log"
 done
+[[ -n "${dumped:-}" ]] && pack_hlo /tmp/hlo_dump "hlo_$dumped"
 python3 - "$OUT/variants" <<'PY'
 import glob, json, os, sys
 print(f"{'variant':24s} {'agent':6s} {'steps/s':>8s} {'min/1M':>7s} {'compile':>8s} {'kernels':>7s}")

@@ -22,6 +22,8 @@ import yaml
 from hgr_mjx import config as task_config
 from hgr_mjx.agents import registry
 
+STOPPED = 3  # exit status of a run stopped by --stop-after (its checkpoint continues it)
+
 # Presets: (agent overrides, pretrain overrides, run schedule, eval episode limit override).
 PRESETS = {
     # OGBench's sizes and protocol: 512x3 networks, batch 1024, 1M steps, 20k pre-training steps,
@@ -59,7 +61,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help='path to an OGBench .npz (or a directory holding <dataset>.npz); default: OGBench\'s '
                         'data directory, else the hgr_mjx cache, else generate it into the cache')
     p.add_argument('--out', default=None, help='run directory (default runs/<task>/<agent>-s<seed>)')
-    p.add_argument('--resume', action='store_true', help='continue from the latest checkpoint in --out')
+    p.add_argument('--resume', action='store_true',
+                   help='continue from the latest checkpoint in --out (pre-training is not redone); starts '
+                        'afresh when --out holds none')
+    p.add_argument('--stop-after', type=float, default=None, metavar='SECONDS',
+                   help='stop cleanly once this much wall time is spent: checkpoint at the end of the chunk '
+                        'in progress and exit with status 3, so that --resume continues (a run longer than '
+                        'one sitting, e.g. a time-limited job)')
+    p.add_argument('--final-eval-episodes', type=int, default=0,
+                   help='if > 0, evaluate the final policy again with this many episodes per task (a multiple '
+                        'of the eval episodes; the last point\'s are among them) for tighter error bars; '
+                        'written to eval.json as "final" (default 0: none)')
     p.add_argument('--devices', type=int, default=None,
                    help='devices to spread the seeds and evaluation episodes over (default: all); a mesh of '
                         'gcd(seeds, devices) seed groups x the rest splitting episodes (hgr_mjx/sharding.py)')
@@ -104,7 +116,7 @@ def resolve(args, extra: list[str]):
         run_kw.setdefault('report_steps', tuple(ev.get('report_steps', (800_000, 900_000, 1_000_000))))
     run_kw.setdefault('report_steps', (run_kw['steps'],))
     run_kw['report_steps'] = tuple(s for s in run_kw['report_steps'] if s <= run_kw['steps']) or (run_kw['steps'],)
-    rc = RunConfig(**run_kw)
+    rc = RunConfig(**run_kw, final_eval_episodes=args.final_eval_episodes)
     if spec.pretrain is not None and spec.pretrain.steps % min(rc.chunk_steps, spec.pretrain.steps):
         raise ValueError(f'pre-training steps {spec.pretrain.steps} must be a multiple of chunk steps {rc.chunk_steps}')
     env_kw = {} if ep_limit is None else dict(max_episode_steps=ep_limit)
@@ -135,6 +147,7 @@ def load_dataset(name: str, user_path: str | None, obs_dim: int, act_dim: int):
 
 
 def main(argv: list[str] | None = None) -> int:
+    t_start = time.perf_counter()  # --stop-after counts from here
     args, extra = build_parser().parse_known_args(argv)
     try:
         doc, spec, rc, env_kw = resolve(args, extra)
@@ -181,11 +194,12 @@ def main(argv: list[str] | None = None) -> int:
                     command=' '.join(['python -m hgr_mjx.train'] + (argv if argv is not None else sys.argv[1:])))
     write_json(os.path.join(out, 'config.json'), resolved)
     with jax.set_mesh(mesh):
-        return _train(args, spec, rc, env, recipe, name, sharding.replicate(ds, mesh), out, mgr, mesh)
+        return _train(args, spec, rc, env, recipe, name, sharding.replicate(ds, mesh), out, mgr, mesh, t_start)
 
 
-def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
-    """The run proper, traced inside the device mesh: seeds split over its seed axis."""
+def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh, t_start: float) -> int:
+    """The run proper, traced inside the device mesh: seeds split over its seed axis. `t_start`:
+    the process's start (perf_counter), from which --stop-after counts."""
     import jax
     import jax.numpy as jnp
     from tqdm import tqdm
@@ -204,9 +218,14 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
     last_eval = {}
 
     # ---- pre-training (hiql-contrastive) and initialisation ----------------------------------
+    # A resumed run takes its encoders from the checkpoint: the untrained ones only shape the state.
+    resuming = args.resume and mgr.latest_step() is not None
     pstate = None
     if spec.pretrain is not None:
         pstate = jax.jit(sharding.vmap_lanes(lambda k: pipeline.pretrain_init(k, spec, obs_dim)))(keys)
+    if spec.pretrain is not None and resuming:
+        print('resume: pre-training skipped (the checkpoint holds the trained encoders)')
+    elif spec.pretrain is not None:
         per = min(rc.chunk_steps, spec.pretrain.steps)
         pre_chunk = jax.jit(sharding.vmap_lanes(lambda s, d: registry.train_steps(contrastive, spec.pretrain, s, d, per),
                                      in_axes=(0, None)), donate_argnums=0)
@@ -216,6 +235,7 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
                 bar.update(per)
                 bar.set_postfix(loss=f'{float(pm["rep/loss"].mean()):.3f}', acc=f'{float(pm["rep/accuracy"].mean()):.2f}')
         print('pretrain: ' + ', '.join(f'{k} {float(v.mean()):.3f}' for k, v in pm.items()))
+        write_json(os.path.join(out, 'pretrain.json'), {k: np.asarray(v).tolist() for k, v in pm.items()})
     state = jax.jit(sharding.vmap_lanes(lambda k, p: pipeline.agent_init(k, spec, obs_dim, act_dim, p)))(keys, pstate)
 
     start, evals = 0, []
@@ -228,6 +248,7 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
                     evals = [e for e in json.load(f)['points'] if e['step'] <= start]
             print(f'resume: continuing from step {start}')
     writer = MetricsWriter(os.path.join(out, 'metrics.jsonl'), resume_step=start if args.resume else None)
+    segments = Segments(os.path.join(out, 'segments.json'), start, resume=args.resume)
     # The (config, dataset) the updates read; with frozen encoders, each seed's precomputed codes.
     train_cfg = pipeline.training_config(spec)
     per_seed = train_cfg is not spec.config
@@ -244,15 +265,27 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
                                      f'(NaN actions); the last checkpoint is intact')
         task = np.asarray(res.success.mean(-1))  # (seeds, T)
         evals.append(dict(step=step, task_success=task.tolist(), overall=task.mean(-1).tolist(),
-                          mean_length=float(np.asarray(res.length).mean())))
+                          mean_length=float(np.asarray(res.length).mean()),
+                          mean_length_per_seed=np.asarray(res.length).mean(axis=(-1, -2)).tolist()))
         write_json(os.path.join(out, 'eval.json'), dict(points=evals, eval_episodes=rc.eval_episodes))
         return task.mean()
 
     if start == 0 and not any(e['step'] == 0 for e in evals):
         record_eval(0, state.params)
     bar = tqdm(total=rc.steps, initial=start, desc=f'{args.agent}', unit='step', dynamic_ncols=True)
-    step, timed_steps, timed_secs = start, 0, 0.0
+    step, timed_steps, timed_secs, eval_secs = start, 0, 0.0, 0.0
     while step < rc.steps:
+        if args.stop_after is not None and step > start:
+            next_eval = (step + rc.chunk_steps) in rc.eval_steps
+            need = 1.5 * (timed_secs / max(timed_steps, 1) * rc.chunk_steps or dt) + (eval_secs if next_eval else 0)
+            if time.perf_counter() - t_start + need > args.stop_after:
+                if step not in rc.eval_steps:  # an evaluation point saved already
+                    checkpoint.save(mgr, step, state)
+                segments.update(step, time.perf_counter() - t_start, timed_steps, timed_secs)
+                bar.close()
+                print(f'stop: {time.perf_counter() - t_start:.0f} s spent of --stop-after {args.stop_after:.0f}; '
+                      f'checkpoint at step {step}; continue with --resume', flush=True)
+                return STOPPED
         t0 = time.perf_counter()
         state, m = train_chunk(state, train_ds)
         jax.block_until_ready(state.step)
@@ -275,9 +308,12 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
         bar.set_postfix({k.split('/')[-2] if k.count('/') == 2 else k.split('/')[0]: f'{float(jnp.mean(m[k])):.3f}'
                          for k in keys_shown})
         if step in rc.eval_steps:
+            t_eval = time.perf_counter()
             overall = record_eval(step, state.params)
+            eval_secs = time.perf_counter() - t_eval
             bar.write(f'step {step}: success {100 * overall:.1f}%')
             checkpoint.save(mgr, step, state)
+            segments.update(step, time.perf_counter() - t_start, timed_steps, timed_secs)
     bar.close()
 
     # ---- final outputs -----------------------------------------------------------------------
@@ -291,7 +327,10 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
     summary = dict(points=evals, eval_episodes=rc.eval_episodes, report_steps=list(rc.report_steps),
                    reported_per_seed=reported.tolist(), reported_mean=float(reported.mean()),
                    reported_std=float(reported.std()))
+    if rc.final_eval_episodes:
+        summary['final'] = _final_eval(env, spec, rc, state.params, k_evals, final.success)
     write_json(os.path.join(out, 'eval.json'), summary)
+    segments.update(step, time.perf_counter() - t_start, timed_steps, timed_secs, done=True)
     title = f'{name}, {args.agent}, {args.seeds} seed(s), preset {args.preset}'
     plot_success(os.path.join(out, 'success.png'), steps_done, overall, title)
     goals = np.asarray(jax.jit(sharding.vmap_lanes(lambda k: _eval_goals(env, k, len(rc.eval_steps) - 1,
@@ -303,8 +342,55 @@ def _train(args, spec, rc, env, recipe, name, ds, out, mgr, mesh) -> int:
     print(f'{"final":>6}  ' + '  '.join(f'{100 * v:5.1f}' for v in last.mean(0)) + f'  {100 * last.mean():6.1f}')
     print(f'reported (mean over steps {list(rc.report_steps)}, {args.seeds} seed(s)): '
           f'{100 * reported.mean():.1f} +- {100 * reported.std():.1f} %')
+    if rc.final_eval_episodes:
+        f = summary['final']
+        print(f'final policy, {rc.final_eval_episodes} episodes per task: {100 * f["mean"]:.1f} +- {100 * f["std"]:.1f} %')
     print(f'run directory: {out}')
     return 0
+
+
+def _final_eval(env, spec, rc, params, k_evals, last_success) -> dict:
+    """The final policy's `rc.final_eval_episodes` per task, as `pipeline.run` draws them: the last
+    point's episodes and those of the evaluation keys past it, all in one batched rollout."""
+    import jax
+    import jax.numpy as jnp
+
+    from hgr_mjx import pipeline, sharding
+
+    n = len(rc.eval_steps)
+    success = np.asarray(last_success)[:, None]  # (S, points, T, E)
+    if rc.final_eval_episodes > rc.eval_episodes:
+        extra = jnp.arange(n, n + rc.final_eval_episodes // rc.eval_episodes - 1)
+        more = jax.jit(sharding.vmap_lanes(lambda p, k: jax.vmap(
+            lambda i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes).success)(extra)))(params, k_evals)
+        success = np.concatenate([success, np.asarray(more)], 1)
+    task = success.transpose(0, 2, 1, 3).reshape(success.shape[0], success.shape[2], -1).mean(-1)  # (S, T)
+    return dict(episodes=rc.final_eval_episodes, task_success=task.tolist(), per_seed=task.mean(-1).tolist(),
+                mean=float(task.mean(-1).mean()), std=float(task.mean(-1).std()))
+
+
+class Segments:
+    """segments.json: one entry per sitting of a run (a first start or a --resume), with its steps,
+    wall time, training rate, device and revision, rewritten atomically at every checkpoint."""
+
+    def __init__(self, path: str, start: int, resume: bool):
+        from hgr_mjx.runtime import versions
+
+        self.path, self.done = path, []
+        if resume and os.path.exists(path):
+            with open(path) as f:
+                self.done = [s for s in json.load(f) if s['end_step'] <= start]
+        self.current = dict(start_step=start, end_step=start, wall_s=0.0, train_s=0.0, steps_per_s=None,
+                            device=versions()['device'], git_revision=os.environ.get('HGR_MJX_GIT_REV'),
+                            time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()), finished=False)
+
+    def update(self, step: int, wall_s: float, timed_steps: int, timed_secs: float, done: bool = False) -> None:
+        from hgr_mjx.files import write_json
+
+        rate = timed_steps / timed_secs if timed_secs else None
+        self.current.update(end_step=step, wall_s=round(wall_s, 1), train_s=round(timed_secs, 1),
+                            steps_per_s=None if rate is None else round(rate, 1), finished=done)
+        write_json(self.path, self.done + [self.current])
 
 
 def _eval_goals(env, k_eval, point, episodes):

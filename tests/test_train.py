@@ -10,7 +10,7 @@ import pytest
 
 from hgr_mjx import checkpoint, pipeline, tasks, train
 
-BASE = ['--preset', 'smoke', '--agent', 'hiql-contrastive', '--seed', '3']
+BASE = ['--preset', 'smoke', '--agent', 'hiql-contrastive', '--seed', '3', '--final-eval-episodes', '6']
 
 
 @pytest.fixture(scope='module')
@@ -76,6 +76,25 @@ def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
     assert steps == [10, 20, 30, 40]
 
 
+def test_stop_after_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path, capsys):
+    # --stop-after 0 stops after the first chunk (step 10, between evaluation points) with status 3;
+    # --resume skips pre-training (the checkpoint holds the encoders) and ends where the full run did.
+    argv = BASE + ['--dataset', dataset_path, '--out', str(tmp_path)]
+    assert train.main(argv + ['--stop-after', '0']) == train.STOPPED
+    assert 'checkpoint at step 10' in capsys.readouterr().out
+    assert train.main(argv + ['--resume']) == 0
+    assert 'pre-training skipped' in capsys.readouterr().out
+    _, a, _, _ = _final_params(full_run)
+    _, b, _, _ = _final_params(tmp_path)
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(x, y)
+    ea, eb = (json.loads((d / 'eval.json').read_text()) for d in (full_run, tmp_path))
+    assert ea['points'] == eb['points'] and ea['final'] == eb['final']
+    segments = json.loads((tmp_path / 'segments.json').read_text())
+    assert [(s['start_step'], s['end_step'], s['finished']) for s in segments] == [(0, 10, False), (10, 40, True)]
+    assert all(s['wall_s'] > 0 and s['device'] for s in segments)
+
+
 def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
     """pipeline.run (one jit, vmapped over seeds) gives the CLI's parameters and evaluations; its
     deferred, batched evaluation of every point equals the CLI's evaluation inside the loop."""
@@ -94,6 +113,9 @@ def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
     final = np.asarray(result.final_success[0])
     assert final.shape == (5, 6)  # the last point's 2 episodes per task, then 4 more under new keys
     np.testing.assert_array_equal(final[:, :2], np.asarray(result.eval_success[0, -1]))
+    cli_final = json.loads((full_run / 'eval.json').read_text())['final']  # --final-eval-episodes 6
+    assert cli_final['episodes'] == 6
+    np.testing.assert_allclose(cli_final['task_success'][0], final.mean(-1))
 
 
 @pytest.mark.parametrize('argv, message', [
@@ -137,3 +159,32 @@ def test_antmaze_without_data_or_expert_says_how_to_get_one(tmp_path, monkeypatc
     assert train.main(['--task', 'antmaze-large-explore', '--agent', 'gcbc', '--preset', 'smoke',
                        '--out', str(tmp_path / 'run')]) == 2
     assert 'no ant expert' in capsys.readouterr().err
+
+
+def test_a_finished_run_becomes_a_paper_row(full_run, tmp_path):
+    """benchmarks/paper_from_run: a CLI run directory gives paper_runs' record, which the report reads."""
+    from benchmarks import paper_from_run, paper_report
+
+    rec = paper_from_run.record(str(full_run))
+    assert (rec['dataset'], rec['agent'], rec['seeds'], rec['eval_steps']) == (
+        'pointmaze-medium-navigate', 'hiql-contrastive', 1, [0, 20, 40])
+    ev = json.loads((full_run / 'eval.json').read_text())
+    assert np.asarray(rec['task_success']).shape == (1, 3, 5)
+    np.testing.assert_allclose(np.asarray(rec['overall_success'])[0], [p['overall'][0] for p in ev['points']])
+    assert rec['reported_mean'] == ev['reported_mean'] and rec['final_mean'] == ev['final']['mean']
+    assert rec['final_eval_episodes'] == 6 and len(rec['sittings']) == 1 and rec['wall_s'] > 0
+    rec['_file'] = 'paper_x.json'
+    assert '| pointmaze-medium-navigate | hiql-contrastive | 40 | 1 |' in paper_report.paper_table([rec])
+
+
+def test_an_unfinished_run_is_not_a_paper_row(full_run, tmp_path):
+    from benchmarks import paper_from_run
+
+    for name in ('config.json', 'eval.json', 'metrics.jsonl'):
+        (tmp_path / name).write_text((full_run / name).read_text())
+    segments = json.loads((full_run / 'segments.json').read_text())
+    (tmp_path / 'segments.json').write_text(json.dumps([dict(segments[0], end_step=20, finished=False)]))
+    with pytest.raises(ValueError, match='has not finished .step 20 of 40'):
+        paper_from_run.record(str(tmp_path))
+    with pytest.raises(FileNotFoundError, match='not a hgr_mjx.train run directory'):
+        paper_from_run.record(str(tmp_path / 'nowhere'))

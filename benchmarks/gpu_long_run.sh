@@ -20,7 +20,7 @@ timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --kee
 over=(--agent.compute_dtype=bfloat16)
 [[ $agent == hiql-contrastive ]] && over+=(--pretrain.compute_dtype=bfloat16)
 for kv in ${AGENT_OVERRIDES:-}; do over+=(--agent.$kv); done
-left=$(( ${T_TOTAL:-570} - SECONDS - ${T_FINAL:-40} ))  # T_FINAL: the final evaluation and plots
+left=$(( ${T_TOTAL:-570} - SECONDS - ${T_FINAL:-60} ))  # T_FINAL: the final evaluation and plots
 (( left > 60 )) || { echo "only ${left} s left after the data: no training"; exit 1; }
 python3 -m hgr_mjx.train --task $dataset --agent $agent --seeds ${SEEDS:-4} --steps ${STEPS:-1000000} \
   --final-eval-episodes ${FINAL_EPISODES:-1000} --out $run --resume --stop-after $left "${over[@]}" 2>&1 \

@@ -388,7 +388,7 @@ class Segments:
         from hgr_mjx.files import write_json
 
         rate = timed_steps / timed_secs if timed_secs else None
-        self.current.update(end_step=step, wall_s=round(wall_s, 1), train_s=round(timed_secs, 1),
+        self.current.update(end_step=step, wall_s=round(wall_s, 1), train_s=round(timed_secs, 2),
                             steps_per_s=None if rate is None else round(rate, 1), finished=done)
         write_json(self.path, self.done + [self.current])
 

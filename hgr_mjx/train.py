@@ -371,7 +371,8 @@ def _final_eval(env, spec, rc, params, k_evals, last_success) -> dict:
 
 class Segments:
     """segments.json: one entry per sitting of a run (a first start or a --resume), with its steps,
-    wall time, training rate, device and revision, rewritten atomically at every checkpoint."""
+    wall time, training rate, device and revision, rewritten atomically at every checkpoint. A
+    sitting that was killed counts up to its last checkpoint, as a resume goes on from there."""
 
     def __init__(self, path: str, start: int, resume: bool):
         from hgr_mjx.runtime import versions

@@ -16,13 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import time
 
 import numpy as np
 
-from benchmarks.common import RESULTS_DIR, command_line
-from hgr_mjx.files import write_json
+from benchmarks.common import command_line, write_result
+from benchmarks.paper_runs import check_variant_name
 
 
 def _read(run_dir: str, name: str):
@@ -84,15 +83,12 @@ def main():
                    help='the row name of a run with overrides, as paper_runs --variant')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
-    if args.variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', args.variant):
-        p.error(f'--variant {args.variant!r}: use letters, digits, ".", "=" and "-" only (it names a file)')
+    check_variant_name(p, args.variant)
     try:
         rec = record(args.run_dir, args.variant)
     except (ValueError, FileNotFoundError) as e:
         p.exit(2, f'error: {e}\n')
-    device = rec['versions']['device'].replace(' ', '_')
-    path = os.path.join(args.out or RESULTS_DIR, f'{rec["benchmark"]}_{device}.json')
-    write_json(path, rec)
+    path = write_result(rec['benchmark'], [], extra=rec, out_dir=args.out)  # the run's device, revision, command
     final = f', final {100 * rec["final_mean"]:.1f} ± {100 * rec["final_std"]:.1f}' if 'final_mean' in rec else ''
     print(f'{rec["dataset"]} {rec["agent"]}: {100 * rec["reported_mean"]:.1f} ± {100 * rec["reported_std"]:.1f} '
           f'(OGBench protocol){final}; {len(rec["sittings"])} sitting(s), {rec["wall_s"]:.0f} s -> {path}')

@@ -63,6 +63,12 @@ def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> N
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
 
 
+def check_variant_name(parser: argparse.ArgumentParser, variant: str | None) -> None:
+    """A --variant names a results file: letters, digits, '.', '=' and '-' only (parser.error otherwise)."""
+    if variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', variant):
+        parser.error(f'--variant {variant!r}: use letters, digits, ".", "=" and "-" only (it names a file)')
+
+
 def key_values(items: list[str]) -> dict:
     """['KEY=VALUE', ...] -> {KEY: VALUE parsed as YAML}."""
     import yaml
@@ -149,8 +155,7 @@ def main():
                         'machine then skips the compile')
     add_run_arguments(p, final_eval_episodes=1000)
     args = p.parse_args()
-    if args.variant is not None and not re.fullmatch(r'[A-Za-z0-9][A-Za-z0-9.=-]*', args.variant):
-        p.error(f'--variant {args.variant!r}: use letters, digits, ".", "=" and "-" only (it names a file)')
+    check_variant_name(p, args.variant)
     agent_over, pre_over = start(args)
     mesh = sharding.make_mesh(args.seeds, args.devices)
 

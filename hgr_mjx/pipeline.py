@@ -63,6 +63,11 @@ class RunConfig:
     def eval_steps(self) -> tuple[int, ...]:
         return tuple(range(0, self.steps + 1, self.eval_interval))
 
+    @property
+    def final_extra_points(self) -> int:
+        """Evaluation keys past the last point that the final policy's extra episodes use."""
+        return self.final_eval_episodes // self.eval_episodes - 1 if self.final_eval_episodes else 0
+
 
 @struct.dataclass
 class RunResult:
@@ -160,7 +165,7 @@ def train_and_evaluate(key: jax.Array, state: AgentState, spec: registry.AgentSp
     state, (snapshots, metrics) = jax.lax.scan(period, state, None, length=len(rc.eval_steps) - 1)
     snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, snapshots)
     points = jnp.arange(len(rc.eval_steps))
-    extra = rc.final_eval_episodes // rc.eval_episodes - 1 if rc.final_eval_episodes else 0
+    extra = rc.final_extra_points
     if extra > 0:  # the final policy again under evaluation keys past the last point
         last = jax.tree_util.tree_map(lambda a: jnp.repeat(a[-1:], extra, axis=0), snapshots)
         snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), snapshots, last)

@@ -359,8 +359,8 @@ def _final_eval(env, spec, rc, params, k_evals, last_success) -> dict:
 
     n = len(rc.eval_steps)
     success = np.asarray(last_success)[:, None]  # (S, points, T, E)
-    if rc.final_eval_episodes > rc.eval_episodes:
-        extra = jnp.arange(n, n + rc.final_eval_episodes // rc.eval_episodes - 1)
+    if rc.final_extra_points:
+        extra = jnp.arange(n, n + rc.final_extra_points)
         more = jax.jit(sharding.vmap_lanes(lambda p, k: jax.vmap(
             lambda i: pipeline.evaluate_policy(env, spec, p, k, i, rc.eval_episodes).success)(extra)))(params, k_evals)
         success = np.concatenate([success, np.asarray(more)], 1)

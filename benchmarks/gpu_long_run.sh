@@ -9,12 +9,17 @@
 # STEPS (1000000), SEEDS (4), FINAL_EPISODES (1000), T_TOTAL (this call's seconds, 570),
 # AGENT_OVERRIDES="KEY=VALUE ..." with VARIANT=NAME (its own run directory and row). bfloat16
 # activations, as the other paper rows; datasets as gpu_paper.sh (generated into runs/datasets).
+# A run stopped in an earlier session goes on here once its parts are carried in under
+# runs/ship/<run name> (benchmarks/ship_run.sh): they are checked and unpacked first.
 set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
 dataset=${DATASET:-pointmaze-medium-navigate} agent=${AGENT:-hiql}
 run=runs/long/${dataset}_${agent}${VARIANT:+_$VARIANT}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+if [[ ! -d $run && -d runs/ship/$(basename $run) ]]; then
+  bash benchmarks/ship_run.sh in $(basename $run) || exit 1
+fi
 timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
   2>&1 | quiet | tee -a "$OUT/datagen.log" | tail -2
 over=(--agent.compute_dtype=bfloat16)

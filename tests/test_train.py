@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import pathlib
+import shutil
+import subprocess
 
 import jax
 import numpy as np
@@ -10,6 +14,7 @@ import pytest
 
 from hgr_mjx import checkpoint, pipeline, tasks, train
 
+SHIP_RUN = pathlib.Path(__file__).resolve().parents[1] / 'benchmarks' / 'ship_run.sh'
 BASE = ['--preset', 'smoke', '--agent', 'hiql-contrastive', '--seed', '3', '--final-eval-episodes', '6']
 
 
@@ -76,21 +81,51 @@ def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
     assert steps == [10, 20, 30, 40]
 
 
-def test_stop_after_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path, capsys):
-    # --stop-after 0 stops after the first chunk (step 10, between evaluation points) with status 3;
-    # --resume skips pre-training (the checkpoint holds the encoders) and ends where the full run did.
-    argv = BASE + ['--dataset', dataset_path, '--out', str(tmp_path)]
-    assert train.main(argv + ['--stop-after', '0']) == train.STOPPED
+def _ship(script_args, cwd, out=None):
+    env = {**os.environ, 'OUT': str(out or cwd / 'out')}
+    return subprocess.run(['bash', str(SHIP_RUN), *script_args], cwd=cwd, env=env, capture_output=True, text=True)
+
+
+def test_stop_after_ship_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path, capsys):
+    # --stop-after 0 stops after the first chunk (step 10, between evaluation points) with status 3.
+    # benchmarks/ship_run.sh moves the stopped run and its data, in parts, to another directory (a
+    # later device machine), refusing a missing or corrupt part; --resume there skips pre-training
+    # (the checkpoint holds the encoders) and ends where the uninterrupted run did.
+    here, there = tmp_path / 'here', tmp_path / 'there'
+    run = here / 'runs' / 'long' / 'pm'
+    assert train.main(BASE + ['--dataset', dataset_path, '--out', str(run), '--stop-after', '0']) == train.STOPPED
     assert 'checkpoint at step 10' in capsys.readouterr().out
-    assert train.main(argv + ['--resume']) == 0
+    name = json.loads((run / 'config.json').read_text())['dataset']['name']
+    (here / 'runs' / 'datasets').mkdir()
+    shutil.copy(dataset_path, here / 'runs' / 'datasets' / f'{name}.npz')
+    packed = _ship(['pack', 'runs/long/pm'], here)
+    assert packed.returncode == 0 and 'checkpoint 10' in packed.stdout, packed.stdout + packed.stderr
+    assert _ship(['out', '0'], here).returncode == 0
+    parts = sorted((here / 'out' / 'ship').iterdir())
+    carried = there / 'runs' / 'ship' / 'pm'
+    carried.mkdir(parents=True)
+    for p in parts[1:]:  # the first part is not carried yet
+        shutil.copy(p, carried)
+    missing = _ship(['in', 'pm'], there)
+    assert missing.returncode == 2 and 'pm.part00' in missing.stdout
+    blob = bytearray(parts[0].read_bytes())
+    blob[len(blob) // 2] ^= 1
+    (carried / parts[0].name).write_bytes(bytes(blob))
+    corrupt = _ship(['in', 'pm'], there)
+    assert corrupt.returncode == 1 and 'corrupt' in corrupt.stdout and not (there / 'runs' / 'long').exists()
+    shutil.copy(parts[0], carried)
+    assert _ship(['in', 'pm'], there).returncode == 0
+    moved = there / 'runs' / 'long' / 'pm'
+    argv = BASE + ['--dataset', str(there / 'runs' / 'datasets' / f'{name}.npz'), '--out', str(moved), '--resume']
+    assert train.main(argv) == 0
     assert 'pre-training skipped' in capsys.readouterr().out
     _, a, _, _ = _final_params(full_run)
-    _, b, _, _ = _final_params(tmp_path)
+    _, b, _, _ = _final_params(moved)
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
         np.testing.assert_array_equal(x, y)
-    ea, eb = (json.loads((d / 'eval.json').read_text()) for d in (full_run, tmp_path))
+    ea, eb = (json.loads((d / 'eval.json').read_text()) for d in (full_run, moved))
     assert ea['points'] == eb['points'] and ea['final'] == eb['final']
-    segments = json.loads((tmp_path / 'segments.json').read_text())
+    segments = json.loads((moved / 'segments.json').read_text())
     assert [(s['start_step'], s['end_step'], s['finished']) for s in segments] == [(0, 10, False), (10, 40, True)]
     assert all(s['wall_s'] > 0 and s['device'] for s in segments)
 

@@ -21,8 +21,9 @@ case $cmd in
     run=${2:?pack needs the run directory}
     [[ -f $run/config.json ]] || { echo "ship_run: $run is not a hgr_mjx.train run directory"; exit 1; }
     name=$(basename "$run")
-    latest=$(ls -d "$run"/checkpoints/[0-9]* 2>/dev/null | sort -t/ -k3 -n | tail -1)
-    [[ -n $latest ]] || { echo "ship_run: $run has no checkpoint to ship"; exit 1; }
+    step=$(ls "$run/checkpoints" 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)  # orbax: one folder a step
+    [[ -n $step ]] || { echo "ship_run: $run has no checkpoint to ship"; exit 1; }
+    latest=$run/checkpoints/$step
     ds=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['dataset']['name'])" "$run/config.json") || exit 1
     data=$(ls runs/datasets/"$ds".npz runs/datasets/"$ds"-val.npz runs/datasets/"$ds".json 2>/dev/null)
     [[ -n $data ]] || { echo "ship_run: no dataset files for $ds under runs/datasets"; exit 1; }
@@ -32,7 +33,7 @@ case $cmd in
       && sha256sum "$name".part* > "$name.sha256")
     n=$(ls /tmp/ship/"$name".part* | wc -l)
     echo "packed $run (checkpoint $(basename "$latest")) and $(echo $data | wc -w) dataset files:" \
-      "$n parts, $(( (n + parts_per_call - 1) / parts_per_call )) calls of 'out K'"
+      "$n parts, brought back by 'out 0' to 'out $(( (n - 1) / parts_per_call ))'"
     ;;
   out)
     k=${2:?out needs the call number K}

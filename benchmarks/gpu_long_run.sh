@@ -15,10 +15,10 @@ set -uo pipefail
 source benchmarks/device_setup.sh
 export HGR_MJX_CACHE=$PWD/runs/datasets HGR_MJX_JAX_CACHE=$PWD/runs/jax_cache  # both kept while warm
 dataset=${DATASET:-pointmaze-medium-navigate} agent=${AGENT:-hiql}
-run=runs/long/${dataset}_${agent}${VARIANT:+_$VARIANT}
+name=${dataset}_${agent}${VARIANT:+_$VARIANT} && run=runs/long/$name
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-if [[ ! -d $run && -d runs/ship/$(basename $run) ]]; then
-  bash benchmarks/ship_run.sh in $(basename $run) || exit 1
+if [[ ! -d $run && -d runs/ship/$name ]]; then
+  bash benchmarks/ship_run.sh in $name || exit 1
 fi
 timeout ${T_DATA:-240} python3 -m benchmarks.datagen --dataset $dataset-v0 --keep --no-compress --out "$OUT/datagen" \
   2>&1 | quiet | tee -a "$OUT/datagen.log" | tail -2

@@ -49,10 +49,11 @@ case $cmd in
     name=${2:?in needs the run name}
     dir=runs/ship/$name
     [[ -f $dir/$name.sha256 ]] || { echo "ship_run: $dir/$name.sha256 (the manifest) was not carried"; exit 1; }
-    missing=$(awk '{print $2}' "$dir/$name.sha256" | while read -r p; do [[ -f $dir/$p ]] || echo "$p"; done)
+    mapfile -t parts < <(awk -v d="$dir/" '{print d $2}' "$dir/$name.sha256")  # the manifest's parts, in order
+    missing=$(for p in "${parts[@]}"; do [[ -f $p ]] || basename "$p"; done)
     [[ -z $missing ]] || { echo "ship_run: parts not carried yet: $missing"; exit 2; }
     (cd "$dir" && sha256sum --quiet -c "$name.sha256") || { echo "ship_run: a part of $name is corrupt"; exit 1; }
-    cat "$dir/$name".part* | gunzip | tar -xf - || exit 1
+    cat "${parts[@]}" | gunzip | tar -xf - || exit 1  # a stray part from an older pack is left out
     echo "unpacked $name: $(ls runs/long/$name 2>/dev/null | tr '\n' ' ')"
     ;;
   *) echo "ship_run: unknown command $cmd (pack, out, in)"; exit 1 ;;

@@ -81,8 +81,8 @@ def test_kill_and_resume_equals_uninterrupted(full_run, dataset_path, tmp_path):
     assert steps == [10, 20, 30, 40]
 
 
-def _ship(script_args, cwd, out=None):
-    env = {**os.environ, 'OUT': str(out or cwd / 'out')}
+def _ship(script_args, cwd):
+    env = {**os.environ, 'OUT': str(cwd / 'out')}
     return subprocess.run(['bash', str(SHIP_RUN), *script_args], cwd=cwd, env=env, capture_output=True, text=True)
 
 

@@ -41,6 +41,8 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
             temperature: float = 0.0):
     """Step a batch of episodes `steps` times with act_fn; returns (final state, obs (steps, B, d) or None)."""
     n = state.obs.shape[0]
+    keys = jax.random.split(key, steps)
+    state = _batched_like(state, (keys, params))
 
     def body(s, k):
         a = act_fn(params, s.obs, s.goal, k, temperature)
@@ -48,7 +50,23 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
         s = jax.vmap(env.step)(s, jnp.clip(a, -1.0, 1.0))
         return s, (s.obs if record else None)
 
-    return jax.lax.scan(body, state, jax.random.split(key, steps))
+    return jax.lax.scan(body, state, keys)
+
+
+def _batched_like(tree, others):
+    """`tree`, unchanged in value, but batched under `vmap` wherever any leaf of `others` is.
+
+    Under vmap (over seeds, evaluation points), a carry leaf that starts unbatched but comes out of
+    the step batched makes `lax.scan`'s batching rule batch the whole MuJoCo step again, once per
+    such round; starting every leaf batched settles it in one round (a CLI run's evaluation traces
+    in about half the time). `where(flag, x, x)` is `x` bit for bit and XLA folds it away.
+    """
+    flag = jnp.zeros((), bool)  # its value is irrelevant; only its batching matters
+    for leaf in jax.tree_util.tree_leaves(others):
+        if jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key):
+            leaf = jax.random.key_data(leaf)
+        flag = flag | (jnp.ravel(leaf)[:1] == 0).any()
+    return jax.tree_util.tree_map(lambda x: jnp.where(flag, x, x), tree)
 
 
 def evaluate(env: Env, act_fn: Callable, params, key: jax.Array, episodes_per_task: int,

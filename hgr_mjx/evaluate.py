@@ -9,7 +9,7 @@ success is the mean over tasks.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any, Callable
 
 import chex
 import jax
@@ -53,13 +53,14 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
     return jax.lax.scan(body, state, keys)
 
 
-def _batched_like(tree, others):
+def _batched_like(tree: Any, others: Any) -> Any:
     """`tree`, unchanged in value, but batched under `vmap` wherever any leaf of `others` is.
 
     Under vmap (over seeds, evaluation points), a carry leaf that starts unbatched but comes out of
     the step batched makes `lax.scan`'s batching rule batch the whole MuJoCo step again, once per
-    such round; starting every leaf batched settles it in one round (a CLI run's evaluation traces
-    in about half the time). `where(flag, x, x)` is `x` bit for bit and XLA folds it away.
+    such round; starting every leaf batched settles it in one round (a 2-level vmapped evaluation
+    lowers in about two thirds of the time). `where(flag, x, x)` is `x` bit for bit, and XLA folds
+    it away.
     """
     flag = jnp.zeros((), bool)  # its value is irrelevant; only its batching matters
     for leaf in jax.tree_util.tree_leaves(others):

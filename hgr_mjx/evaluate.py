@@ -59,8 +59,8 @@ def _batched_like(tree: Any, others: Any) -> Any:
     Under vmap (over seeds, evaluation points), a carry leaf that starts unbatched but comes out of
     the step batched makes `lax.scan`'s batching rule batch the whole MuJoCo step again, once per
     such round; starting every leaf batched settles it in one round (a 2-level vmapped evaluation
-    lowers in about two thirds of the time). `where(flag, x, x)` is `x` bit for bit, and XLA folds
-    it away.
+    lowers in about two thirds of the time). `where(flag, x, x)` is `x` bit for bit; XLA's CPU
+    program keeps the select (one fused elementwise pass over the state, once per rollout).
     """
     flag = jnp.zeros((), bool)  # its value is irrelevant; only its batching matters
     for leaf in jax.tree_util.tree_leaves(others):

@@ -4,7 +4,9 @@ Runs `--scan-steps` updates (as in `train_throughput.py`, seeds vmapped) under `
 reads the trace back with `jax.profiler.ProfileData`, and sums the device events by name. Prints
 the top kernels with their share of device time and calls per step, plus the device-busy
 fraction of the wall time (low = launch-bound, high = kernel-bound), and the kernels binned by
-duration: many short kernels in a row bound a step by their count, not their work.
+duration: many short kernels in a row bound a step by their count, not their work. It also sums
+them by the agent's named pass (`benchmarks/hlo_scopes.py`: forward and backward of each network
+pass, sampling, the optimiser), through the compiled program's metadata.
 
   python -m benchmarks.step_profile --agent hiql --seeds 4
 """
@@ -20,6 +22,7 @@ import time
 
 import jax
 
+from benchmarks import hlo_scopes
 from benchmarks.common import add_numerics_flags, write_result
 from benchmarks.train_throughput import random_walk_dataset
 from hgr_mjx import pipeline
@@ -63,7 +66,8 @@ def per_step(events, group, steps: int) -> dict:
 
 
 def device_events(trace_dir: str):
-    """(name, duration in ns) of every event on a GPU plane of the trace in `trace_dir`."""
+    """(kernel name, duration in ns, HLO instruction or None) of every kernel on a GPU stream of
+    the trace in `trace_dir`; the instruction is the event's `hlo_op` stat, where XLA set one."""
     from jax.profiler import ProfileData
 
     paths = glob.glob(os.path.join(trace_dir, '**', '*.xplane.pb'), recursive=True)
@@ -74,9 +78,9 @@ def device_events(trace_dir: str):
         if not plane.name.startswith('/device:GPU'):
             continue
         for line in plane.lines:
-            events = [(ev.name, ev.duration_ns) for ev in line.events]
+            events = [(ev.name, ev.duration_ns, dict(ev.stats).get('hlo_op')) for ev in line.events]
             print(f'  trace line {plane.name} / {line.name}: {len(events)} events, '
-                  f'{sum(d for _, d in events) / 1e6:.1f} ms')
+                  f'{sum(e[1] for e in events) / 1e6:.1f} ms')
             if 'stream' not in line.name.lower() or 'memcpy' in line.name.lower():
                 continue
             yield from events
@@ -101,13 +105,16 @@ def main():
     state = jax.vmap(init)(jax.random.split(jax.random.PRNGKey(0), args.seeds))
     fn = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, cfg, s, d, args.scan_steps),
                           in_axes=(0, None)))
-    jax.block_until_ready(fn(state, train_ds))  # compile and warm up
+    compiled = fn.lower(state, train_ds).compile()
+    scopes = hlo_scopes.instruction_scopes(compiled.as_text())
+    jax.block_until_ready(compiled(state, train_ds))  # warm up
     trace_dir = tempfile.mkdtemp(prefix='hgr_mjx_trace_')
     with jax.profiler.trace(trace_dir):
         start = time.perf_counter()
-        jax.block_until_ready(fn(state, train_ds))
+        jax.block_until_ready(compiled(state, train_ds))
         wall = time.perf_counter() - start
-    events = list(device_events(trace_dir))
+    kernels = list(device_events(trace_dir))
+    events = [(name, dur) for name, dur, _ in kernels]
     totals, counts = grouped(events, lambda name, dur: name)
     busy = sum(totals.values()) / 1e9
     rows = [dict(kernel=name[:90], share=round(ns / max(sum(totals.values()), 1), 4),
@@ -117,12 +124,17 @@ def main():
                    compute_dtype=args.compute_dtype,
                    duration_bins=per_step(events, lambda name, dur: duration_bin(dur), args.scan_steps),
                    kinds=per_step(events, lambda name, dur: kernel_kind(name), args.scan_steps),
+                   scopes=hlo_scopes.by_scope([(op or name, dur) for name, dur, op in kernels], scopes,
+                                              args.scan_steps),
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))
     print(summary)
     for r in rows:
         print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')
+    print(f'{"scope/direction":28s} {"kernels":>8s} {"us/step":>8s}')
+    for k, v in summary['scopes'].items():
+        print(f'{k:28s} {v["kernels_per_step"]:8.1f} {v["us_per_step"]:8.1f}')
     suffix = '' if args.compute_dtype == 'float32' else f'_{args.compute_dtype}'
     write_result(f'step_profile_{args.agent}_s{args.seeds}{suffix}', rows, extra=summary, out_dir=args.out)
 

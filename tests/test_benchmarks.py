@@ -264,3 +264,36 @@ def test_datagen_keep_skips_a_dataset_training_already_finds(monkeypatch, tmp_pa
     assert 'nothing generated' in capsys.readouterr().out
     assert (cache / 'pointmaze-medium-navigate-v0.npz').read_bytes() == b'kept'
     assert not (tmp_path / 'results').exists()
+
+
+def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
+    """Every named pass of a compiled HIQL scan shows up in its optimised HLO, the passes that train
+    also backward, and the CPU trace's kernels (their `hlo_op` stats) map onto those names."""
+    from jax.profiler import ProfileData
+
+    from benchmarks import hlo_scopes
+    from benchmarks.train_throughput import random_walk_dataset
+    from hgr_mjx.agents import registry
+
+    spec = registry.make_agent('hiql', dict(batch_size=8, actor_hidden_dims=(8,), value_hidden_dims=(8,)))
+    state = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
+    ds = random_walk_dataset(4, 30, 2, 2)
+    compiled = jax.jit(lambda s, d: registry.train_steps(spec.module, spec.config, s, d, 3, 'mean')).lower(
+        state, ds).compile()
+    scopes = hlo_scopes.instruction_scopes(compiled.as_text())
+    found = set(scopes.values())
+    assert {(s, 'forward') for s in hlo_scopes.SCOPES} <= found
+    assert {(s, 'backward') for s in ('value_online', 'low_actor', 'high_actor')} <= found
+    assert ('value_target', 'backward') not in found and ('value_advantage', 'backward') not in found
+    assert hlo_scopes.scope_of('jit(f)/transpose(jvp(value_online))/Dense_0/dot') == ('value_online', 'backward')
+    assert hlo_scopes.scope_of('jit(f)/value_onlineX/add') == (hlo_scopes.UNNAMED, 'forward')
+
+    compiled(state, ds)
+    with jax.profiler.trace(str(tmp_path)):
+        jax.block_until_ready(compiled(state, ds))
+    data = ProfileData.from_file(str(next(tmp_path.rglob('*.xplane.pb'))))
+    events = [(dict(ev.stats)['hlo_op'], ev.duration_ns) for plane in data.planes for line in plane.lines
+              for ev in line.events if 'hlo_op' in dict(ev.stats)]
+    summed = hlo_scopes.by_scope(events, scopes, steps=3)
+    assert events and 'unmatched' not in summed, sorted(summed)
+    assert any(k.startswith('value_online/') for k in summed)

@@ -66,9 +66,10 @@ def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[s
     train = trainable(state.params, frozen)
     grads, metrics = jax.grad(lambda p, *a: loss_fn({**p, **fixed}, *a), has_aux=True)(train, batch, state.hparams,
                                                                                        k_loss)
-    direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
-    lr = state.hparams['lr']
-    params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
+    with jax.named_scope('optimizer'):
+        direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
+        lr = state.hparams['lr']
+        params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
     metrics['grad_norm'] = jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree_util.tree_leaves(grads)))
     new = state.replace(params=params, opt_state=opt_state, step=state.step + 1, key=key)
     return new, state.params, metrics
@@ -76,7 +77,8 @@ def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[s
 
 def polyak(online, target, tau):
     """target <- tau * online + (1 - tau) * target."""
-    return jax.tree_util.tree_map(lambda p, t: p * tau + t * (1 - tau), online, target)
+    with jax.named_scope('target_update'):
+        return jax.tree_util.tree_map(lambda p, t: p * tau + t * (1 - tau), online, target)
 
 
 def expectile_loss(adv: jax.Array, diff: jax.Array, expectile) -> jax.Array:

@@ -199,30 +199,36 @@ def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, 
     # One no-gradient representation pass for the target value's (s', g), both actors' advantages,
     # (s, w), (s', w), (s, g_h), (s_tgt, g_h), and the high actor's target code of (s, s_tgt).
     adv_states = jnp.concatenate([s, s2, s, st])
-    goal_codes = nograd.goal_code(jnp.concatenate([adv_states, s, s2]), jnp.concatenate([w, w, gh, gh, st, gv]))
+    with jax.named_scope('goal_codes'):
+        goal_codes = nograd.goal_code(jnp.concatenate([adv_states, s, s2]), jnp.concatenate([w, w, gh, gh, st, gv]))
 
     # Value: online heads at (s, g) with gradient; target heads at (s', g) and (s, g), the latter
     # reusing the online code of (s, g) (the same values, one representation pass fewer).
-    sv_code = online.pair(s, gv)
-    v = m['value'].apply(params['value'], sv_code)
-    next_code = jnp.concatenate([nograd.state_code(s2), goal_codes[5 * b:]], -1)
-    tv = m['value'].apply(sg(params['target_value']), jnp.concatenate([next_code, sg(sv_code)]))
+    with jax.named_scope('value_online'):
+        sv_code = online.pair(s, gv)
+        v = m['value'].apply(params['value'], sv_code)
+    with jax.named_scope('value_target'):
+        next_code = jnp.concatenate([nograd.state_code(s2), goal_codes[5 * b:]], -1)
+        tv = m['value'].apply(sg(params['target_value']), jnp.concatenate([next_code, sg(sv_code)]))
     v_loss, _ = ivl_value_loss(v, tv[:, :b], tv[:, b:], batch['rewards'], batch['masks'], hparams['discount'],
                                hparams['expectile'])
 
     # Advantages from one online-V pass without gradient.
-    adv_in = jnp.concatenate([nograd.state_code(adv_states), goal_codes[:4 * b]], -1)
-    av = m['value'].apply(sg(params['value']), adv_in).mean(0)
+    with jax.named_scope('value_advantage'):
+        adv_in = jnp.concatenate([nograd.state_code(adv_states), goal_codes[:4 * b]], -1)
+        av = m['value'].apply(sg(params['value']), adv_in).mean(0)
     low_adv, high_adv = av[b:2 * b] - av[:b], av[3 * b:] - av[2 * b:3 * b]
 
     low_in = online.pair(s, w) if cfg.low_actor_rep_grad else adv_in[:b]
-    low_mean = m['low_actor'].apply(params['low_actor'], low_in)
+    with jax.named_scope('low_actor'):
+        low_mean = m['low_actor'].apply(params['low_actor'], low_in)
     low_logp = nets.gaussian_log_prob(low_mean, batch['actions'])
     low_w = awr_weights(low_adv, hparams['low_alpha'])
     low_loss = -(low_w * low_logp).mean()
 
     target = goal_codes[4 * b:5 * b]
-    high_mean = m['high_actor'].apply(params['high_actor'], nograd.high_input(s, gh))
+    with jax.named_scope('high_actor'):
+        high_mean = m['high_actor'].apply(params['high_actor'], nograd.high_input(s, gh))
     high_logp = nets.gaussian_log_prob(high_mean, target)
     high_w = awr_weights(high_adv, hparams['high_alpha'])
     high_loss = -(high_w * high_logp).mean()

@@ -88,7 +88,8 @@ def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int, met
 
     def step(s):
         key, k_batch = jax.random.split(s.key)
-        batch = module.sample_batch(k_batch, ds, cfg)
+        with jax.named_scope('sample_batch'):  # named scopes: metadata for benchmarks/step_profile.py
+            batch = module.sample_batch(k_batch, ds, cfg)
         return module.update(s.replace(key=key), batch, cfg)
 
     if metrics == 'mean':

@@ -17,7 +17,7 @@ SCOPES = ('sample_batch', 'goal_codes', 'value_online', 'value_target', 'value_a
           'high_actor', 'optimizer', 'target_update')
 UNNAMED = 'unnamed'  # an instruction whose name stack holds none of SCOPES (loss arithmetic, metrics, the loop)
 
-_HEADER = re.compile(r'^\s*(?:ENTRY\s+)?%?([\w.\-]+)\s*(?:\(.*\))?\s*(?:->\s*.*)?\{\s*$')
+_HEADER = re.compile(r'^(?:ENTRY\s+)?%?([\w.\-]+)\s.*\{\s*$')  # computations start unindented
 _INSTRUCTION = re.compile(r'^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=\s*(.*)$')
 _OP_NAME = re.compile(r'op_name="([^"]*)"')
 _CALLS = re.compile(r'calls=%?([\w.\-]+)')
@@ -46,7 +46,7 @@ def instruction_op_names(hlo_text: str) -> dict[str, str]:
     computation = None
     for line in hlo_text.splitlines():
         header = _HEADER.match(line)
-        if header and '=' not in line.split('{')[0]:
+        if header:
             computation = header.group(1)
             continue
         inst = _INSTRUCTION.match(line)

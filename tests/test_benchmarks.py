@@ -287,6 +287,15 @@ def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
     assert ('value_target', 'backward') not in found and ('value_advantage', 'backward') not in found
     assert hlo_scopes.scope_of('jit(f)/transpose(jvp(value_online))/Dense_0/dot') == ('value_online', 'backward')
     assert hlo_scopes.scope_of('jit(f)/value_onlineX/add') == (hlo_scopes.UNNAMED, 'forward')
+    text = '\n'.join([  # a fusion without metadata takes its computation's op_name, tuple headers included
+        '%fused_computation.3 (p: f32[2]) -> (f32[2], /*index=1*/f32[2]) {',
+        '  %a.1 = f32[2]{0} add(f32[2]{0} %p, f32[2]{0} %p), metadata={op_name="jit(f)/optimizer/add"}',
+        '  ROOT %t = (f32[2]{0}, f32[2]{0}) tuple(%a.1, %a.1)', '}',
+        'ENTRY %main.9 (x: f32[2]) -> (f32[2], /*index=1*/f32[2]) {',
+        '  %x = f32[2]{0} parameter(0)',
+        '  ROOT %loop_add_fusion.2 = (f32[2]{0}, f32[2]{0}) fusion(%x), kind=kLoop, calls=%fused_computation.3', '}'])
+    assert hlo_scopes.instruction_scopes(text)['loop_add_fusion_2'] == ('optimizer', 'forward')
+    assert hlo_scopes.instruction_scopes(text)['x'] == (hlo_scopes.UNNAMED, 'forward')
 
     compiled(state, ds)
     with jax.profiler.trace(str(tmp_path)):

@@ -4,8 +4,8 @@ The agents name their passes with `jax.named_scope` (HIQL: goal_codes, value_onl
 value_advantage, low_actor, high_actor; every agent: sample_batch, optimizer, target_update). XLA
 keeps the name stack in each instruction's `op_name` metadata, with `transpose(...)` around the
 ops of a backward pass. `instruction_scopes` maps every instruction of a compiled program's text
-to (scope, direction); `benchmarks/step_profile.py --by-scope` joins that with the profiler's
-kernels (each kernel event names its instruction in its `hlo_op` stat) to sum device time by pass.
+to (scope, direction); `benchmarks/step_profile.py` joins that with the profiler's kernels (each
+kernel event names its instruction in its `hlo_op` stat) to sum device time by pass (`scope_key`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ _HEADER = re.compile(r'^(?:ENTRY\s+)?%?([\w.\-]+)\s.*\{\s*$')  # computations st
 _INSTRUCTION = re.compile(r'^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=\s*(.*)$')
 _OP_NAME = re.compile(r'op_name="([^"]*)"')
 _CALLS = re.compile(r'calls=%?([\w.\-]+)')
+_SCOPE = re.compile(rf'(?:^|[/(])({"|".join(SCOPES)})(?=[/)]|$)')
 
 
 def normalize(name: str) -> str:
@@ -30,8 +31,8 @@ def normalize(name: str) -> str:
 
 def scope_of(op_name: str) -> tuple[str, str]:
     """(innermost scope of SCOPES in the name stack, 'backward' under a transpose else 'forward')."""
-    found = [(m.start(), s) for s in SCOPES for m in re.finditer(rf'(?:^|[/(]){s}(?=[/)]|$)', op_name)]
-    scope = max(found)[1] if found else UNNAMED
+    found = _SCOPE.findall(op_name)
+    scope = found[-1] if found else UNNAMED
     return scope, 'backward' if 'transpose(' in op_name else 'forward'
 
 
@@ -76,15 +77,8 @@ def instruction_scopes(hlo_text: str) -> dict[str, tuple[str, str]]:
     return {name: scope_of(op_name) for name, op_name in instruction_op_names(hlo_text).items()}
 
 
-def by_scope(events, scopes: dict[str, tuple[str, str]], steps: int) -> dict:
-    """Kernels and microseconds per step of each 'scope/direction', from (instruction, ns) events.
-
-    Events whose instruction the module does not name go to 'unmatched'."""
-    ns, count = collections.Counter(), collections.Counter()
-    for inst, dur in events:
-        hit = scopes.get(normalize(inst))
-        key = 'unmatched' if hit is None else f'{hit[0]}/{hit[1]}'
-        ns[key] += dur
-        count[key] += 1
-    return {k: dict(kernels_per_step=round(count[k] / steps, 1), us_per_step=round(t / 1e3 / steps, 1))
-            for k, t in ns.most_common()}
+def scope_key(instruction: str, scopes: dict[str, tuple[str, str]]) -> str:
+    """'scope/direction' of a kernel's instruction in `instruction_scopes`' map, or 'unmatched'
+    for one the module does not name."""
+    hit = scopes.get(normalize(instruction))
+    return 'unmatched' if hit is None else f'{hit[0]}/{hit[1]}'

@@ -124,8 +124,8 @@ def main():
                    compute_dtype=args.compute_dtype,
                    duration_bins=per_step(events, lambda name, dur: duration_bin(dur), args.scan_steps),
                    kinds=per_step(events, lambda name, dur: kernel_kind(name), args.scan_steps),
-                   scopes=hlo_scopes.by_scope([(op or name, dur) for name, dur, op in kernels], scopes,
-                                              args.scan_steps),
+                   scopes=per_step([(op or name, dur) for name, dur, op in kernels],
+                                   lambda inst, dur: hlo_scopes.scope_key(inst, scopes), args.scan_steps),
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))

@@ -294,8 +294,9 @@ def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
         'ENTRY %main.9 (x: f32[2]) -> (f32[2], /*index=1*/f32[2]) {',
         '  %x = f32[2]{0} parameter(0)',
         '  ROOT %loop_add_fusion.2 = (f32[2]{0}, f32[2]{0}) fusion(%x), kind=kLoop, calls=%fused_computation.3', '}'])
-    assert hlo_scopes.instruction_scopes(text)['loop_add_fusion_2'] == ('optimizer', 'forward')
-    assert hlo_scopes.instruction_scopes(text)['x'] == (hlo_scopes.UNNAMED, 'forward')
+    snippet = hlo_scopes.instruction_scopes(text)
+    assert snippet['loop_add_fusion_2'] == ('optimizer', 'forward')
+    assert snippet['x'] == (hlo_scopes.UNNAMED, 'forward')
 
     compiled(state, ds)
     with jax.profiler.trace(str(tmp_path)):
@@ -303,6 +304,6 @@ def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
     data = ProfileData.from_file(str(next(tmp_path.rglob('*.xplane.pb'))))
     events = [(dict(ev.stats)['hlo_op'], ev.duration_ns) for plane in data.planes for line in plane.lines
               for ev in line.events if 'hlo_op' in dict(ev.stats)]
-    summed = hlo_scopes.by_scope(events, scopes, steps=3)
+    summed = step_profile.per_step(events, lambda inst, dur: hlo_scopes.scope_key(inst, scopes), steps=3)
     assert events and 'unmatched' not in summed, sorted(summed)
     assert any(k.startswith('value_online/') for k in summed)

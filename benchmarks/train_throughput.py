@@ -56,14 +56,48 @@ def hlo_computations(text: str) -> dict[str, str]:
     return comps
 
 
+def _busiest_loop_body(text: str) -> str:
+    """The body text of the loop with the most launched ops (the scan over updates), or of the
+    busiest computation where the program has no loop."""
+    comps = hlo_computations(text)
+    bodies = [comps[b] for b in re.findall(r'body=%?([\w.\-]+)', '\n'.join(comps.values())) if b in comps]
+    return max(bodies or list(comps.values()), key=lambda b: sum(b.count(op) for op in LAUNCHED_OPS), default='')
+
+
 def launched_ops(compiled) -> int:
     """Kernels per training step, roughly: fusions, library calls (GEMMs) and unfused ops in the
     compiled program's busiest loop body (the scan over updates; with last-step metrics the final
     update runs outside it; XLA inlines a one-trip loop, so time at least 3 steps then). On a GPU
     every one is a kernel launch, so at small sizes this count, not FLOPs, sets the step time."""
-    comps = hlo_computations(compiled.as_text())
-    bodies = [comps[b] for b in re.findall(r'body=%?([\w.\-]+)', '\n'.join(comps.values())) if b in comps]
-    return max((sum(b.count(op) for op in LAUNCHED_OPS) for b in bodies or list(comps.values())), default=0)
+    body = _busiest_loop_body(compiled.as_text())
+    return sum(body.count(op) for op in LAUNCHED_OPS)
+
+
+_BODY_INSTRUCTION = re.compile(r'^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=\s*.*?\s([\w\-]+)\((.*)$')
+
+
+def critical_path_ops(hlo_text: str) -> int:
+    """Launched ops on the longest chain of data dependencies through the busiest loop body.
+
+    Beside `launched_ops` it bounds what running independent kernels side by side could gain
+    (XLA's command buffers in CONCURRENT scheduling, say): a step of many small kernels that the
+    GPU runs one after another takes about (launched ops) x (per-kernel latency); overlapped, it
+    could approach (critical path) x (per-kernel latency).
+    """
+    depth = {}
+    for line in _busiest_loop_body(hlo_text).splitlines():
+        m = _BODY_INSTRUCTION.match(line)
+        if not m:
+            continue
+        name, op, rest = m.groups()
+        level, end = 1, 0
+        while end < len(rest) and level:  # the operand list ends at the matching parenthesis
+            level += {'(': 1, ')': -1}.get(rest[end], 0)
+            end += 1
+        operands = re.findall(r'%([\w.\-]+)', rest[:end])
+        launched = f' {op}(' in LAUNCHED_OPS
+        depth[name] = int(launched) + max((depth.get(o, 0) for o in operands), default=0)
+    return max(depth.values(), default=0)
 
 
 def gflops_per_step(lowered, steps_counted: int = 1) -> float | None:
@@ -140,7 +174,8 @@ def main():
                 best = min(best, dt)
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, metrics=args.metrics, optimizer=args.optimizer, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
-                       compile_s=round(c_s, 2), kernels=launched_ops(compiled), steps_per_s=round(args.scan_steps / best, 1),
+                       compile_s=round(c_s, 2), kernels=launched_ops(compiled),
+                       critical_path=critical_path_ops(compiled.as_text()), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), gflops_per_step=gflops,
                        achieved_tflops=None if gflops is None else round(gflops * args.scan_steps / best / 1e3, 1),
@@ -151,7 +186,7 @@ def main():
             write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
                          out_dir=args.out)
     print()
-    print_table(rows, ['agent', 'metrics', 'optimizer', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
+    print_table(rows, ['agent', 'metrics', 'optimizer', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'critical_path', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'gflops_per_step', 'achieved_tflops', 'peak_mem_gb'])
 
 

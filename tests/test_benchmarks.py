@@ -307,3 +307,23 @@ def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
     summed = step_profile.per_step(events, lambda inst, dur: hlo_scopes.scope_key(inst, scopes), steps=3)
     assert events and 'unmatched' not in summed, sorted(summed)
     assert any(k.startswith('value_online/') for k in summed)
+
+
+def test_critical_path_counts_launched_ops_on_the_longest_dependency_chain():
+    """Two independent fusions feeding a third are 3 launched ops on a chain of 2; parameters,
+    tuples and get-tuple-elements launch nothing; the loop body is what is counted."""
+    from benchmarks.train_throughput import critical_path_ops
+
+    text = '\n'.join([
+        '%body.1 (p: (f32[2], s32[])) -> (f32[2], /*index=1*/s32[]) {',
+        '  %p = (f32[2]{0}, s32[]) parameter(0)',
+        '  %x = f32[2]{0} get-tuple-element((f32[2]{0}, s32[]) %p), index=0',
+        '  %a = f32[2]{0} fusion(f32[2]{0} %x), kind=kLoop, calls=%f.1',
+        '  %b = f32[2]{0} fusion(f32[2]{0} %x), kind=kLoop, calls=%f.2',
+        '  %c = f32[2]{0} fusion(f32[2]{0} %a, f32[2]{0} %b), kind=kLoop, calls=%f.3',
+        '  %i = s32[] get-tuple-element((f32[2]{0}, s32[]) %p), index=1',
+        '  ROOT %t = (f32[2]{0}, s32[]) tuple(f32[2]{0} %c, s32[] %i)', '}',
+        'ENTRY %main.2 (x: (f32[2], s32[])) -> (f32[2], /*index=1*/s32[]) {',
+        '  %x.1 = (f32[2]{0}, s32[]) parameter(0)',
+        '  ROOT %w = (f32[2]{0}, s32[]) while((f32[2]{0}, s32[]) %x.1), condition=%cond.1, body=%body.1', '}'])
+    assert critical_path_ops(text) == 2

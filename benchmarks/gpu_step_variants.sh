@@ -15,6 +15,8 @@ default_variants=(
   "cublaslt=@--xla_gpu_enable_cublaslt=true"
   "block-level-rewriter=@--xla_gpu_experimental_enable_fusion_block_level_rewriter=true"
   "no-command-buffer=@--xla_gpu_enable_command_buffer="
+  "concurrent=@--xla_gpu_command_buffer_scheduling_mode=CONCURRENT"
+  "while-concurrent=@--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL --xla_gpu_command_buffer_scheduling_mode=CONCURRENT"
 )
 if [[ -n "${VARIANTS:-}" ]]; then IFS=';' read -ra variants <<< "$VARIANTS"; else variants=("${default_variants[@]}"); fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -32,9 +34,9 @@ done
 [[ -n "${dumped:-}" ]] && pack_hlo /tmp/hlo_dump "hlo_$dumped"
 python3 - "$OUT/variants" <<'PY'
 import glob, json, os, sys
-print(f"{'variant':24s} {'agent':6s} {'steps/s':>8s} {'min/1M':>7s} {'compile':>8s} {'kernels':>7s}")
+print(f"{'variant':24s} {'agent':6s} {'steps/s':>8s} {'min/1M':>7s} {'compile':>8s} {'kernels':>7s} {'chain':>5s}")
 for f in sorted(glob.glob(sys.argv[1] + '/*/*.json')):
     for r in json.load(open(f))['rows']:
         print(f"{os.path.basename(os.path.dirname(f)):24s} {r['agent']:6s} {r['steps_per_s']:8.1f} "
-              f"{r['minutes_per_1m_steps']:7.2f} {r['compile_s']:8.1f} {r['kernels']:7d}")
+              f"{r['minutes_per_1m_steps']:7.2f} {r['compile_s']:8.1f} {r['kernels']:7d} {r.get('critical_path', -1):5d}")
 PY

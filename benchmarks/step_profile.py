@@ -24,7 +24,7 @@ import jax
 
 from benchmarks import hlo_scopes
 from benchmarks.common import add_numerics_flags, write_result
-from benchmarks.train_throughput import random_walk_dataset
+from benchmarks.train_throughput import critical_path_ops, random_walk_dataset
 from hgr_mjx import pipeline
 from hgr_mjx.agents import registry
 from hgr_mjx.runtime import set_matmul_precision
@@ -106,7 +106,8 @@ def main():
     fn = jax.jit(jax.vmap(lambda s, d: registry.train_steps(spec.module, cfg, s, d, args.scan_steps),
                           in_axes=(0, None)))
     compiled = fn.lower(state, train_ds).compile()
-    scopes = hlo_scopes.instruction_scopes(compiled.as_text())
+    hlo_text = compiled.as_text()
+    scopes = hlo_scopes.instruction_scopes(hlo_text)
     jax.block_until_ready(compiled(state, train_ds))  # warm up
     trace_dir = tempfile.mkdtemp(prefix='hgr_mjx_trace_')
     with jax.profiler.trace(trace_dir):
@@ -128,7 +129,8 @@ def main():
                                    lambda inst, dur: hlo_scopes.scope_key(inst, scopes), args.scan_steps),
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
-                   kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1))
+                   kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1),
+                   critical_path_ops=critical_path_ops(hlo_text), xla_flags=os.environ.get('XLA_FLAGS', '').strip())
     print(summary)
     for r in rows:
         print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')

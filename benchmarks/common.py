@@ -93,6 +93,7 @@ def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir
         git_revision=git_revision(),
         time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         versions=versions(),
+        xla_flags=os.environ.get('XLA_FLAGS', '').strip(),  # flags change kernels and timings, not the maths
         rows=rows,
     )
     record.update(extra or {})

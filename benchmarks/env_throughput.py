@@ -26,7 +26,6 @@ and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant
 from __future__ import annotations
 
 import argparse
-import os
 
 import jax
 import jax.numpy as jnp
@@ -80,8 +79,7 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
                              env_steps_per_s=round(batch * args.steps / best, 1),
                              physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1)))
             print(rows[-1], flush=True)
-            write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
-                         out_dir=args.out)  # keep what is done if killed
+            write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
     ref = next(iter(variants))  # parity reference: the first variant (naive by default)
     for (name, batch), qpos in finals.items():
         if name != ref and (ref, batch) in finals:
@@ -125,7 +123,7 @@ def main():
         }
         time_variants(maze, {n: variants[n] for n in args.variants}, ('scan+pairs', 'scan+pairs+ls',
                                                                         'scan+pairs+ls+it4'), args, rows)
-    path = write_result('env_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')), out_dir=args.out)
+    path = write_result('env_throughput', rows, out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])
 

@@ -94,8 +94,7 @@ def main():
         rows.append(dict(evaluator='OGBench sequential (CPU env, batch-1 jitted policy)', episodes=m,
                          seconds=round(s_secs, 3), episodes_per_s=round(m / s_secs, 2), success=round(s_succ, 4)))
         rows.append(dict(evaluator='ratio (episodes/s)', episodes_per_s=round((n / secs) / (m / s_secs), 1)))
-    path = write_result('eval_throughput', rows, extra=dict(policy_run=args.run, agent=spec.name,
-                                                                    xla_flags=os.environ.get('XLA_FLAGS', '')), out_dir=args.out)
+    path = write_result('eval_throughput', rows, extra=dict(policy_run=args.run, agent=spec.name), out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['evaluator', 'episodes', 'seconds', 'compile_s', 'episodes_per_s', 'success'])
 

@@ -62,7 +62,7 @@ def record(run_dir: str, variant: str | None = None) -> dict:
         dataset=cfg['task'], dataset_file=dict(name=cfg['dataset']['name'], source=cfg['dataset']['source']),
         agent=cfg['agent'], variant=variant, seeds=cfg['seeds'], base_seed=cfg['seed'],
         agent_config=cfg['agent_config'], pretrain_config=cfg['pretrain_config'], run_config=rc, env=cfg['env'],
-        matmul_precision=cfg['matmul_precision'], devices=cfg['devices'], mesh=cfg['mesh'], compile_s=None,
+        matmul_precision=cfg['matmul_precision'], xla_flags=cfg.get('xla_flags', ''), devices=cfg['devices'], mesh=cfg['mesh'], compile_s=None,
         wall_s=round(wall, 1), seed_steps_per_s=round(cfg['seeds'] * total_steps / wall, 1),
         sittings=segments, eval_steps=steps, task_success=task.tolist(), overall_success=task.mean(-1).tolist(),
         reported_per_seed=ev['reported_per_seed'], reported_mean=ev['reported_mean'], reported_std=ev['reported_std'],

@@ -130,7 +130,7 @@ def main():
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1),
-                   critical_path_ops=critical_path_ops(hlo_text), xla_flags=os.environ.get('XLA_FLAGS', '').strip())
+                   critical_path_ops=critical_path_ops(hlo_text))
     print(summary)
     for r in rows:
         print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')

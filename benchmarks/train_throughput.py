@@ -15,7 +15,6 @@ scan vmapped over independent agent states (seeds side by side, as the runs trai
 from __future__ import annotations
 
 import argparse
-import os
 import re
 
 import jax
@@ -183,8 +182,7 @@ def main():
                        finite=bool(all(np.all(np.isfinite(np.asarray(v))) for v in metrics.values())))
             rows.append(row)
             print(row, flush=True)
-            write_result('train_throughput', rows, extra=dict(xla_flags=os.environ.get('XLA_FLAGS', '')),
-                         out_dir=args.out)
+            write_result('train_throughput', rows, out_dir=args.out)
     print()
     print_table(rows, ['agent', 'metrics', 'optimizer', 'matmul_precision', 'compute_dtype', 'seeds', 'params', 'compile_s', 'kernels', 'critical_path', 'steps_per_s', 'seed_steps_per_s', 'minutes_per_1m_steps',
                        'gflops_per_step', 'achieved_tflops', 'peak_mem_gb'])

@@ -191,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
                     pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
                     run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                     versions=versions(), matmul_precision=str(jax.config.jax_default_matmul_precision),
+                    xla_flags=os.environ.get('XLA_FLAGS', '').strip(),
                     command=' '.join(['python -m hgr_mjx.train'] + (argv if argv is not None else sys.argv[1:])))
     write_json(os.path.join(out, 'config.json'), resolved)
     with jax.set_mesh(mesh):

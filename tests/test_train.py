@@ -45,6 +45,7 @@ def test_run_directory_contents(full_run):
     assert cfg['agent'] == 'hiql-contrastive' and cfg['agent_config']['rep_mode'] == 'contrastive'
     assert cfg['pretrain_config']['steps'] == 20 and cfg['run_config']['steps'] == 40
     assert {'jax', 'mujoco', 'device'} <= set(cfg['versions'])
+    assert cfg['xla_flags'] == os.environ.get('XLA_FLAGS', '').strip()  # the paper rows carry it on
     lines = [json.loads(l) for l in (full_run / 'metrics.jsonl').read_text().splitlines()]
     assert [l['step'] for l in lines] == [10, 20, 30, 40]
     assert all(np.isfinite(l['value/loss']) and l['steps_per_s'] > 0 for l in lines)
@@ -208,6 +209,7 @@ def test_a_finished_run_becomes_a_paper_row(full_run, tmp_path):
     np.testing.assert_allclose(np.asarray(rec['overall_success'])[0], [p['overall'][0] for p in ev['points']])
     assert rec['reported_mean'] == ev['reported_mean'] and rec['final_mean'] == ev['final']['mean']
     assert rec['final_eval_episodes'] == 6 and len(rec['sittings']) == 1 and rec['wall_s'] > 0
+    assert rec['xla_flags'] == json.loads((full_run / 'config.json').read_text())['xla_flags']
     rec['_file'] = 'paper_x.json'
     assert '| pointmaze-medium-navigate | hiql-contrastive | 40 | 1 |' in paper_report.paper_table([rec])
 

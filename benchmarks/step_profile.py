@@ -24,7 +24,7 @@ import jax
 
 from benchmarks import hlo_scopes
 from benchmarks.common import add_numerics_flags, write_result
-from benchmarks.train_throughput import critical_path_ops, random_walk_dataset
+from benchmarks.train_throughput import critical_path_ops, loop_body, random_walk_dataset
 from hgr_mjx import pipeline
 from hgr_mjx.agents import registry
 from hgr_mjx.runtime import set_matmul_precision
@@ -130,7 +130,7 @@ def main():
                    wall_ms_per_step=round(1e3 * wall / args.scan_steps, 3),
                    device_busy_ms_per_step=round(1e3 * busy / args.scan_steps, 3),
                    kernels_per_step=round(sum(counts.values()) / args.scan_steps, 1),
-                   critical_path_ops=critical_path_ops(hlo_text))
+                   critical_path_ops=critical_path_ops(loop_body(hlo_text)))
     print(summary)
     for r in rows:
         print(f'{r["share"]:7.2%} {r["us_per_step"]:9.2f} us/step {r["calls_per_step"]:6.2f}x  {r["kernel"]}')

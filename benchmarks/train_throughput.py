@@ -55,28 +55,29 @@ def hlo_computations(text: str) -> dict[str, str]:
     return comps
 
 
-def _busiest_loop_body(text: str) -> str:
-    """The body text of the loop with the most launched ops (the scan over updates), or of the
-    busiest computation where the program has no loop."""
+def loop_body(text: str) -> str:
+    """The body text of a compiled program's loop with the most launched ops (the scan over
+    updates), or of its busiest computation where it has no loop; what `launched_ops` and
+    `critical_path_ops` count."""
     comps = hlo_computations(text)
     bodies = [comps[b] for b in re.findall(r'body=%?([\w.\-]+)', '\n'.join(comps.values())) if b in comps]
-    return max(bodies or list(comps.values()), key=lambda b: sum(b.count(op) for op in LAUNCHED_OPS), default='')
+    return max(bodies or list(comps.values()), key=launched_ops, default='')
 
 
-def launched_ops(compiled) -> int:
+def launched_ops(body: str) -> int:
     """Kernels per training step, roughly: fusions, library calls (GEMMs) and unfused ops in the
-    compiled program's busiest loop body (the scan over updates; with last-step metrics the final
-    update runs outside it; XLA inlines a one-trip loop, so time at least 3 steps then). On a GPU
-    every one is a kernel launch, so at small sizes this count, not FLOPs, sets the step time."""
-    body = _busiest_loop_body(compiled.as_text())
+    compiled program's busiest loop body (`loop_body`: the scan over updates; with last-step
+    metrics the final update runs outside it; XLA inlines a one-trip loop, so time at least 3 steps
+    then). On a GPU every one is a kernel launch, so at small sizes this count, not FLOPs, sets the
+    step time."""
     return sum(body.count(op) for op in LAUNCHED_OPS)
 
 
 _BODY_INSTRUCTION = re.compile(r'^\s*(?:ROOT\s+)?%?([\w.\-]+)\s*=\s*.*?\s([\w\-]+)\((.*)$')
 
 
-def critical_path_ops(hlo_text: str) -> int:
-    """Launched ops on the longest chain of data dependencies through the busiest loop body.
+def critical_path_ops(body: str) -> int:
+    """Launched ops on the longest chain of data dependencies through a loop body (`loop_body`).
 
     Beside `launched_ops` it bounds what running independent kernels side by side could gain
     (XLA's command buffers in CONCURRENT scheduling, say): a step of many small kernels that the
@@ -84,7 +85,7 @@ def critical_path_ops(hlo_text: str) -> int:
     could approach (critical path) x (per-kernel latency).
     """
     depth = {}
-    for line in _busiest_loop_body(hlo_text).splitlines():
+    for line in body.splitlines():
         m = _BODY_INSTRUCTION.match(line)
         if not m:
             continue
@@ -171,10 +172,11 @@ def main():
             for _ in range(args.repeats):
                 (state, metrics), dt = timed(compiled, state, data)
                 best = min(best, dt)
+            body = loop_body(compiled.as_text())
             count = sum(x.size for x in jax.tree_util.tree_leaves(state.params)) // seeds
             row = dict(agent=name, metrics=args.metrics, optimizer=args.optimizer, matmul_precision=args.matmul_precision, compute_dtype=args.compute_dtype, obs_dim=args.obs_dim, batch=cfg.batch_size, seeds=seeds, params=int(count),
-                       compile_s=round(c_s, 2), kernels=launched_ops(compiled),
-                       critical_path=critical_path_ops(compiled.as_text()), steps_per_s=round(args.scan_steps / best, 1),
+                       compile_s=round(c_s, 2), kernels=launched_ops(body),
+                       critical_path=critical_path_ops(body), steps_per_s=round(args.scan_steps / best, 1),
                        seed_steps_per_s=round(seeds * args.scan_steps / best, 1),
                        minutes_per_1m_steps=round(1e6 * best / args.scan_steps / 60, 2), gflops_per_step=gflops,
                        achieved_tflops=None if gflops is None else round(gflops * args.scan_steps / best / 1e3, 1),

@@ -312,7 +312,7 @@ def test_compiled_hiql_step_names_every_pass_and_the_trace_joins_it(tmp_path):
 def test_critical_path_counts_launched_ops_on_the_longest_dependency_chain():
     """Two independent fusions feeding a third are 3 launched ops on a chain of 2; parameters,
     tuples and get-tuple-elements launch nothing; the loop body is what is counted."""
-    from benchmarks.train_throughput import critical_path_ops
+    from benchmarks.train_throughput import critical_path_ops, loop_body
 
     text = '\n'.join([
         '%body.1 (p: (f32[2], s32[])) -> (f32[2], /*index=1*/s32[]) {',
@@ -326,4 +326,4 @@ def test_critical_path_counts_launched_ops_on_the_longest_dependency_chain():
         'ENTRY %main.2 (x: (f32[2], s32[])) -> (f32[2], /*index=1*/s32[]) {',
         '  %x.1 = (f32[2]{0}, s32[]) parameter(0)',
         '  ROOT %w = (f32[2]{0}, s32[]) while((f32[2]{0}, s32[]) %x.1), condition=%cond.1, body=%body.1', '}'])
-    assert critical_path_ops(text) == 2
+    assert critical_path_ops(loop_body(text)) == 2

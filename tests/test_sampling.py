@@ -123,3 +123,28 @@ def test_contrastive_when_no_state_lies_beyond_h():
 def test_goal_mix_must_sum_to_one():
     with pytest.raises(ValueError, match='sum to 1'):
         sampling.GoalMix(0.2, 0.5, 0.5, True)
+
+
+def _primitive_count(jaxpr, name: str) -> int:
+    """How many equations of primitive `name` a jaxpr holds, nested jaxprs (jit, pjit) included."""
+    n = 0
+    for eqn in jaxpr.eqns:
+        n += eqn.primitive.name == name
+        for param in eqn.params.values():
+            inner = getattr(param, 'jaxpr', None)
+            if inner is not None:
+                n += _primitive_count(getattr(inner, 'jaxpr', inner), name)
+    return n
+
+
+@pytest.mark.parametrize('sampler', ['gc', 'hierarchical', 'contrastive'])
+def test_each_batch_draws_its_randomness_in_one_row_block_and_one_uniform_block(many, sampler):
+    # randint draws bits twice (high and low words), uniform once: 3 draws however many goals a
+    # batch holds; the triples' second block is of offsets (randint), so 4. A draw per quantity
+    # took 8 to 12, each its own kernel on a GPU.
+    mix = sampling.GoalMix(0.2, 0.5, 0.3, True)
+    fns = dict(gc=lambda k: sampling.gc_batch(k, many, 256, mix, mix, 0.99),
+               hierarchical=lambda k: sampling.hierarchical_batch(k, many, 256, mix, 0.3, True, 25, 0.99),
+               contrastive=lambda k: sampling.contrastive_triples(k, many, 256, 25))
+    jaxpr = jax.make_jaxpr(fns[sampler])(jax.random.PRNGKey(0)).jaxpr
+    assert _primitive_count(jaxpr, 'random_bits') == (4 if sampler == 'contrastive' else 3)

@@ -11,7 +11,7 @@ import jax
 
 from hgr_mjx.agents.nets import COMPUTE_DTYPES
 from hgr_mjx.files import write_json
-from hgr_mjx.runtime import MATMUL_PRECISIONS, versions
+from hgr_mjx.runtime import MATMUL_PRECISIONS, versions, xla_flags
 
 RESULTS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'results')
 
@@ -93,7 +93,7 @@ def write_result(name: str, rows: list[dict], extra: dict | None = None, out_dir
         git_revision=git_revision(),
         time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
         versions=versions(),
-        xla_flags=os.environ.get('XLA_FLAGS', '').strip(),  # flags change kernels and timings, not the maths
+        xla_flags=xla_flags(),
         rows=rows,
     )
     record.update(extra or {})

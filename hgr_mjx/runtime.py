@@ -28,6 +28,11 @@ def set_matmul_precision(name: str) -> None:
     jax.config.update('jax_default_matmul_precision', None if name == 'default' else name)
 
 
+def xla_flags() -> str:
+    """The process's XLA_FLAGS, to record with every result: flags change kernels and timings, not the maths."""
+    return os.environ.get('XLA_FLAGS', '').strip()
+
+
 def versions() -> dict:
     """Versions and device to record with every result."""
     import mujoco

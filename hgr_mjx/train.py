@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     from hgr_mjx import checkpoint, sharding, tasks
     from hgr_mjx.data.dataset import DatasetError
     from hgr_mjx.files import write_json
-    from hgr_mjx.runtime import enable_compilation_cache, versions
+    from hgr_mjx.runtime import enable_compilation_cache, versions, xla_flags
 
     sharding.initialize_distributed(args.distributed)
     enable_compilation_cache()
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
                     pretrain_config=dataclasses.asdict(spec.pretrain) if spec.pretrain else None,
                     run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                     versions=versions(), matmul_precision=str(jax.config.jax_default_matmul_precision),
-                    xla_flags=os.environ.get('XLA_FLAGS', '').strip(),
+                    xla_flags=xla_flags(),
                     command=' '.join(['python -m hgr_mjx.train'] + (argv if argv is not None else sys.argv[1:])))
     write_json(os.path.join(out, 'config.json'), resolved)
     with jax.set_mesh(mesh):

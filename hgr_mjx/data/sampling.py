@@ -79,8 +79,6 @@ def _traj_goals(u: jax.Array, ds: Dataset, idx: jax.Array, geom: bool, discount)
 
 def mixed_goals(key: jax.Array, ds: Dataset, idx: jax.Array, mix: GoalMix, discount) -> jax.Array:
     """Goal rows mixed from cur / traj / random as OGBench's `sample_goals`."""
-    if mix.p_cur == 1.0:
-        return idx
     k_rows, k_u = jax.random.split(key)
     return _mixed_goals(jax.random.uniform(k_u, (3,) + idx.shape), random_rows(k_rows, ds, idx.shape[0]),
                         ds, idx, mix, discount)

@@ -1,10 +1,10 @@
 """Time to generate a dataset pair (train + val) with the batched MJX collectors, compile included.
 
-  python benchmarks/datagen.py --dataset pointmaze-medium-navigate-v0
+  python -m benchmarks.datagen --dataset pointmaze-medium-navigate-v0
 
 `--keep` writes the files into the dataset cache instead of a temporary directory, so a run
-that follows trains on them (the device scripts time the generation that way); when training
-would already find the dataset (cache or OGBench's directory), it generates nothing.
+that follows trains on them; when training would already find the dataset (cache or OGBench's
+directory), it generates nothing.
 
 `--ogbench-episodes K` also times OGBench's own generator loop (its CPU gymnasium env and BFS
 oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it) for K
@@ -20,14 +20,13 @@ import time
 
 import numpy as np
 
-from benchmarks.common import print_table, write_result
-from hgr_mjx import tasks
-from hgr_mjx.data import locate
+from hgr_mjx.records import print_table, write_result
+from hgr_mjx.data import recipes, store
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.envs.mazes import maze_tables
 
 
-def ogbench_loop_seconds(recipe: tasks.DatasetRecipe, episodes: int) -> float:
+def ogbench_loop_seconds(recipe: recipes.DatasetRecipe, episodes: int) -> float:
     """Seconds for `episodes` episodes of OGBench's generator loop (point mazes, navigate/stitch)."""
     import gymnasium
     import ogbench.locomaze  # noqa: F401  (registers the envs)
@@ -57,10 +56,11 @@ def ogbench_loop_seconds(recipe: tasks.DatasetRecipe, episodes: int) -> float:
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--dataset', default='pointmaze-medium-navigate-v0')
+    p.add_argument('--dataset', default='pointmaze-medium-navigate-v0', help='dataset name (hgr_mjx/data/recipes.py)')
     p.add_argument('--episodes', type=int, default=None, help="training episodes (default: the recipe's N)")
-    p.add_argument('--chunk-steps', type=int, default=1001)
-    p.add_argument('--ogbench-episodes', type=int, default=0)
+    p.add_argument('--chunk-steps', type=int, default=1001, help='env steps per compiled collection chunk')
+    p.add_argument('--ogbench-episodes', type=int, default=0,
+                   help="also time OGBench's sequential generator for this many episodes (needs ogbench; 0 = skip)")
     p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
     p.add_argument('--keep', action='store_true',
                    help="keep the files in the dataset cache ($HGR_MJX_CACHE), where training finds them; "
@@ -70,17 +70,17 @@ def main():
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
-    recipe = tasks.dataset_recipe(args.dataset)
+    recipe = recipes.get(args.dataset)
     n = recipe.num_episodes if args.episodes is None else args.episodes
     if args.keep and n != recipe.num_episodes:  # the cache must hold the recipe's dataset, not a part
         p.error(f'--keep needs the recipe\'s {recipe.num_episodes} episodes, not --episodes {n}')
-    if args.keep:  # training would load a file found here (locate's order), so there is nothing to add
-        found, source = locate.find_dataset(recipe.name)
+    if args.keep:  # training would load a file found here (store's order), so there is nothing to add
+        found, source = store.find(recipe.name)
         if found is not None:
             print(f'{recipe.name}: found ({source}: {found}); nothing generated')
             return
     with tempfile.TemporaryDirectory() as tmp:
-        path = locate.cache_path(recipe.name) if args.keep else os.path.join(tmp, f'{recipe.name}.npz')
+        path = store.cache_path(recipe.name) if args.keep else os.path.join(tmp, f'{recipe.name}.npz')
         os.makedirs(os.path.dirname(path), exist_ok=True)
         start = time.perf_counter()
         info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps,

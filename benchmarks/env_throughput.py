@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from benchmarks.common import compile_seconds, print_table, timed, write_result
+from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.envs.antmaze import AntMaze
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze

@@ -7,40 +7,31 @@ same machine, in the same process. The policy comes from a run directory of
 `python -m hgr_mjx.train` (its latest checkpoint, seed 0), or is freshly initialised if none is
 given (then the success rate, and so the sequential loop's episode lengths, differ).
 
-  python benchmarks/eval_throughput.py --run runs/pointmaze-medium-navigate/hiql-s0 --episodes 1000
+  python -m benchmarks.eval_throughput --run runs/pointmaze-medium-navigate/hiql-s0 --episodes 1000
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.common import compile_seconds, print_table, timed, write_result
-from hgr_mjx import checkpoint, pipeline, tasks
+from hgr_mjx.records import compile_seconds, print_table, timed, write_result
+from hgr_mjx import pipeline, tasks
 from hgr_mjx.agents import registry
-from hgr_mjx.evaluate import evaluate
+from hgr_mjx.rundir import load_run
 
 
 def load_policy(run_dir: str | None, agent: str):
     """(spec, params of seed 0) from a run directory, or a fresh `agent` at OGBench's sizes."""
     if run_dir is None:
         spec = registry.make_agent(agent)
-        key = jax.random.PRNGKey(0)
-        return spec, pipeline.agent_init(key, spec, 2, 2, pipeline.pretrain_init(key, spec, 2)).params
-    with open(os.path.join(run_dir, 'config.json')) as f:
-        cfg = json.load(f)
-    spec = registry.make_agent(cfg['agent'], cfg['agent_config'], cfg['pretrain_config'])
-    keys = jax.random.split(jax.random.PRNGKey(cfg['seed']), cfg['seeds'])
-    like = jax.vmap(lambda k: pipeline.agent_init(k, spec, 2, 2, pipeline.pretrain_init(k, spec, 2)))(keys)
-    step, state = checkpoint.restore(checkpoint.manager(run_dir), like)
-    if step is None:
-        raise FileNotFoundError(f'{run_dir}: no checkpoint to load')
+        state = pipeline.initial_state(pipeline.seed_keys(0, 1), spec, 2, 2)
+    else:
+        spec, _, _, state = load_run(run_dir)
     return spec, jax.tree_util.tree_map(lambda x: x[0], state.params)
 
 
@@ -81,7 +72,7 @@ def main():
     env = tasks.make_env('pointmaze-medium-v0')
     rows = []
     for episodes in args.episodes:
-        fn = jax.jit(lambda prm, k, e=episodes: evaluate(env, pipeline.policy_fn(spec), prm, k, e))
+        fn = jax.jit(lambda prm, k, e=episodes: pipeline.evaluate_point(env, spec, prm, k, 0, e))
         compiled, c_s = compile_seconds(fn, params, jax.random.PRNGKey(0))
         res, secs = timed(compiled, params, jax.random.PRNGKey(0))
         n = 5 * episodes

@@ -16,18 +16,14 @@ import argparse
 
 import jax
 
-from benchmarks.common import compile_seconds, print_table, timed, write_result
-from benchmarks.paper_runs import key_values, load_task, run_seeds
-from hgr_mjx import config as task_config
-from hgr_mjx import pipeline, sharding
-from hgr_mjx.agents import nets
-from hgr_mjx.evaluate import evaluate
+from hgr_mjx import pipeline, sharding, study
+from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import enable_compilation_cache
 
 
 def time_train(spec, env, ds, rc, seeds: int, n: int) -> tuple[float, float]:
     """(compile s, wall s) of `seeds` full runs on an n-device mesh."""
-    _, c_s, wall = run_seeds(spec, env, ds, rc, seeds, 0, sharding.make_mesh(seeds, n))
+    _, c_s, wall = study.run_seeds(spec, env, ds, rc, seeds, 0, sharding.make_mesh(seeds, n))
     return c_s, wall
 
 
@@ -36,7 +32,7 @@ def time_eval(spec, env, params, episodes: int, n: int) -> tuple[float, float, f
     mesh = sharding.make_mesh(1, n)
     with jax.set_mesh(mesh):
         p = sharding.replicate(params, mesh)
-        fn = jax.jit(lambda q, k: evaluate(env, pipeline.policy_fn(spec), q, k, episodes))
+        fn = jax.jit(lambda q, k: pipeline.evaluate_point(env, spec, q, k, 0, episodes))
         compiled, c_s = compile_seconds(fn, p, jax.random.PRNGKey(1))
         res, wall = timed(compiled, p, jax.random.PRNGKey(1))
     return c_s, wall, float(res.success.mean())
@@ -44,15 +40,16 @@ def time_eval(spec, env, params, episodes: int, n: int) -> tuple[float, float, f
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--task', default='pointmaze-medium-navigate')
-    p.add_argument('--agent', default='hiql')
+    p.add_argument('--task', default='pointmaze-medium-navigate', help='task (default %(default)s)')
+    p.add_argument('--agent', default='hiql', help='agent (default %(default)s)')
     p.add_argument('--device-counts', nargs='+', type=int, default=[1, jax.device_count()],
                    help='device counts to time; the first is the baseline (default: 1 and all)')
-    p.add_argument('--seeds', type=int, default=8)
-    p.add_argument('--steps', type=int, default=1_000_000)
-    p.add_argument('--eval-interval', type=int, default=100_000)
+    p.add_argument('--seeds', type=int, default=8, help='seeds of the training timing')
+    p.add_argument('--steps', type=int, default=1_000_000, help='training steps of the training timing')
+    p.add_argument('--eval-interval', type=int, default=100_000, help='steps between evaluation points')
     p.add_argument('--episodes', type=int, default=10_000, help='evaluation episodes per task (eval timing)')
-    p.add_argument('--compute-dtype', default='bfloat16', choices=tuple(nets.COMPUTE_DTYPES))
+    p.add_argument('--compute-dtype', default='bfloat16', choices=('float32', 'bfloat16'),
+                   help="activations' dtype (default %(default)s)")
     p.add_argument('--agent-override', action='append', default=[], metavar='KEY=VALUE',
                    help='agent config override (repeatable; small CPU checks)')
     p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
@@ -62,15 +59,13 @@ def main():
     args = p.parse_args()
     sharding.initialize_distributed(args.distributed)
     enable_compilation_cache()
-    over = dict(compute_dtype=args.compute_dtype, **key_values(args.agent_override))
-    spec = task_config.resolve_agent(args.task, args.agent, over, dict(compute_dtype=args.compute_dtype)
-                                     if args.agent == 'hiql-contrastive' else None)
-    _, _, env, ds, _ = load_task(args.task, args.max_episode_steps)
+    task, env, ds, _ = study.load(args.task, args.max_episode_steps)
+    spec = study.agent_spec(task, args.agent, dict(compute_dtype=args.compute_dtype,
+                                                   **study.key_values(args.agent_override)))
     rc = pipeline.RunConfig(steps=args.steps, eval_interval=args.eval_interval,
                             chunk_steps=min(args.eval_interval, 10_000), report_steps=(args.steps,))
-    key = jax.random.PRNGKey(0)
-    params = pipeline.policy_params(pipeline.agent_init(key, spec, ds.obs_dim, ds.action_dim,
-                                                        pipeline.pretrain_init(key, spec, ds.obs_dim)).params)
+    state = pipeline.initial_state(pipeline.seed_keys(0, 1), spec, ds.obs_dim, ds.action_dim)
+    params = jax.tree_util.tree_map(lambda x: x[0], state.params)
     rows = []
     for n in args.device_counts:
         row = dict(devices=n, seeds=args.seeds, steps=args.steps, episodes_per_task=args.episodes)

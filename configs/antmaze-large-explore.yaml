@@ -1,6 +1,6 @@
-# antmaze-large-explore: OGBench's per-dataset overrides (impls/hyperparameters.sh), merged over each agent's
-# defaults. GCBC always runs with its defaults; hiql-contrastive takes HIQL's overrides.
-# Keys are validated: an unknown key or goal probabilities that do not sum to 1 are errors.
+# antmaze-large-explore: OGBench's per-dataset overrides (impls/hyperparameters.sh) over each agent's defaults, and its
+# evaluation protocol. GCBC runs with its defaults; hiql-contrastive takes HIQL's overrides (it is HIQL on
+# frozen codes). Keys are validated on load: an unknown key or goal probabilities that do not sum to 1 are errors.
 dataset: antmaze-large-explore-v0
 agents:
   gcbc: {}
@@ -18,11 +18,7 @@ agents:
     actor_p_trajgoal: 0.0
     low_alpha: 10.0
     high_alpha: 10.0
-pretrain: {}
 eval:
   episodes_per_task: 50
   eval_interval: 100000
-  report_steps:
-  - 800000
-  - 900000
-  - 1000000
+  report_steps: [800000, 900000, 1000000]

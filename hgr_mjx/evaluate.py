@@ -9,7 +9,7 @@ success is the mean over tasks.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Callable
 
 import chex
 import jax
@@ -22,10 +22,12 @@ from hgr_mjx.sharding import constrain_episodes
 
 @struct.dataclass
 class EvalResult:
-    """success (T, E) bool, length (T, E) int; trajectories (T, E, L + 1, obs) if recorded, else None."""
+    """success (T, E) bool, length (T, E) int, targets (T, E, k) what success was judged on (the goal
+    point of a maze); trajectories (T, E, L + 1, obs) if recorded, else None."""
 
     success: jax.Array
     length: jax.Array
+    targets: jax.Array
     trajectories: jax.Array | None = None
 
     @property
@@ -42,7 +44,6 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
     """Step a batch of episodes `steps` times with act_fn; returns (final state, obs (steps, B, d) or None)."""
     n = state.obs.shape[0]
     keys = jax.random.split(key, steps)
-    state = _batched_like(state, (keys, params))
 
     def body(s, k):
         a = act_fn(params, s.obs, s.goal, k, temperature)
@@ -51,23 +52,6 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
         return s, (s.obs if record else None)
 
     return jax.lax.scan(body, state, keys)
-
-
-def _batched_like(tree: Any, others: Any) -> Any:
-    """`tree`, unchanged in value, but batched under `vmap` wherever any leaf of `others` is.
-
-    Under vmap (over seeds, evaluation points), a carry leaf that starts unbatched but comes out of
-    the step batched makes `lax.scan`'s batching rule batch the whole MuJoCo step again, once per
-    such round; starting every leaf batched settles it in one round (a 2-level vmapped evaluation
-    lowers in about two thirds of the time). `where(flag, x, x)` is `x` bit for bit; XLA's CPU
-    program keeps the select (one fused elementwise pass over the state, once per rollout).
-    """
-    flag = jnp.zeros((), bool)  # its value is irrelevant; only its batching matters
-    for leaf in jax.tree_util.tree_leaves(others):
-        if jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key):
-            leaf = jax.random.key_data(leaf)
-        flag = flag | (jnp.ravel(leaf)[:1] == 0).any()
-    return jax.tree_util.tree_map(lambda x: jnp.where(flag, x, x), tree)
 
 
 def evaluate(env: Env, act_fn: Callable, params, key: jax.Array, episodes_per_task: int,
@@ -88,4 +72,5 @@ def evaluate(env: Env, act_fn: Callable, params, key: jax.Array, episodes_per_ta
     if record_trajectories:
         traj = jnp.concatenate([state.obs[None], obs], axis=0)  # (L + 1, n, d)
         traj = jnp.swapaxes(traj, 0, 1).reshape(shape + traj.shape[:1] + traj.shape[2:])
-    return EvalResult(success=final.success.reshape(shape), length=final.t.reshape(shape), trajectories=traj)
+    return EvalResult(success=final.success.reshape(shape), length=final.t.reshape(shape),
+                      targets=state.target.reshape(shape + state.target.shape[1:]), trajectories=traj)

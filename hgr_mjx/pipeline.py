@@ -1,29 +1,29 @@
-"""The whole run as pure functions: pre-training -> training with in-graph evaluation points.
+"""The only driver of a run: its keys, pre-training, training in chunks, evaluation points, final evaluation.
 
-`run(key, ...)` is one jittable function (vmap it over keys for seeds). The CLI drives the same
-pieces in chunks (`init_run`, `train_chunk`, `evaluate_policy`) only to show progress and write
-checkpoints; both use the same key derivation, so they give the same numbers for the same seed.
+`run(key, spec, env, ds, rc)` is the whole run of one seed as one jittable function; vmap it over
+keys for seeds. `drive(...)` runs the same pieces from the host, one compiled chunk of updates at
+a time, and yields after every chunk and evaluation, so that the CLI can show progress and write
+checkpoints; it evaluates each point as it is reached. Both split keys the same way and chunk the
+updates alike, so for the same key they give the same numbers (tests/test_train.py).
 
-Key derivation per seed key: (k_pretrain, k_agent, k_eval) = split(key, 3); the i-th evaluation
-uses fold_in(k_eval, i), so evaluation never perturbs the training RNG stream.
-
-`run` trains first, keeping the policy parameters of every evaluation point, and then evaluates
-all points in one batched rollout: MJX stepping costs nearly the same per step at batch 250 as at
-batch 10,000, so one rollout of every point (and, under vmap, every seed) side by side costs about
-what one evaluation point costs in the loop.
+Keys per seed: (k_pretrain, k_agent, k_eval) = split(key, 3); evaluation point i uses
+fold_in(k_eval, i), so evaluation never perturbs the training RNG stream. Points past the last
+one (`final_points`) give the final policy's extra episodes.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import Any, Callable, Iterator, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
-from hgr_mjx.agents import contrastive, registry
 from hgr_mjx.agents.common import AgentState
+from hgr_mjx.agents.registry import AgentSpec
 from hgr_mjx.data.dataset import Dataset
 from hgr_mjx.evaluate import EvalResult, evaluate
 
@@ -38,7 +38,7 @@ class RunConfig:
         (OGBench evaluates at step 1 and every 100k).
       eval_episodes: episodes per task at each point (OGBench: 50).
       report_steps: the points averaged into the reported number (OGBench: 800k, 900k, 1M).
-      chunk_steps: updates per compiled call when driven by the CLI (divides eval_interval).
+      chunk_steps: updates per compiled call (divides eval_interval and the pre-training steps).
       final_eval_episodes: if > 0, the final policy is evaluated again with this many episodes
         per task (a multiple of eval_episodes; the last point's episodes are among them), for
         tighter error bars than OGBench's 50 (`RunResult.final_success`).
@@ -58,15 +58,20 @@ class RunConfig:
         if self.final_eval_episodes % self.eval_episodes:
             raise ValueError(f'final_eval_episodes {self.final_eval_episodes} must be a multiple of eval_episodes '
                              f'{self.eval_episodes}')
+        missing = [s for s in self.report_steps if s not in self.eval_steps]
+        if missing:
+            raise ValueError(f'report_steps {missing} are not evaluation points {self.eval_steps}')
 
     @property
     def eval_steps(self) -> tuple[int, ...]:
         return tuple(range(0, self.steps + 1, self.eval_interval))
 
-    @property
-    def final_extra_points(self) -> int:
-        """Evaluation keys past the last point that the final policy's extra episodes use."""
-        return self.final_eval_episodes // self.eval_episodes - 1 if self.final_eval_episodes else 0
+    def pretrain_chunk(self, pretrain_steps: int) -> int:
+        """Updates per compiled pre-training call: chunk_steps, or all of them if fewer."""
+        chunk = min(self.chunk_steps, pretrain_steps)
+        if pretrain_steps % chunk:
+            raise ValueError(f'pre-training steps {pretrain_steps} must be a multiple of chunk_steps {chunk}')
+        return chunk
 
 
 @struct.dataclass
@@ -76,120 +81,62 @@ class RunResult:
     state: AgentState
     eval_success: jax.Array  # (num_points, T, E)
     eval_length: jax.Array  # (num_points, T, E)
-    pretrain_metrics: dict
-    train_metrics: dict  # per evaluation period, the mean of its chunks' last-update metrics, (num_points - 1,)
+    pretrain_metrics: dict  # the last pre-training chunk's mean metrics ({} without pre-training)
+    train_metrics: dict  # per evaluation period, the mean over its updates, (num_points - 1,)
     final_success: jax.Array | None = None  # (T, final_eval_episodes) when asked for
 
 
-def pretrain_init(key: jax.Array, spec: registry.AgentSpec, obs_dim: int) -> AgentState | None:
-    """The contrastive pre-training state of a run (None for agents without pre-training)."""
+def seed_keys(seed: int, seeds: int) -> jax.Array:
+    """The run keys of `seeds` seeds from one base seed (leading axis: the seeds)."""
+    return jax.random.split(jax.random.PRNGKey(seed), seeds)
+
+
+class RunKeys(NamedTuple):
+    pretrain: jax.Array
+    agent: jax.Array
+    eval: jax.Array
+
+
+def run_keys(key: jax.Array) -> RunKeys:
+    return RunKeys(*jax.random.split(key, 3))
+
+
+class NonFiniteLoss(FloatingPointError):
+    """A training or pre-training chunk ended with non-finite metrics."""
+
+
+# ---- the pieces -------------------------------------------------------------------------------
+
+def train_steps(module, cfg, state: AgentState, ds: Dataset, num_steps: int) -> tuple[AgentState, dict]:
+    """`num_steps` updates of `module` in one `lax.scan`, sampling on device; returns (state, the mean
+    of every update's metrics). Jit with (module, cfg, num_steps) static and the dataset as an argument."""
+    if num_steps < 1:
+        raise ValueError(f'num_steps must be >= 1, got {num_steps}')
+
+    def step(s, _):
+        key, k_batch = jax.random.split(s.key)
+        batch = module.sample_batch(k_batch, ds, s.hparams, cfg)
+        return module.update(s.replace(key=key), batch, cfg)
+
+    state, metrics = jax.lax.scan(step, state, None, length=num_steps)
+    return state, jax.tree_util.tree_map(jnp.mean, metrics)
+
+
+def pretrain_init(key: jax.Array, spec: AgentSpec, obs_dim: int) -> AgentState | None:
+    """The pre-training state of a run (None for agents without pre-training)."""
     if spec.pretrain is None:
         return None
-    return contrastive.init(jax.random.split(key, 3)[0], obs_dim, spec.pretrain)
+    module, cfg = spec.pretrain
+    return module.init(run_keys(key).pretrain, obs_dim, cfg)
 
 
-def agent_init(key: jax.Array, spec: registry.AgentSpec, obs_dim: int, act_dim: int,
+def agent_init(key: jax.Array, spec: AgentSpec, obs_dim: int, act_dim: int,
                pretrained: AgentState | None = None) -> AgentState:
-    """The agent's initial state; hiql-contrastive takes the (trained) pre-training state's encoders."""
-    k_agent = jax.random.split(key, 3)[1]
+    """The agent's initial state; an agent with pre-training takes the (trained) pre-training state."""
+    k = run_keys(key).agent
     if spec.pretrain is None:
-        return spec.module.init(k_agent, obs_dim, act_dim, spec.config)
-    encoders = {'phi': pretrained.params['phi'], 'psi': pretrained.params['psi']}
-    return spec.module.init(k_agent, obs_dim, act_dim, spec.config, encoders=encoders)
-
-
-def init_run(key: jax.Array, spec: registry.AgentSpec, ds: Dataset, obs_dim: int, act_dim: int,
-             chunk_steps: int) -> tuple[AgentState, dict]:
-    """Pre-train (in chunks of `chunk_steps`, as the CLI does) when needed, then initialise the agent."""
-    pstate, metrics = pretrain_init(key, spec, obs_dim), {}
-    if pstate is not None:
-        steps = spec.pretrain.steps
-        if steps % chunk_steps:
-            raise ValueError(f'pre-training steps {steps} must be a multiple of chunk_steps {chunk_steps}')
-
-        def chunk(s, _):
-            return registry.train_steps(contrastive, spec.pretrain, s, ds, chunk_steps)
-
-        pstate, metrics = jax.lax.scan(chunk, pstate, None, length=steps // chunk_steps)
-        metrics = jax.tree_util.tree_map(lambda m: m[-1], metrics)
-    return agent_init(key, spec, obs_dim, act_dim, pstate), metrics
-
-
-def policy_fn(spec: registry.AgentSpec):
-    """act_fn(params, obs, goal, key, temperature) for `evaluate`."""
-    return functools.partial(_act, spec.module, spec.config)
-
-
-def _act(module, cfg, params, obs, goal, key, temperature):
-    return module.act(params, obs, goal, key, temperature, cfg)
-
-
-def evaluate_policy(env, spec: registry.AgentSpec, params, key: jax.Array, point: int, episodes: int,
-                    record: bool = False) -> EvalResult:
-    """Evaluation point `point` of a run whose evaluation key is `key` (k_eval)."""
-    return evaluate(env, policy_fn(spec), params, jax.random.fold_in(key, point), episodes, record_trajectories=record)
-
-
-def eval_key(key: jax.Array) -> jax.Array:
-    return jax.random.split(key, 3)[2]
-
-
-def run(key: jax.Array, spec: registry.AgentSpec, env, ds: Dataset, rc: RunConfig) -> RunResult:
-    """The whole run in one graph: pre-train, train with a policy snapshot every eval_interval steps,
-    then evaluate every snapshot (and the final policy's extra episodes) in one batched rollout.
-
-    `spec`, `env` and `rc` are static; jit with them bound (functools.partial) and `ds` as an argument.
-    The numbers equal those of evaluating inside the training loop with the same keys.
-    """
-    state, pre_metrics = init_run(key, spec, ds, ds.obs_dim, ds.action_dim, min(rc.chunk_steps, spec.pretrain.steps)
-                                  if spec.pretrain is not None else rc.chunk_steps)
-    cfg, train_ds = training_inputs(spec, state.params, ds)
-    return train_and_evaluate(key, state, spec, cfg, env, train_ds, rc).replace(pretrain_metrics=pre_metrics)
-
-
-def train_and_evaluate(key: jax.Array, state: AgentState, spec: registry.AgentSpec, train_cfg, env,
-                       train_ds: Dataset, rc: RunConfig) -> RunResult:
-    """`run` after initialisation: train `state` on `train_ds` with `train_cfg` (see `training_inputs`),
-    then evaluate the snapshots. A sweep over pre-training variants vmaps this over (state, train_ds)."""
-    k_eval = eval_key(key)
-    chunks = rc.eval_interval // rc.chunk_steps
-
-    def period(s, _):
-        def chunk(s, _):
-            return registry.train_steps(spec.module, train_cfg, s, train_ds, rc.chunk_steps)
-
-        s, metrics = jax.lax.scan(chunk, s, None, length=chunks)
-        return s, (policy_params(s.params), jax.tree_util.tree_map(jnp.mean, metrics))
-
-    first = policy_params(state.params)
-    state, (snapshots, metrics) = jax.lax.scan(period, state, None, length=len(rc.eval_steps) - 1)
-    snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, snapshots)
-    points = jnp.arange(len(rc.eval_steps))
-    extra = rc.final_extra_points
-    if extra > 0:  # the final policy again under evaluation keys past the last point
-        last = jax.tree_util.tree_map(lambda a: jnp.repeat(a[-1:], extra, axis=0), snapshots)
-        snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), snapshots, last)
-        points = jnp.arange(len(rc.eval_steps) + extra)
-    res = jax.vmap(lambda p, i: evaluate_policy(env, spec, p, k_eval, i, rc.eval_episodes))(snapshots, points)
-    n = len(rc.eval_steps)
-    final = None
-    if rc.final_eval_episodes:
-        final = jnp.concatenate(list(res.success[n - 1:]), axis=-1)  # (T, final_eval_episodes)
-    return RunResult(state=state, eval_success=res.success[:n], eval_length=res.length[:n],
-                     pretrain_metrics={}, train_metrics=metrics, final_success=final)
-
-
-def training_inputs(spec: registry.AgentSpec, params, ds: Dataset):
-    """(config, dataset) the training updates read: the agent's own `training_inputs` where it has
-    one (hiql-contrastive with frozen encoders trains on precomputed codes), else unchanged."""
-    fn = getattr(spec.module, 'training_inputs', None)
-    return (spec.config, ds) if fn is None else fn(params, ds, spec.config)
-
-
-def training_config(spec: registry.AgentSpec):
-    """The config of `training_inputs` alone (static; no parameters needed)."""
-    fn = getattr(spec.module, 'training_config', None)
-    return spec.config if fn is None else fn(spec.config)
+        return spec.module.init(k, obs_dim, act_dim, spec.config)
+    return spec.module.init(k, obs_dim, act_dim, spec.config, pretrained)
 
 
 def policy_params(params: dict) -> dict:
@@ -197,9 +144,192 @@ def policy_params(params: dict) -> dict:
     return {k: v for k, v in params.items() if not k.startswith('target')}
 
 
+def evaluate_point(env, spec: AgentSpec, params: dict, k_eval: jax.Array, point: int | jax.Array, episodes: int,
+                   record: bool = False) -> EvalResult:
+    """Evaluation point `point` of a run whose evaluation key is `k_eval`."""
+    def act(p, obs, goal, key, temperature):
+        return spec.module.act(p, obs, goal, key, temperature, spec.config)
+
+    return evaluate(env, act, policy_params(params), jax.random.fold_in(k_eval, point), episodes,
+                    record_trajectories=record)
+
+
+def final_points(rc: RunConfig) -> tuple[int, ...]:
+    """The evaluation points past the last one that give the final policy's extra episodes."""
+    n = len(rc.eval_steps)
+    extra = rc.final_eval_episodes // rc.eval_episodes - 1 if rc.final_eval_episodes else 0
+    return tuple(range(n, n + extra))
+
+
+def final_success(last: jax.Array, extra: jax.Array) -> jax.Array:
+    """The final policy's success (..., T, final_eval_episodes): the last point's (..., T, E) and the
+    extra points' (..., X, T, E) episodes, per task in point order."""
+    parts = [last] + [extra[..., i, :, :] for i in range(extra.shape[-3])]
+    return jnp.concatenate(parts, axis=-1)
+
+
 def reported_success(eval_success: jax.Array, rc: RunConfig) -> jax.Array:
-    """OGBench's number per seed: the mean overall success over `report_steps` (last axes (T, E))."""
-    idx = [rc.eval_steps.index(s) for s in rc.report_steps if s in rc.eval_steps]
-    if not idx:
-        idx = [len(rc.eval_steps) - 1]
-    return eval_success[..., jnp.asarray(idx), :, :].mean(axis=(-1, -2, -3))
+    """OGBench's number per seed: the mean overall success over `report_steps` (last axes (P, T, E))."""
+    idx = jnp.asarray([rc.eval_steps.index(s) for s in rc.report_steps] or [len(rc.eval_steps) - 1])
+    return eval_success[..., idx, :, :].mean(axis=(-1, -2, -3))
+
+
+# ---- the whole run in one graph ----------------------------------------------------------------
+
+def pretrain(key: jax.Array, spec: AgentSpec, ds: Dataset, rc: RunConfig) -> tuple[AgentState | None, dict]:
+    """The whole pre-training of one seed in one graph, in chunks as `drive` runs it."""
+    state = pretrain_init(key, spec, ds.obs_dim)
+    if state is None:
+        return None, {}
+    module, cfg = spec.pretrain
+    chunk = rc.pretrain_chunk(cfg.steps)
+    state, metrics = jax.lax.scan(lambda s, _: train_steps(module, cfg, s, ds, chunk), state, None,
+                                  length=cfg.steps // chunk)
+    return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
+
+
+def run(key: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig) -> RunResult:
+    """The whole run of one seed in one graph: pre-train, train, evaluate every point.
+
+    `spec`, `env` and `rc` are static; jit with them bound and `ds` as an argument.
+    """
+    pretrained, pre_metrics = pretrain(key, spec, ds, rc)
+    state = agent_init(key, spec, ds.obs_dim, ds.action_dim, pretrained)
+    result = train_and_evaluate(key, state, spec, env, ds, rc)
+    return result.replace(pretrain_metrics=pre_metrics)
+
+
+def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, ds: Dataset,
+                       rc: RunConfig) -> RunResult:
+    """`run` after initialisation: train `state` on `ds`, keeping the policy at every evaluation
+    point, then evaluate all points (and the final policy's extra episodes) in one batched rollout,
+    which on a GPU costs about what one point costs alone. A sweep over pre-training variants vmaps
+    this over their initial states."""
+    chunks = rc.eval_interval // rc.chunk_steps
+
+    def period(s, _):
+        s, metrics = jax.lax.scan(lambda s, _: train_steps(spec.module, spec.config, s, ds, rc.chunk_steps),
+                                  s, None, length=chunks)
+        return s, (policy_params(s.params), jax.tree_util.tree_map(jnp.mean, metrics))
+
+    first = policy_params(state.params)
+    state, (snapshots, metrics) = jax.lax.scan(period, state, None, length=len(rc.eval_steps) - 1)
+    snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, snapshots)
+    extra = final_points(rc)
+    points = jnp.arange(len(rc.eval_steps) + len(extra))
+    snapshots = jax.tree_util.tree_map(lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], len(extra), axis=0)]),
+                                       snapshots)
+    k_eval = run_keys(key).eval
+    res = jax.vmap(lambda p, i: evaluate_point(env, spec, p, k_eval, i, rc.eval_episodes))(snapshots, points)
+    n = len(rc.eval_steps)
+    final = final_success(res.success[n - 1], res.success[n:]) if rc.final_eval_episodes else None
+    return RunResult(state=state, eval_success=res.success[:n], eval_length=res.length[:n], pretrain_metrics={},
+                     train_metrics=metrics, final_success=final)
+
+
+# ---- the same run, driven chunk by chunk from the host -------------------------------------------
+
+@dataclasses.dataclass
+class Event:
+    """What `drive` yields. kind: 'pretrain' (after a pre-training chunk; `step` counts pre-training
+    steps), 'train' (after a training chunk), 'eval' (an evaluation point: `result`), or 'final'
+    (the run is done: `result` is the last point's, `final` the final policy's success (S, T, F)
+    when asked for). `state` and `metrics` are per seed (leading axis S)."""
+
+    kind: str
+    step: int
+    state: Any = None
+    metrics: dict | None = None
+    result: EvalResult | None = None
+    final: jax.Array | None = None
+
+
+def check_finite(metrics: dict, what: str) -> None:
+    """Raise NonFiniteLoss naming the metrics that are NaN or inf (any seed)."""
+    bad = sorted(k for k, v in metrics.items() if not np.all(np.isfinite(np.asarray(v))))
+    if bad:
+        raise NonFiniteLoss(f'non-finite {bad} {what}')
+
+
+class Programs(NamedTuple):
+    """The jitted, seed-vmapped pieces `drive` calls (see `programs`)."""
+
+    eval_keys: Callable  # keys -> per-seed evaluation keys
+    pretrain_init: Callable  # keys -> pre-training states (None without pre-training)
+    pretrain_chunk: Callable | None  # (states, ds) -> (states, metrics): one chunk of pre-training updates
+    agent_init: Callable  # (keys, pre-training states) -> agent states
+    train_chunk: Callable  # (states, data) -> (states, metrics): one chunk of updates
+    evaluate: Callable  # (params, eval keys, point) -> EvalResult with trajectories
+    final_extra: Callable | None  # (params, eval keys) -> success (S, X, T, E) of the final policy's extra points
+
+
+@functools.lru_cache(maxsize=8)
+def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, lanes: Callable = jax.vmap) -> Programs:
+    """The compiled pieces of a run, built once per (agent, env, schedule, dims, lanes) in a process,
+    so that repeated drives (a resumed run, a notebook, the tests) trace and compile nothing again."""
+    pre = spec.pretrain
+    pre_chunk = None
+    if pre is not None:
+        module, cfg = pre
+        chunk = rc.pretrain_chunk(cfg.steps)
+        pre_chunk = jax.jit(lanes(lambda s, d: train_steps(module, cfg, s, d, chunk), in_axes=(0, None)),
+                            donate_argnums=0)
+    extra = jnp.asarray(final_points(rc))
+    return Programs(
+        eval_keys=jax.jit(lanes(lambda k: run_keys(k).eval)),
+        pretrain_init=jax.jit(lanes(lambda k: pretrain_init(k, spec, obs_dim))),
+        pretrain_chunk=pre_chunk,
+        agent_init=jax.jit(lanes(lambda k, p: agent_init(k, spec, obs_dim, act_dim, p))),
+        train_chunk=jax.jit(lanes(lambda s, d: train_steps(spec.module, spec.config, s, d, rc.chunk_steps),
+                                  in_axes=(0, None)), donate_argnums=0),
+        evaluate=jax.jit(lanes(lambda p, k, i: evaluate_point(env, spec, p, k, i, rc.eval_episodes, record=True),
+                               in_axes=(0, 0, None))),
+        final_extra=jax.jit(lanes(lambda p, k: jax.vmap(
+            lambda i: evaluate_point(env, spec, p, k, i, rc.eval_episodes).success)(extra)))
+        if rc.final_eval_episodes else None)
+
+
+def initial_state(keys: jax.Array, spec: AgentSpec, obs_dim: int, act_dim: int,
+                  lanes: Callable = jax.vmap) -> AgentState:
+    """Per-seed agent states shaped as a run's (untrained pre-training): what a checkpoint restores into."""
+    return jax.jit(lanes(lambda k: agent_init(k, spec, obs_dim, act_dim, pretrain_init(k, spec, obs_dim))))(keys)
+
+
+def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
+          start: tuple[int, AgentState] | None = None, lanes: Callable = jax.vmap) -> Iterator[Event]:
+    """Run `keys`' seeds (leading axis S) chunk by chunk, yielding an Event after each piece.
+
+    `start` = (step, state) continues a run from a checkpoint (no pre-training: the state holds it).
+    `lanes` vmaps a per-seed function over seeds (`sharding.vmap_lanes` under a device mesh).
+    Evaluation records trajectories. A chunk whose metrics are not finite raises NonFiniteLoss
+    before its state is yielded, so the last state a caller saved stays the last good one.
+    """
+    fns = programs(spec, env, rc, ds.obs_dim, ds.action_dim, lanes)
+    k_eval = fns.eval_keys(keys)
+    if start is None:
+        pstate = fns.pretrain_init(keys)
+        if pstate is not None:
+            chunk = rc.pretrain_chunk(spec.pretrain[1].steps)
+            for i in range(spec.pretrain[1].steps // chunk):
+                pstate, metrics = fns.pretrain_chunk(pstate, ds)
+                check_finite(metrics, f'after pre-training step {(i + 1) * chunk}')
+                yield Event('pretrain', (i + 1) * chunk, pstate, metrics)
+        state, step = fns.agent_init(keys, pstate), 0
+    else:
+        step, state = start
+    last = None
+    if start is None:
+        last = fns.evaluate(state.params, k_eval, 0)
+        yield Event('eval', 0, state, result=last)
+    while step < rc.steps:
+        state, metrics = fns.train_chunk(state, ds)
+        step += rc.chunk_steps
+        check_finite(metrics, f'after training step {step}')
+        yield Event('train', step, state, metrics)
+        if step in rc.eval_steps:
+            last = fns.evaluate(state.params, k_eval, rc.eval_steps.index(step))
+            yield Event('eval', step, state, result=last)
+    if last is None:  # resumed after the last point: the same key gives the same result
+        last = fns.evaluate(state.params, k_eval, len(rc.eval_steps) - 1)
+    final = final_success(last.success, fns.final_extra(state.params, k_eval)) if rc.final_eval_episodes else None
+    yield Event('final', step, state, result=last, final=final)

@@ -28,6 +28,14 @@ def set_matmul_precision(name: str) -> None:
     jax.config.update('jax_default_matmul_precision', None if name == 'default' else name)
 
 
+def add_precision_flags(parser) -> None:
+    """--matmul-precision and --compute-dtype, as the training benchmarks and experiments take them."""
+    parser.add_argument('--matmul-precision', default='default', choices=MATMUL_PRECISIONS,
+                        help="JAX's float32 matmul precision (default %(default)s)")
+    parser.add_argument('--compute-dtype', default='float32', choices=('float32', 'bfloat16'),
+                        help="activations' dtype of every network, pre-training included (default %(default)s)")
+
+
 def xla_flags() -> str:
     """The process's XLA_FLAGS, to record with every result: flags change kernels and timings, not the maths."""
     return os.environ.get('XLA_FLAGS', '').strip()

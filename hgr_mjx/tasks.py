@@ -1,124 +1,145 @@
-"""Registry: env names, dataset names and their generation recipes (OGBench `commands.sh`).
+"""The registry: a task name -> its env, dataset recipe, evaluation protocol and agent overrides.
 
-Names follow OGBench: an env is `pointmaze-medium-v0`, a dataset is
-`pointmaze-medium-navigate-v0`; the training CLI also accepts a task without the version,
-`pointmaze-medium-navigate`. The env of a dataset is its name with the type word removed.
+A task is an OGBench dataset name without the version, e.g. 'pointmaze-medium-navigate'
+('-v0' is accepted too). Its settings are `configs/<task>.yaml`:
+
+  dataset: pointmaze-medium-navigate-v0    # the recipe (hgr_mjx/data/recipes.py)
+  agents: {hiql: {low_alpha: 3.0, ...}}    # OGBench's per-dataset overrides, per agent
+  eval: {episodes_per_task: 50, eval_interval: 100000, report_steps: [800000, 900000, 1000000]}
+
+A task is listed, and can be loaded, only when its env family exists (`ENV_FAMILIES`); adding a
+family is one env file and one entry here. Every key is validated on load.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import os
+from typing import Any, Callable
 
+import yaml
+
+from hgr_mjx.data import recipes
+from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.antmaze import make_antmaze
-from hgr_mjx.envs.maze_env import MazeEnv
 from hgr_mjx.envs.pointmaze import make_pointmaze
 
-POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
-ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
-_MAKERS = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze}
-DATASET_TYPES = ('navigate', 'stitch', 'explore')
+CONFIGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'configs')
+
+# env family (the first word of an env name) -> factory(variant, **env kwargs)
+ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze}
+
+TOP_KEYS = ('dataset', 'agents', 'eval')
 
 
 @dataclasses.dataclass(frozen=True)
-class DatasetRecipe:
-    """How a dataset is generated (OGBench `data_gen_scripts/commands.sh`).
+class EvalProtocol:
+    """OGBench's evaluation protocol (`impls/main.py`, `hyperparameters.sh`).
 
     Attributes:
-      name: dataset name, e.g. 'pointmaze-medium-navigate-v0'.
-      env_name: env it is recorded in, e.g. 'pointmaze-medium-v0'.
-      maze_type: maze of the env.
-      dataset_type: 'navigate', 'stitch' or 'explore'.
-      num_episodes: training episodes N; the validation file holds N // 10 more.
-      episode_length: rows per episode L (L - 1 transitions); OGBench's `max_episode_steps`.
-      noise: std of the Gaussian action noise added before clipping.
-      explore_period: steps between new random directions ('explore' only).
-      in_ogbench: False for recipes hgr_mjx adds (OGBench ships no pointmaze explore data).
-      needs_expert: recorded by a trained locomotion expert (the ant), not by the direction itself.
+      episodes_per_task: episodes of each of the env's tasks at every evaluation point.
+      eval_interval: training steps between evaluation points (the first is before training).
+      report_steps: the points whose mean overall success is the reported number.
     """
 
+    episodes_per_task: int = 50
+    eval_interval: int = 100_000
+    report_steps: tuple[int, ...] = (800_000, 900_000, 1_000_000)
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """A resolved task. `agent_overrides[agent]` are the config values OGBench sets for this dataset."""
+
     name: str
-    env_name: str
-    maze_type: str
-    dataset_type: str
-    num_episodes: int
-    episode_length: int
-    noise: float
-    explore_period: int = 10
-    in_ogbench: bool = True
-    needs_expert: bool = False
+    dataset: DatasetRecipe
+    eval: EvalProtocol
+    agent_overrides: dict = dataclasses.field(hash=False, compare=False)
 
-    @property
-    def num_val_episodes(self) -> int:
-        return self.num_episodes // 10
+    def make_env(self, **kwargs):
+        """The task's env (cached per kwargs), e.g. `max_episode_steps=50` for a short smoke run."""
+        return make_env(self.dataset.env_name, **kwargs)
+
+    def overrides(self, agent: str) -> dict:
+        """The task's overrides for `agent` ({} where the YAML names none)."""
+        return dict(self.agent_overrides.get(agent) or {})
 
 
-def _point_recipes() -> dict[str, DatasetRecipe]:
-    out = {}
-    for maze in POINT_MAZES:
-        env_name = f'pointmaze-{maze}-v0'
-        sizes = {
-            'navigate': (500, 2001) if maze == 'giant' else (1000, 1001),
-            'stitch': (5000, 201),
-            # Not an OGBench dataset: hgr_mjx's pointmaze explore uses AntMaze-explore's sizes.
-            'explore': (10000, 501),
-        }
-        for dtype, (n, length) in sizes.items():
-            name = f'pointmaze-{maze}-{dtype}-v0'
-            out[name] = DatasetRecipe(
-                name=name,
-                env_name=env_name,
-                maze_type=maze,
-                dataset_type=dtype,
-                num_episodes=n,
-                episode_length=length,
-                noise=0.5,
-                in_ogbench=dtype != 'explore',
-            )
+def canonical_name(task: str) -> str:
+    """'pointmaze-medium-navigate-v0' or 'pointmaze-medium-navigate' -> 'pointmaze-medium-navigate'."""
+    return task.removesuffix('-v0')
+
+
+def _env_family(env_name: str) -> str:
+    return env_name.split('-')[0]
+
+
+def env_names() -> list[str]:
+    """The envs that exist: those that record a dataset recipe, of a family in ENV_FAMILIES."""
+    return sorted({r.env_name for r in recipes.DATASETS.values() if _env_family(r.env_name) in ENV_FAMILIES})
+
+
+def make_env(env_name: str, **kwargs):
+    """An env by OGBench name ('pointmaze-medium-v0', 'antmaze-large-v0'), from its family's factory."""
+    if env_name not in env_names():
+        raise ValueError(f'Unknown env {env_name!r}. Valid envs: {", ".join(env_names())}')
+    family = _env_family(env_name)
+    variant = env_name[len(family) + 1: -len('-v0')]
+    return ENV_FAMILIES[family](variant, **kwargs)
+
+
+def names(configs_dir: str = CONFIGS_DIR) -> list[str]:
+    """Every task with a config whose env family exists."""
+    out = []
+    for f in sorted(os.listdir(configs_dir)):
+        if f.endswith('.yaml') and _has_env(_read(os.path.join(configs_dir, f))):
+            out.append(f[: -len('.yaml')])
     return out
 
 
-def _ant_recipes() -> dict[str, DatasetRecipe]:
-    """OGBench's antmaze recipes: noise 0.2 (navigate, stitch) and 1.0 (explore)."""
-    out = {}
-    for maze in ANT_MAZES:
-        sizes = {'navigate': ((500, 2001) if maze == 'giant' else (1000, 1001), 0.2), 'stitch': ((5000, 201), 0.2)}
-        if maze != 'giant':
-            sizes['explore'] = ((10000, 501), 1.0)
-        for dtype, ((n, length), noise) in sizes.items():
-            name = f'antmaze-{maze}-{dtype}-v0'
-            out[name] = DatasetRecipe(name=name, env_name=f'antmaze-{maze}-v0', maze_type=maze, dataset_type=dtype,
-                                      num_episodes=n, episode_length=length, noise=noise, needs_expert=True)
-    return out
+def _has_env(doc: dict) -> bool:
+    """Whether the config's dataset has a recipe whose env family exists (a family still to come has neither)."""
+    try:
+        recipe = recipes.get(doc['dataset'])
+    except ValueError:
+        return False
+    return _env_family(recipe.env_name) in ENV_FAMILIES
 
 
-DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes()}
-ENVS: tuple[str, ...] = (tuple(f'pointmaze-{m}-v0' for m in POINT_MAZES)
-                         + tuple(f'antmaze-{m}-v0' for m in ANT_MAZES))
+def get(task: str, configs_dir: str = CONFIGS_DIR) -> Task:
+    """The task `task`; ValueError naming the file and the problem for an unknown task or a bad config."""
+    return _load(canonical_name(task), configs_dir)
 
 
-def _unknown(kind: str, name: str, valid) -> ValueError:
-    return ValueError(f'Unknown {kind} {name!r}. Valid {kind}s: {", ".join(sorted(valid))}')
+@functools.lru_cache(maxsize=None)
+def _load(name: str, configs_dir: str) -> Task:
+    path = os.path.join(configs_dir, f'{name}.yaml')
+    doc = _read(path) if os.path.exists(path) else None
+    if doc is None or not _has_env(doc):
+        raise ValueError(f'Unknown task {name!r}. Valid tasks: {", ".join(names(configs_dir))}')
+    from hgr_mjx.agents import registry  # agents validate their own keys
+
+    agents = doc.get('agents') or {}
+    for agent, overrides in agents.items():
+        try:
+            registry.make_agent(agent, overrides)
+        except ValueError as e:
+            raise ValueError(f'{path}: {e}') from e
+    ev = doc.get('eval') or {}
+    unknown = sorted(set(ev) - {f.name for f in dataclasses.fields(EvalProtocol)})
+    if unknown:
+        raise ValueError(f'{path}: unknown eval keys {unknown}; valid: {[f.name for f in dataclasses.fields(EvalProtocol)]}')
+    protocol = EvalProtocol(**{k: tuple(v) if isinstance(v, list) else int(v) for k, v in ev.items()})
+    return Task(name=name, dataset=recipes.get(doc['dataset']), eval=protocol, agent_overrides=agents)
 
 
-def canonical_dataset_name(name: str) -> str:
-    """Accept 'pointmaze-medium-navigate' or '...-v0'; raise with the valid names otherwise."""
-    full = name if name.endswith('-v0') else f'{name}-v0'
-    if full not in DATASETS:
-        raise _unknown('dataset', name, DATASETS)
-    return full
-
-
-def dataset_recipe(name: str) -> DatasetRecipe:
-    return DATASETS[canonical_dataset_name(name)]
-
-
-def make_env(env_name: str, **kwargs) -> MazeEnv:
-    """Build (cached) an env by OGBench name, e.g. 'pointmaze-medium-v0' or 'antmaze-large-v0'."""
-    if env_name not in ENVS:
-        raise _unknown('env', env_name, ENVS)
-    loco, maze = env_name.split('-')[:2]
-    return _MAKERS[loco](maze, **kwargs)
-
-
-def env_for_dataset(name: str, **kwargs) -> MazeEnv:
-    return make_env(dataset_recipe(name).env_name, **kwargs)
+def _read(path: str) -> dict:
+    with open(path) as f:
+        doc = yaml.safe_load(f) or {}
+    unknown = sorted(set(doc) - set(TOP_KEYS))
+    if unknown:
+        raise ValueError(f'{path}: unknown keys {unknown}; valid: {list(TOP_KEYS)}')
+    if 'dataset' not in doc:
+        raise ValueError(f'{path}: no dataset named')
+    return doc

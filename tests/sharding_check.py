@@ -21,16 +21,16 @@ from hgr_mjx.data.dataset import from_npz
 from hgr_mjx.evaluate import evaluate
 from tests.policies import oracle_policy
 
-TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16))
-TINY_PRE = dict(hidden_dims=(16, 16), batch_size=32, steps=20)
+TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16),
+            pretrain_batch_size=32, pretrain_steps=20)
 
 
 def runs(ds, seeds: int, mesh=None):
     """pipeline.run over `seeds` lanes, placed on `mesh` (None: one device, no mesh)."""
-    spec = registry.make_agent('hiql-contrastive', TINY, TINY_PRE)
+    spec = registry.make_agent('hiql-contrastive', TINY)
     env = tasks.make_env('pointmaze-medium-v0', max_episode_steps=30)
     rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=3, chunk_steps=10, report_steps=(40,))
-    keys = jax.random.split(jax.random.PRNGKey(7), seeds)
+    keys = pipeline.seed_keys(7, seeds)
     fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
     if mesh is None:
         return fn(keys, ds), 1

@@ -2,18 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hgr_mjx import config
-from hgr_mjx.agents import common, contrastive, gcbc, gcivl, hiql, nets, registry
+from hgr_mjx import pipeline, tasks
+from hgr_mjx.agents import common, contrastive, gcbc, gcivl, hiql, hiql_contrastive, nets, registry
 from hgr_mjx.agents.gcivl import ivl_value_loss
+from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import from_npz
 
-TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32)
-TINY_PRE = dict(hidden_dims=(16, 16), batch_size=32)
+TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16),
+            pretrain_batch_size=32)
+
+
+def tiny(name: str, **more) -> registry.AgentSpec:
+    """Agent `name` with tiny networks (the TINY keys its Config has) and `more`."""
+    fields = registry.config_fields(name)
+    return registry.make_agent(name, {**{k: v for k, v in TINY.items() if k in fields}, **more})
+
+
+_update = jax.jit(lambda module, state, batch, cfg: module.update(state, batch, cfg), static_argnums=(0, 3))
 
 
 def np_expectile(adv, diff, tau):
@@ -49,18 +61,23 @@ def test_bc_log_prob_matches_numpy():
 def test_binary_nce_matches_numpy():
     rng = np.random.default_rng(2)
     pos, neg = rng.normal(size=16) * 3, rng.normal(size=16) * 3
-    sig = lambda x: 1 / (1 + np.exp(-x))
+    sig = lambda x: 1 / (1 + np.exp(-x))  # noqa: E731
     ref = -(np.log(sig(pos)).mean() + np.log(1 - sig(neg)).mean())
     np.testing.assert_allclose(contrastive.binary_nce(jnp.asarray(pos), jnp.asarray(neg)), ref, rtol=1e-5)
 
 
-def test_contrastive_loss_on_hand_made_batch():
-    cfg = contrastive.Config(**TINY_PRE)
+def _triples(seed: int, n: int = 6) -> dict:
+    rng = np.random.default_rng(seed)
+    batch = {k: jnp.asarray(rng.normal(size=(n, 3)), jnp.float32) for k in ('anchors', 'positives', 'negatives')}
+    batch['neg_same_traj'] = jnp.ones(n, bool)
+    return batch
+
+
+def test_nce_loss_on_hand_made_batch():
+    cfg = contrastive.Config(hidden_dims=(16, 16), batch_size=32)
     st = contrastive.init(jax.random.PRNGKey(0), 3, cfg)
-    rng = np.random.default_rng(3)
-    batch = {k: jnp.asarray(rng.normal(size=(6, 3)), jnp.float32) for k in ('anchors', 'positives', 'negatives')}
-    batch['neg_same_traj'] = jnp.ones(6, bool)
-    got, m = contrastive.loss(st.params, batch, {'temperature': jnp.float32(0.5)}, None, cfg)
+    batch = _triples(3)
+    got, m = contrastive.nce_loss(st.params, batch, {'temperature': jnp.float32(0.5)}, None, cfg)
     u, vp = contrastive.encode(st.params, batch['anchors'], batch['positives'], cfg)
     _, vn = contrastive.encode(st.params, batch['anchors'], batch['negatives'], cfg)
     u, vp, vn = (np.asarray(x, np.float64) for x in (u, vp, vn))
@@ -74,13 +91,11 @@ def test_contrastive_loss_on_hand_made_batch():
 def test_in_batch_negatives_loss_jitted_and_vmapped():
     """The in-batch ablation: anchor i's negatives are the positives of every j != i; the loss must
     jit and vmap (it runs inside the vmapped ablation sweep)."""
-    cfg = contrastive.Config(**{**TINY_PRE, 'negatives': 'in_batch'})
+    cfg = contrastive.Config(hidden_dims=(16, 16), batch_size=32, negatives='in_batch')
     st = contrastive.init(jax.random.PRNGKey(0), 3, cfg)
-    rng = np.random.default_rng(4)
-    batch = {k: jnp.asarray(rng.normal(size=(6, 3)), jnp.float32) for k in ('anchors', 'positives', 'negatives')}
-    batch['neg_same_traj'] = jnp.ones(6, bool)
+    batch = _triples(4)
     hp = {'temperature': jnp.float32(0.5)}
-    got, m = jax.jit(lambda p, b: contrastive.loss(p, b, hp, None, cfg))(st.params, batch)
+    got, m = jax.jit(lambda p, b: contrastive.nce_loss(p, b, hp, None, cfg))(st.params, batch)
     u, vp = (np.asarray(x, np.float64) for x in contrastive.encode(st.params, batch['anchors'], batch['positives'], cfg))
     logits = u @ vp.T / 0.5
     pos, neg = np.diag(logits), logits[~np.eye(6, dtype=bool)]
@@ -104,55 +119,61 @@ def _hand_batch(obs_dim=3, b=8, seed=0):
     return batch
 
 
-@pytest.mark.parametrize('rep_mode', ['joint', 'contrastive'])
-def test_hiql_actor_targets_and_weights(rep_mode):
-    """pi_l regresses a with AWR weights from V(s', w) - V(s, w); pi_h regresses the subgoal code of s_tgt."""
-    cfg = hiql.Config(rep_mode=rep_mode, rep_hidden_dims=(16, 16), **TINY)
-    st = hiql.init(jax.random.PRNGKey(0), 3, 2, cfg)
+def _hiql_parts(name: str, seed: int = 0):
+    """(state, networks, encoding on raw observations) of HIQL or hiql-contrastive on 3-D observations."""
+    spec = tiny(name)
+    st = spec.module.init(jax.random.PRNGKey(seed), 3, 2, spec.config)
+    if name == 'hiql':
+        return st, hiql.networks(spec.config, 2), hiql.encoding(spec.config)
+    return st, hiql.networks(spec.config, 2, with_goal_rep=False), hiql_contrastive.encoding(spec.config)
+
+
+def _logn(mu, x):
+    return -0.5 * ((x - mu) ** 2).sum(-1) - 0.5 * mu.shape[-1] * np.log(2 * np.pi)
+
+
+@pytest.mark.parametrize('name', ['hiql', 'hiql-contrastive'])
+def test_hiql_actor_losses_against_numpy(name):
+    """pi_l regresses a with AWR weights from V(s', w) - V(s, w); pi_h regresses the goal code of s_tgt
+    with weights from V(s_tgt, g) - V(s, g) (HIQL: phi([s; s_tgt]); the paper's method: psi'(s_tgt))."""
+    st, nn_, enc = _hiql_parts(name)
     batch = _hand_batch()
-    _, m = hiql.loss(st.params, batch, st.hparams, None, cfg, 2)
-    mods = hiql._modules(cfg, 2)
-    codes = hiql._Codes(st.params, cfg, mods)
-    V = lambda s, g: np.asarray(mods['value'].apply(st.params['value'], codes.pair(s, g))).mean(0)
+    p, hp = st.params, st.hparams
+    V = lambda s, g: np.asarray(nn_.value.apply(p['value'], enc.pair(p, s, g))).mean(0)  # noqa: E731
     s, s2, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
-    gh, st_ = batch['high_actor_goals'], batch['high_actor_targets']
-    low_adv = V(s2, w) - V(s, w)
-    high_adv = V(st_, gh) - V(s, gh)
-    low_mean = np.asarray(mods['low_actor'].apply(st.params['low_actor'], codes.pair(s, w)))
-    target = np.asarray(codes.goal_code(s, st_))
-    if rep_mode == 'joint':
-        np.testing.assert_allclose(target, np.asarray(mods['goal_rep'].apply(st.params['goal_rep'],
-                                                                             jnp.concatenate([s, st_], -1))), rtol=1e-6)
+    gh, tgt = batch['high_actor_goals'], batch['high_actor_targets']
+    low_mean = np.asarray(nn_.low_actor.apply(p['low_actor'], enc.pair(p, s, w)))
+    ref_low = -(np.minimum(np.exp(3 * (V(s2, w) - V(s, w))), 100) * _logn(low_mean, np.asarray(batch['actions']))).mean()
+    if name == 'hiql':
+        target = np.asarray(nn_.goal_rep.apply(p['goal_rep'], jnp.concatenate([s, tgt], -1)))
+        high_in = jnp.concatenate([s, gh], -1)
     else:
-        np.testing.assert_allclose(target, np.asarray(mods['psi'].apply(st.params['psi'], st_)), rtol=1e-6)
-    high_mean = np.asarray(mods['high_actor'].apply(st.params['high_actor'], codes.high_input(s, gh)))
-    logn = lambda mu, x: -0.5 * ((x - mu) ** 2).sum(-1) - 0.5 * mu.shape[-1] * np.log(2 * np.pi)
-    ref_low = -(np.minimum(np.exp(3 * low_adv), 100) * logn(low_mean, np.asarray(batch['actions']))).mean()
-    ref_high = -(np.minimum(np.exp(3 * high_adv), 100) * logn(high_mean, target)).mean()
-    np.testing.assert_allclose(m['actor/low/loss'], ref_low, rtol=1e-4)
-    np.testing.assert_allclose(m['actor/high/loss'], ref_high, rtol=1e-4)
+        cfg = contrastive.Config(hidden_dims=(16, 16))
+        target = np.asarray(contrastive.encode(p, s, tgt, cfg)[1])
+        high_in = jnp.concatenate([contrastive.encode(p, s, gh, cfg)[0], contrastive.encode(p, s, gh, cfg)[1]], -1)
+    high_mean = np.asarray(nn_.high_actor.apply(p['high_actor'], high_in))
+    ref_high = -(np.minimum(np.exp(3 * (V(tgt, gh) - V(s, gh))), 100) * _logn(high_mean, target)).mean()
+    low, _ = hiql.low_actor_loss(p, batch, hp, nn_, enc)
+    high, _ = hiql.high_actor_loss(p, batch, hp, nn_, enc)
+    np.testing.assert_allclose(low, ref_low, rtol=1e-4)
+    np.testing.assert_allclose(high, ref_high, rtol=1e-4)
 
 
-@pytest.mark.parametrize('rep_mode', ['joint', 'contrastive'])
-def test_hiql_value_loss_targets(rep_mode):
-    """The value loss: online heads at (s, g); target heads at (s', g) and (s, g), GCIVL's loss."""
-    cfg = hiql.Config(rep_mode=rep_mode, rep_hidden_dims=(16, 16), **TINY)
-    st = hiql.init(jax.random.PRNGKey(1), 3, 2, cfg)
-    st = st.replace(params={**st.params, 'target_value': jax.tree_util.tree_map(lambda x: x * 0.9 + 0.01,
-                                                                                st.params['value'])})
+@pytest.mark.parametrize('name', ['hiql', 'hiql-contrastive'])
+def test_hiql_value_loss_uses_target_heads_and_online_codes(name):
+    st, nn_, enc = _hiql_parts(name, seed=1)
+    p = {**st.params, 'target_value': jax.tree_util.tree_map(lambda x: x * 0.9 + 0.01, st.params['value'])}
     batch = _hand_batch(seed=5)
-    _, m = hiql.loss(st.params, batch, st.hparams, None, cfg, 2)
-    mods = hiql._modules(cfg, 2)
-    codes = hiql._Codes(st.params, cfg, mods)
+    got, _ = hiql.value_loss(p, batch, st.hparams, nn_, enc)
     s, s2, g = batch['observations'], batch['next_observations'], batch['value_goals']
-    V = lambda which, x, y: mods['value'].apply(st.params[which], codes.pair(x, y))  # noqa: E731
+    V = lambda which, x, y: nn_.value.apply(p[which], enc.pair(p, x, y))  # noqa: E731
     ref, _ = ivl_value_loss(V('value', s, g), V('target_value', s2, g), V('target_value', s, g), batch['rewards'],
                             batch['masks'], st.hparams['discount'], st.hparams['expectile'])
-    np.testing.assert_allclose(m['value/loss'], ref, rtol=1e-5)
+    np.testing.assert_allclose(got, ref, rtol=1e-5)
 
 
-def _grads_of(metric, params, batch, hparams, cfg):
-    return jax.grad(lambda p: hiql.loss(p, batch, hparams, None, cfg, 2)[1][metric])(params)
+def _grads_of(loss_fn, params):
+    return jax.jit(jax.grad(lambda q: loss_fn(q)[0]))(params)
 
 
 def _norm(tree):
@@ -162,12 +183,11 @@ def _norm(tree):
 @pytest.mark.parametrize('rep_grad', [False, True])
 def test_hiql_gradient_routing(rep_grad):
     """phi gets gradient only from the online value loss (and the low actor with low_actor_rep_grad)."""
-    cfg = hiql.Config(low_actor_rep_grad=rep_grad, **TINY)
-    st = hiql.init(jax.random.PRNGKey(0), 3, 2, cfg)
-    batch = _hand_batch()
-    gv = _grads_of('value/loss', st.params, batch, st.hparams, cfg)
-    gl = _grads_of('actor/low/loss', st.params, batch, st.hparams, cfg)
-    gh = _grads_of('actor/high/loss', st.params, batch, st.hparams, cfg)
+    st, nn_, enc = _hiql_parts('hiql')
+    batch, hp = _hand_batch(), st.hparams
+    gv = _grads_of(lambda q: hiql.value_loss(q, batch, hp, nn_, enc), st.params)
+    gl = _grads_of(lambda q: hiql.low_actor_loss(q, batch, hp, nn_, enc, rep_grad), st.params)
+    gh = _grads_of(lambda q: hiql.high_actor_loss(q, batch, hp, nn_, enc), st.params)
     assert _norm(gv['goal_rep']) > 0 and _norm(gv['value']) > 0
     assert _norm(gv['target_value']) == 0 and _norm(gv['low_actor']) == 0 and _norm(gv['high_actor']) == 0
     assert (_norm(gl['goal_rep']) > 0) == rep_grad
@@ -176,40 +196,53 @@ def test_hiql_gradient_routing(rep_grad):
 
 
 def test_polyak_uses_pre_update_params():
-    cfg = gcivl.Config(**TINY)
-    st = gcivl.init(jax.random.PRNGKey(0), 3, 2, cfg)
+    spec = tiny('gcivl')
+    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
     st = st.replace(params={**st.params, 'target_value': jax.tree_util.tree_map(jnp.zeros_like, st.params['value'])})
-    batch = _hand_batch()
-    new, _ = gcivl.update(st, batch, cfg)
+    new, _ = _update(gcivl, st, _hand_batch(), spec.config)
     expected = jax.tree_util.tree_map(lambda p: 0.005 * p, st.params['value'])
     for a, b in zip(jax.tree_util.tree_leaves(new.params['target_value']), jax.tree_util.tree_leaves(expected)):
         np.testing.assert_allclose(a, b, rtol=1e-6)
 
 
-@pytest.mark.parametrize('finetune', [False, True])
-def test_frozen_encoders_stay_bit_identical(finetune):
-    spec = registry.make_agent('hiql-contrastive', dict(TINY, finetune_encoders=finetune), TINY_PRE)
+def test_gcivl_losses_are_named_terms():
+    spec = tiny('gcivl')
     st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
+    batch = _hand_batch()
+    value, actor = gcivl._nets(spec.config, 2)
+    lv, _ = gcivl.value_loss(st.params, batch, st.hparams, value)
+    la, _ = gcivl.actor_loss(st.params, batch, st.hparams, value, actor)
+    total, m = gcivl.total_loss(st.params, batch, st.hparams, None, spec.config, 2)
+    np.testing.assert_allclose(total, lv + la, rtol=1e-6)
+    np.testing.assert_allclose(m['value/loss'], lv) and np.testing.assert_allclose(m['actor/loss'], la)
+
+
+def test_encoders_stay_frozen_and_have_no_optimiser_state():
+    spec = tiny('hiql-contrastive')
+    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
+    assert sorted(st.opt_state.mu) == sorted(set(st.params) - {'target_value', 'phi', 'psi'})
     before = jax.tree_util.tree_map(np.asarray, {k: st.params[k] for k in ('phi', 'psi')})
+    ds = _toy_dataset()
     for seed in range(3):
-        st, _ = spec.module.update(st, _hand_batch(seed=seed), spec.config)
-    same = all(np.array_equal(a, b) for a, b in zip(jax.tree_util.tree_leaves(before),
-                                                      jax.tree_util.tree_leaves({k: st.params[k] for k in ('phi', 'psi')})))
-    assert same == (not finetune)
+        st, _ = _update(spec.module, st, spec.module.sample_batch(jax.random.PRNGKey(seed), ds, st.hparams,
+                                                                  spec.config), spec.config)
+    after = {k: st.params[k] for k in ('phi', 'psi')}
+    for a, b in zip(jax.tree_util.tree_leaves(before), jax.tree_util.tree_leaves(after)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(KeyError, match='not in the parameters'):
+        common.trainable(st.params, ('target_vlaue',))
 
 
 @pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive'])
 def test_act_deterministic_and_clipped(name):
-    spec = registry.make_agent(name, {k: v for k, v in TINY.items() if name != 'gcbc' or k != 'value_hidden_dims'},
-                               TINY_PRE if name == 'hiql-contrastive' else None)
+    spec = tiny(name)
     st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
     params = jax.tree_util.tree_map(lambda x: x * 50.0, st.params)  # push outputs far outside [-1, 1]
     obs, goal = jnp.ones((4, 3)), -jnp.ones((4, 3))
     a1 = spec.module.act(params, obs, goal, jax.random.PRNGKey(1), 0.0, spec.config)
     a2 = spec.module.act(params, obs, goal, jax.random.PRNGKey(2), 0.0, spec.config)
     np.testing.assert_array_equal(a1, a2)
-    assert a1.shape == (4, 2) and float(jnp.max(jnp.abs(a1))) <= 1.0
-    assert float(jnp.max(jnp.abs(a1))) == 1.0
+    assert a1.shape == (4, 2) and float(jnp.max(jnp.abs(a1))) == 1.0
     a3 = spec.module.act(st.params, obs, goal, jax.random.PRNGKey(3), 1.0, spec.config)
     a4 = spec.module.act(st.params, obs, goal, jax.random.PRNGKey(4), 1.0, spec.config)
     assert not np.array_equal(a3, a4)
@@ -225,9 +258,20 @@ def test_nan_batch_is_refused():
 def test_parameter_counts_match_ogbench():
     """OGBench's HIQL phi on ant dims (29-D obs) has 563,722 params; the twin V MLP 1,098,754."""
     st = hiql.init(jax.random.PRNGKey(0), 29, 8, hiql.Config())
-    count = lambda t: sum(x.size for x in jax.tree_util.tree_leaves(t))
+    count = lambda t: sum(x.size for x in jax.tree_util.tree_leaves(t))  # noqa: E731
     assert count(st.params['goal_rep']) == 563_722
     assert count(st.params['value']) == 1_098_754
+
+
+def _toy_dataset():
+    from hgr_mjx.data.dataset import compact
+
+    rng = np.random.default_rng(0)
+    n = 20 * 30
+    terminals = np.zeros(n, bool)
+    terminals[29::30] = True
+    obs = np.cumsum(rng.normal(size=(n, 3)) * 0.1, 0).astype(np.float32)
+    return compact(dict(observations=obs, actions=rng.uniform(-1, 1, (n, 2)).astype(np.float32), terminals=terminals))
 
 
 @pytest.fixture(scope='module')
@@ -236,58 +280,67 @@ def toy(generated):
     return from_npz(path, obs_dim=2, action_dim=2)
 
 
-@pytest.mark.parametrize('name, metric, margin, dtype', [
-    ('gcbc', 'actor/mse', 0.25, 'float32'),  # action error falls by >= 25 % (the data's noise is sigma 0.5)
-    ('hiql', 'value/loss', 0.3, 'float32'),  # value loss falls by >= 30 %
-    ('hiql', 'value/loss', 0.3, 'bfloat16'),  # and the same with bf16 activations
-])
-def test_tiny_agents_fit_toy_dataset(toy, name, metric, margin, dtype):
-    overrides = dict(TINY, batch_size=128) if name != 'gcbc' else dict(actor_hidden_dims=(32, 32), batch_size=128)
-    spec = registry.make_agent(name, dict(overrides, compute_dtype=dtype))
+_train = jax.jit(pipeline.train_steps, static_argnums=(0, 1, 4), donate_argnums=(2,))
+
+
+def test_tiny_gcbc_fits_toy_dataset(toy):
+    """GCBC's action error falls by >= 25 % in 500 steps (the data's action noise is sigma 0.5)."""
+    spec = tiny('gcbc', batch_size=128, actor_hidden_dims=(32, 32))
     st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
-    st, first = registry.train_steps_jit(spec.module, spec.config, st, toy, 50, 'mean')  # chunk means
+    st, first = _train(spec.module, spec.config, st, toy, 50)
     for _ in range(9):
-        st, last = registry.train_steps_jit(spec.module, spec.config, st, toy, 50, 'mean')
-    assert float(last[metric]) < (1 - margin) * float(first[metric]), (first[metric], last[metric])
+        st, last = _train(spec.module, spec.config, st, toy, 50)
+    assert float(last['actor/mse']) < 0.75 * float(first['actor/mse']), (first['actor/mse'], last['actor/mse'])
 
 
-def test_train_steps_metric_modes_share_the_updates(toy):
-    """'last' (the default) returns the final update's metrics, 'mean' the average; same states."""
-    spec = registry.make_agent('gcivl', TINY)
+@pytest.mark.parametrize('dtype', ['float32', 'bfloat16'])
+def test_tiny_hiql_values_rank_near_goals_above_random_ones(toy, dtype):
+    """After 500 steps HIQL's V(s, g) is higher for g 5 steps ahead in s's trajectory than for a
+    random dataset state g, by a margin it does not have at initialisation (in bf16 too)."""
+    spec = tiny('hiql', batch_size=128, compute_dtype=dtype)
     st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
-    jitted = jax.jit(registry.train_steps, static_argnums=(0, 1, 4, 5))
-    s_last, m_last = jitted(spec.module, spec.config, st, toy, 5, 'last')
-    s_mean, m_mean = jitted(spec.module, spec.config, st, toy, 5, 'mean')
-    s_four, _ = jitted(spec.module, spec.config, st, toy, 4, 'mean')
-    key, k_batch = jax.random.split(s_four.key)  # the fifth update by hand
-    s_hand, m_hand = spec.module.update(s_four.replace(key=key), spec.module.sample_batch(k_batch, toy, spec.config),
-                                        spec.config)
-    for a, b, c in zip(*(jax.tree_util.tree_leaves(s.params) for s in (s_last, s_mean, s_hand))):
-        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
-        np.testing.assert_allclose(a, c, rtol=1e-6, atol=1e-7)
-    assert sorted(m_last) == sorted(m_mean) == sorted(m_hand)
-    for k in m_last:
-        np.testing.assert_allclose(m_last[k], m_hand[k], rtol=1e-5, atol=1e-6)
-    assert not np.isclose(float(m_last['actor/loss']), float(m_mean['actor/loss']))
-    with pytest.raises(ValueError, match='metrics must be one of'):
-        registry.train_steps(spec.module, spec.config, st, toy, 5, 'median')
+    nn_, enc = hiql.networks(spec.config, 2), hiql.encoding(spec.config)
+    idx = sampling.random_rows(jax.random.PRNGKey(5), toy, 2000)
+    near, far = jnp.minimum(idx + 5, toy.final_idx[idx]), sampling.random_rows(jax.random.PRNGKey(6), toy, 2000)
+
+    def gap(p):
+        def v(g):
+            return nn_.value.apply(p['value'], enc.pair(p, toy.observations[idx], toy.observations[g])).mean()
+        return float(v(near) - v(far))
+
+    before = gap(st.params)
+    for _ in range(10):
+        st, metrics = _train(spec.module, spec.config, st, toy, 50)
+    assert abs(before) < 0.2 and gap(st.params) > 0.5, (before, gap(st.params))
+    assert np.isfinite(float(metrics['value/loss']))
 
 
-def test_optimiser_state_covers_trainable_entries_only():
-    spec = registry.make_agent('hiql-contrastive', TINY, TINY_PRE)
-    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
-    mu = st.opt_state.mu
-    assert sorted(mu) == sorted(set(st.params) - {'target_value', 'phi', 'psi'})
-    with pytest.raises(KeyError, match='not in the parameters'):
-        common.trainable(st.params, ('target_vlaue',))
+def test_train_steps_equals_updates_by_hand(toy):
+    """train_steps is the scan of sample_batch then update, the key split once per step; its metrics
+    are the mean over the updates."""
+    spec = tiny('gcivl')
+    st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
+    s_scan, m_scan = jax.jit(pipeline.train_steps, static_argnums=(0, 1, 4))(spec.module, spec.config, st, toy, 3)
+    s, ms = st, []
+    for _ in range(3):
+        key, k_batch = jax.random.split(s.key)
+        s, m = spec.module.update(s.replace(key=key), spec.module.sample_batch(k_batch, toy, s.hparams, spec.config),
+                                  spec.config)
+        ms.append(m)
+    for a, b in zip(jax.tree_util.tree_leaves(s_scan.params), jax.tree_util.tree_leaves(s.params)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    for k in m_scan:
+        np.testing.assert_allclose(m_scan[k], np.mean([float(m[k]) for m in ms]), rtol=1e-4, atol=1e-6, err_msg=k)
+    with pytest.raises(ValueError, match='num_steps must be >= 1'):
+        pipeline.train_steps(spec.module, spec.config, st, toy, 0)
 
 
 def test_contrastive_pretraining_separates_pairs(toy):
     cfg = contrastive.Config(hidden_dims=(32, 32), batch_size=256, horizon=10)
     st = contrastive.init(jax.random.PRNGKey(0), 2, cfg)
-    st, first = registry.train_steps_jit(contrastive, cfg, st, toy, 100)
+    st, first = _train(contrastive, cfg, st, toy, 100)
     for _ in range(4):
-        st, last = registry.train_steps_jit(contrastive, cfg, st, toy, 100)
+        st, last = _train(contrastive, cfg, st, toy, 100)
     assert float(last['rep/loss']) < float(first['rep/loss']) - 0.1
     assert float(last['rep/accuracy']) > 0.6  # chance is 0.5
     assert float(last['rep/logit_pos']) > float(last['rep/logit_neg'])
@@ -298,45 +351,63 @@ def test_unknown_agent_and_bad_keys():
         registry.make_agent('sac')
     with pytest.raises(ValueError, match="unknown hiql config keys \\['alpha'\\]"):
         registry.make_agent('hiql', {'alpha': 3})
-    with pytest.raises(ValueError, match='must sum to 1'):
+    with pytest.raises(ValueError, match='gcivl: value_p_curgoal/trajgoal/randomgoal: .*must sum to 1'):
         registry.make_agent('gcivl', {'value_p_curgoal': 0.5})
-    with pytest.raises(ValueError, match='only to hiql-contrastive'):
-        registry.make_agent('hiql', None, {'horizon': 5})
+    with pytest.raises(ValueError, match='low_actor_rep_grad must be False'):
+        registry.make_agent('hiql-contrastive', {'low_actor_rep_grad': True})
+    with pytest.raises(ValueError, match='negatives must be one of'):
+        registry.make_agent('hiql-contrastive', {'negatives': 'other_traj'})
+
+
+def test_hiql_contrastive_pretraining_config_follows_its_fields():
+    spec = registry.make_agent('hiql-contrastive', dict(rep_dim=64, horizon=10, pretrain_steps=500,
+                                                        compute_dtype='bfloat16'))
+    module, cfg = spec.pretrain
+    assert module is contrastive
+    assert (cfg.rep_dim, cfg.horizon, cfg.steps, cfg.compute_dtype) == (64, 10, 500, 'bfloat16')
+    assert registry.make_agent('hiql').pretrain is None
+    assert dataclasses.asdict(hiql_contrastive.Config())['lr'] == hiql.Config().lr  # HIQL's fields and defaults
 
 
 def test_task_configs_merge_and_validate(tmp_path):
-    spec = config.resolve_agent('pointmaze-large-stitch', 'gcivl', {'alpha': 5})
+    task = tasks.get('pointmaze-large-stitch')
+    spec = registry.make_agent('gcivl', {**task.overrides('gcivl'), 'alpha': 5})
     assert spec.config.alpha == 5 and spec.config.actor_p_randomgoal == 0.5
-    assert config.resolve_agent('humanoidmaze-medium-navigate', 'hiql').config.subgoal_steps == 100
-    assert config.resolve_agent('antmaze-large-explore', 'gcbc').config == gcbc.Config()
+    assert tasks.get('antmaze-giant-navigate').overrides('hiql')['discount'] == 0.995
+    assert registry.make_agent('gcbc', tasks.get('antmaze-large-explore').overrides('gcbc')).config == gcbc.Config()
     with pytest.raises(ValueError, match='Valid tasks'):
-        config.load_task_config('pointmaze-tiny-navigate')
-    (tmp_path / 'bad.yaml').write_text('dataset: x\nagents:\n  hiql: {high_alpah: 3}\n')
+        tasks.get('pointmaze-tiny-navigate')
+    (tmp_path / 'bad.yaml').write_text('dataset: pointmaze-medium-navigate-v0\nagents:\n  hiql: {high_alpah: 3}\n')
     with pytest.raises(ValueError, match="bad.yaml.*high_alpah"):
-        config.load_task_config('bad', str(tmp_path))
-    (tmp_path / 'bad2.yaml').write_text('dataset: x\nagents:\n  gcivl: {actor_p_randomgoal: 0.5}\n')
+        tasks.get('bad', str(tmp_path))
+    (tmp_path / 'bad2.yaml').write_text('dataset: pointmaze-medium-navigate-v0\nagents:\n  gcivl: {actor_p_randomgoal: 0.5}\n')
     with pytest.raises(ValueError, match='sum to 1'):
-        config.load_task_config('bad2', str(tmp_path))
+        tasks.get('bad2', str(tmp_path))
 
 
-@pytest.mark.parametrize('concat_raw', [False, True])
-def test_precomputed_codes_give_the_same_losses(toy, concat_raw):
-    """Frozen encoders: training on precomputed codes equals re-encoding every batch."""
-    spec = registry.make_agent('hiql-contrastive', dict(TINY, concat_raw_state=concat_raw), TINY_PRE)
-    st = spec.module.init(jax.random.PRNGKey(0), 2, 2, spec.config)
-    cfg_codes, ds_codes = hiql.training_inputs(st.params, toy, spec.config, chunk_rows=4096)
-    assert cfg_codes.inputs == 'codes' and ds_codes.obs_dim == 10 + (2 if concat_raw else 0) + 10
-    key = jax.random.PRNGKey(1)
-    b_obs = hiql.sample_batch(key, toy, spec.config)
-    b_codes = hiql.sample_batch(key, ds_codes, cfg_codes)
-    np.testing.assert_array_equal(b_obs['idx'], b_codes['idx'])
-    l_obs, m_obs = hiql.loss(st.params, b_obs, st.hparams, key, spec.config, 2)
-    l_codes, m_codes = hiql.loss(st.params, b_codes, st.hparams, key, cfg_codes, 2)
-    np.testing.assert_allclose(l_codes, l_obs, rtol=1e-5)
-    for k in m_obs:
-        np.testing.assert_allclose(m_codes[k], m_obs[k], rtol=1e-4, atol=1e-5, err_msg=k)
-    same = hiql.training_inputs(st.params, toy, registry.make_agent('hiql', TINY).config)
-    assert same[1] is toy  # HIQL (a trained phi) keeps the observations
+def test_a_task_without_its_env_is_neither_listed_nor_loaded(tmp_path):
+    """A config whose env family does not exist yet (cube, soccer, humanoid) gets the unknown-task error."""
+    (tmp_path / 'cube-single-play.yaml').write_text('dataset: cube-single-play-v0\nagents:\n  hiql: {subgoal_steps: 10}\n')
+    (tmp_path / 'pointmaze-medium-navigate.yaml').write_text('dataset: pointmaze-medium-navigate-v0\n')
+    assert tasks.names(str(tmp_path)) == ['pointmaze-medium-navigate']
+    with pytest.raises(ValueError, match="Unknown task 'cube-single-play'. Valid tasks: pointmaze-medium-navigate"):
+        tasks.get('cube-single-play', str(tmp_path))
+
+
+def test_concat_raw_state_gives_the_low_levels_the_raw_state_too():
+    """With concat_raw_state, V and pi_l (and pi_h's input) see [phi'(s), s]; pi_h still predicts psi'."""
+    spec = tiny('hiql-contrastive', concat_raw_state=True)
+    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
+    enc = hiql_contrastive.encoding(spec.config)
+    s = jnp.ones((4, 3))
+    phi, psi = contrastive.encode(st.params, s, s, contrastive.Config(hidden_dims=(16, 16)))
+    np.testing.assert_allclose(enc.state(st.params, s), jnp.concatenate([phi, s], -1), rtol=1e-6)
+    np.testing.assert_allclose(enc.goal(st.params, s, s), psi, rtol=1e-6)
+    nn_ = hiql.networks(spec.config, 2, with_goal_rep=False)
+    assert nn_.value.apply(st.params['value'], enc.pair(st.params, s, s)).shape == (2, 4)  # the 23-D input
+    with pytest.raises(Exception):
+        nn_.value.apply(st.params['value'], jnp.zeros((4, 20)))  # [phi'(s), psi'(g)] alone does not fit
+    assert nets.GaussianActor.output_dim(st.params['high_actor']) == 10
 
 
 @pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'])
@@ -347,26 +418,21 @@ def test_bfloat16_compute_keeps_float32_params_and_close_losses(name):
     if name == 'contrastive':
         batch = {'anchors': batch['observations'], 'positives': batch['next_observations'],
                  'negatives': batch['value_goals'], 'neg_same_traj': jnp.ones(64, bool)}
-        make = lambda dtype: contrastive.Config(**TINY_PRE, compute_dtype=dtype)
-        init = lambda cfg: contrastive.init(jax.random.PRNGKey(0), 3, cfg)
-        loss = lambda st, cfg: contrastive.loss(st.params, batch, st.hparams, None, cfg)
-        module = contrastive
+        make = lambda dtype: contrastive.Config(hidden_dims=(16, 16), compute_dtype=dtype)  # noqa: E731
+        module, init = contrastive, lambda cfg: contrastive.init(jax.random.PRNGKey(0), 3, cfg)  # noqa: E731
     else:
-        overrides = {k: v for k, v in TINY.items() if name != 'gcbc' or k != 'value_hidden_dims'}
-        make = lambda dtype: registry.make_agent(name, dict(overrides, compute_dtype=dtype),
-                                                 dict(TINY_PRE, compute_dtype=dtype) if name == 'hiql-contrastive'
-                                                 else None).config
+        make = lambda dtype: tiny(name, compute_dtype=dtype).config  # noqa: E731
         module = registry.MODULES[name]
-        init = lambda cfg: module.init(jax.random.PRNGKey(0), 3, 2, cfg)
-        loss = lambda st, cfg: module.loss(st.params, batch, st.hparams, None, cfg, 2)
+        init = lambda cfg: module.init(jax.random.PRNGKey(0), 3, 2, cfg)  # noqa: E731
     f32, bf16 = make('float32'), make('bfloat16')
     st = init(f32)
-    (l32, m32), (l16, m16) = loss(st, f32), loss(st, bf16)
-    assert l16.dtype == jnp.float32
-    np.testing.assert_allclose(l16, l32, rtol=3e-2, atol=3e-2)
-    new, metrics = module.update(st, batch, bf16)
+    (_, m32), (new, m16) = _update(module, st, batch, f32), _update(module, st, batch, bf16)
+    for k in m32:
+        if k.endswith('/loss'):
+            assert m16[k].dtype == jnp.float32
+            np.testing.assert_allclose(m16[k], m32[k], rtol=3e-2, atol=3e-2, err_msg=k)
     assert all(x.dtype == jnp.float32 for x in jax.tree_util.tree_leaves((new.params, new.opt_state))
                if jnp.issubdtype(x.dtype, jnp.floating))
-    assert bool(jnp.isfinite(metrics['grad_norm']))
+    assert bool(jnp.isfinite(m16['grad_norm']))
     with pytest.raises(ValueError, match="compute_dtype must be one of"):
         make('float16')

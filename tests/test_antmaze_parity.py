@@ -13,11 +13,11 @@ from __future__ import annotations
 import gymnasium
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from benchmarks.ant_solver_caps import wall_rollout
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import AntMaze
 
@@ -44,6 +44,26 @@ def _ogbench():
     ref = gymnasium.make('antmaze-medium-v0').unwrapped
     ref.reset(seed=0)
     return ref
+
+
+def wall_rollout(steps: int = 150, seed: int = 0) -> tuple[np.ndarray, ...]:
+    """(qpos, qvel, action, next qpos, wall contact after the step) of an OGBench rollout that starts
+    0.8 m from a wall face (the legs reach it), under uniform random actions."""
+    ref = _ogbench()
+    model, data = ref.model, ref.data
+    q = np.array(model.qpos0, float)
+    q[:2] = [0.0, -1.2]
+    data.qpos[:], data.qvel[:] = q, 0.0
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, 8)
+        qp, qv = data.qpos.copy(), data.qvel.copy()
+        ref.step(a)
+        names = {model.geom(g).name for c in data.contact[:data.ncon] for g in c.geom}
+        rows.append((qp, qv, a, data.qpos.copy(), any(n.startswith(mjcf.WALL_GEOM_PREFIX) for n in names)))
+    return tuple(np.stack(x) for x in zip(*rows))
 
 
 def test_model_equals_ogbench():
@@ -81,7 +101,7 @@ def test_step_without_contacts_equals_ogbench(ant):
 def test_one_step_parity_with_wall_contacts(ant):
     """From each state of an OGBench rollout beside a wall, one MJX step lands near OGBench's."""
     env, step = ant
-    qpos, qvel, actions, nxt, wall = wall_rollout()  # OGBench's env: ogbench is installed for the tests
+    qpos, qvel, actions, nxt, wall = wall_rollout()
     errs = []
     for qp, qv, a, ref_next in zip(qpos, qvel, actions, nxt):
         got, _ = step(jnp.asarray(qp, jnp.float32), jnp.asarray(qv, jnp.float32), jnp.asarray(a, jnp.float32))

@@ -13,7 +13,7 @@ import ogbench.locomaze  # noqa: F401
 import pytest
 
 from hgr_mjx import tasks
-from hgr_mjx.data import collect, generate, locate
+from hgr_mjx.data import collect, generate, recipes, store
 from hgr_mjx.data.__main__ import main as data_cli
 from hgr_mjx.envs import mazes
 from tests.conftest import TEST_EPISODES
@@ -28,7 +28,7 @@ def collected():
 
     def get(dataset_type):
         if dataset_type not in out:
-            recipe = tasks.dataset_recipe(f'pointmaze-medium-{dataset_type}-v0')
+            recipe = recipes.get(f'pointmaze-medium-{dataset_type}-v0')
             env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
             n = TEST_EPISODES[dataset_type]
             out[dataset_type] = (recipe, collect.collect(env, recipe, jax.random.PRNGKey(7), n + max(n // 10, 1)))
@@ -40,9 +40,9 @@ def collected():
 @pytest.mark.parametrize('dataset_type', ['navigate', 'stitch', 'explore'])
 def test_layout_matches_recipe(generated, dataset_type):
     path, info = generated(dataset_type)
-    recipe = tasks.dataset_recipe(f'pointmaze-medium-{dataset_type}-v0')
+    recipe = recipes.get(f'pointmaze-medium-{dataset_type}-v0')
     n = TEST_EPISODES[dataset_type]
-    for p, episodes in ((path, n), (locate.val_path(path), max(n // 10, 1))):
+    for p, episodes in ((path, n), (store.val_path(path), max(n // 10, 1))):
         with np.load(p) as f:
             assert sorted(f.files) == ['actions', 'observations', 'qpos', 'qvel', 'terminals']
             term = f['terminals']
@@ -196,7 +196,7 @@ def test_failed_generation_leaves_no_file(tmp_path, monkeypatch):
 
 def test_collection_stats_count_goals_per_half_and_upright_ants():
     """The sidecar's goal rate per episode half (navigate) and the ant's upright fraction."""
-    recipe = dataclasses.replace(tasks.dataset_recipe('antmaze-medium-navigate'), episode_length=11)
+    recipe = dataclasses.replace(recipes.get('antmaze-medium-navigate'), episode_length=11)
     goal = np.zeros((2, 11, 2))
     goal[0, 3:] = 1.0  # episode 0: goals reached at t = 2 (first half) and t = 7 (second half)
     goal[0, 8:] = 2.0
@@ -206,5 +206,5 @@ def test_collection_stats_count_goals_per_half_and_upright_ants():
     qpos[:5, 3:7] = [0.0, 1.0, 0.0, 0.0]  # flipped: rotated by pi about x
     stats = generate.collection_stats(recipe, dict(goal=goal.reshape(22, 2), qpos=qpos), n_train=2)
     assert stats == dict(goals_reached_per_episode_half=[0.5, 1.0], upright_fraction=round(17 / 22, 4))
-    point = dataclasses.replace(tasks.dataset_recipe('pointmaze-medium-stitch'), episode_length=11)
+    point = dataclasses.replace(recipes.get('pointmaze-medium-stitch'), episode_length=11)
     assert generate.collection_stats(point, dict(goal=goal.reshape(22, 2), qpos=qpos[:, :2]), n_train=2) == {}

@@ -9,7 +9,7 @@ import ogbench
 import pytest
 
 from hgr_mjx.data import dataset as ds
-from hgr_mjx.data import locate
+from hgr_mjx.data import store
 
 
 def _ogbench_layout(num_episodes=3, length=5, obs_dim=2, seed=0):
@@ -56,7 +56,7 @@ def test_written_file_loads_in_ogbench_and_back(tmp_path):
 
 def test_generated_file_loads_in_ogbench(generated):
     path, info = generated('stitch')
-    for p in (path, locate.val_path(path)):
+    for p in (path, store.val_path(path)):
         ref = ogbench.load_dataset(p, compact_dataset=True, add_info=True)
         ours = ds.from_npz(p, obs_dim=2, action_dim=2)
         np.testing.assert_array_equal(ours.observations, ref['observations'])
@@ -146,19 +146,19 @@ def test_plain_and_compressed_files_load_the_same(tmp_path):
     assert os.path.getsize(tmp_path / 'False.npz') > os.path.getsize(tmp_path / 'True.npz')
 
 
-def test_locate_order(tmp_path, monkeypatch):
+def test_store_order(tmp_path, monkeypatch):
     name = 'pointmaze-medium-navigate-v0'
     og, cache, user = tmp_path / 'og', tmp_path / 'cache', tmp_path / 'user'
     for d in (og, cache, user):
         d.mkdir()
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(og))
     monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
-    assert locate.find_dataset(name) == (None, 'cache')
+    assert store.find(name) == (None, 'cache')
     (cache / f'{name}.npz').write_bytes(b'')
-    assert locate.find_dataset(name) == (str(cache / f'{name}.npz'), 'cache')
+    assert store.find(name) == (str(cache / f'{name}.npz'), 'cache')
     (og / f'{name}.npz').write_bytes(b'')
-    assert locate.find_dataset(name) == (str(og / f'{name}.npz'), 'ogbench')
+    assert store.find(name) == (str(og / f'{name}.npz'), 'ogbench')
     (user / f'{name}.npz').write_bytes(b'')
-    assert locate.find_dataset(name, str(user)) == (str(user / f'{name}.npz'), 'user')
+    assert store.find(name, str(user)) == (str(user / f'{name}.npz'), 'user')
     with pytest.raises(FileNotFoundError, match='missing.npz'):
-        locate.find_dataset(name, str(tmp_path / 'missing.npz'))
+        store.find(name, str(tmp_path / 'missing.npz'))

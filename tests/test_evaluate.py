@@ -13,7 +13,7 @@ import pytest
 
 from hgr_mjx import tasks
 from hgr_mjx.envs.pointmaze import PointMaze
-from hgr_mjx.evaluate import _batched_like, evaluate, rollout
+from hgr_mjx.evaluate import evaluate, rollout
 from tests.policies import oracle_policy
 
 
@@ -48,6 +48,9 @@ def test_oracle_mostly_succeeds():
     # The noiseless waypoint oracle sometimes sticks on a wall corner, in OGBench's env as here (~0.9).
     res = _jit_eval(40)({'p_random': jnp.float32(0.0)}, jax.random.PRNGKey(0))
     assert res.success.shape == (5, 40) and res.trajectories.shape == (5, 40, 1001, 2)
+    assert res.targets.shape == (5, 40, 2)  # the goal points success is judged on
+    reached = np.linalg.norm(res.trajectories[:, :, -1] - res.targets, axis=-1) <= 1.0
+    np.testing.assert_array_equal(reached, res.success)
     assert float(res.overall_success) > 0.8
     assert np.all(np.asarray(res.length)[np.asarray(res.success)] < 1000)
     # frozen after success: the trajectory stops moving once the episode ended
@@ -76,19 +79,3 @@ def test_success_on_hand_made_episodes():
     np.testing.assert_array_equal(final.t, [10, 1, 10])  # frozen at the success / the time limit
     np.testing.assert_array_equal(final.done, [True, True, True])
     np.testing.assert_allclose(obs[-1, 0, 0], 2.0, atol=1e-4)  # reached 1.0 from the goal exactly at step 10
-
-
-def test_carry_starts_batched_and_unchanged():
-    """`_batched_like` keeps every bit (-0.0, NaN, ints, bools) and makes the leaves batched under
-    vmap wherever the key or parameters are; unbatched inputs stay unbatched."""
-    tree = dict(x=jnp.array([-0.0, jnp.nan, 1.5]), t=jnp.int32(7), done=jnp.array([True, False]))
-    keys = jax.random.split(jax.random.PRNGKey(0), 3)
-    with pytest.raises(ValueError, match='out_axes'):  # batched outputs cannot be returned unbatched
-        jax.vmap(lambda k: _batched_like(tree, (k, None)), out_axes=None)(keys)
-    with pytest.raises(ValueError, match='out_axes'):
-        jax.vmap(lambda p: _batched_like(tree, (keys[0], {'w': p})), out_axes=None)(jnp.ones((3, 2)))
-    same = jax.vmap(lambda k: _batched_like(tree, (keys[0], None)), out_axes=None)(keys)
-    got = jax.jit(jax.vmap(lambda k: _batched_like(tree, (k, None))))(keys)
-    for a, b in ((same, tree), *((jax.tree_util.tree_map(lambda v: v[i], got), tree) for i in range(3))):
-        for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
-            np.testing.assert_array_equal(np.atleast_1d(u).view(np.uint8), np.atleast_1d(v).view(np.uint8))

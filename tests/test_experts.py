@@ -71,33 +71,16 @@ def test_ant_expert_save_load_and_observation_contract(tmp_path):
         ant.load_policy(str(tmp_path / 'missing'))
 
 
-def test_ant_expert_archive_unpacks_to_a_loadable_expert(tmp_path):
-    """`--archive`: one .tar.gz whose `ant` folder loads as the same expert."""
-    import tarfile
-
-    cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
-    params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(3), jnp.zeros((1, 29)))}
-    ant.save(str(tmp_path / 'trained'), params, ppo.ObsNorm.init(29), dict(config=dataclasses.asdict(cfg)))
-    path = ant.archive(str(tmp_path / 'trained'), str(tmp_path / 'expert.tar.gz'))
-    with tarfile.open(path) as tar:
-        assert {m.name.split('/')[0] for m in tar.getmembers()} == {'ant'}
-        assert not [m.name for m in tar.getmembers() if m.name.endswith('commit_success.txt')]  # they name paths
-        tar.extractall(tmp_path / 'unpacked', filter='data')
-    obs, z = jax.random.normal(jax.random.PRNGKey(4), (3, 29)), jnp.tile(jnp.array([1.0, 0.0]), (3, 1))
-    np.testing.assert_array_equal(ant.load_policy(str(tmp_path / 'unpacked' / 'ant'))(obs, z),
-                                  ant.load_policy(str(tmp_path / 'trained'))(obs, z))
-
-
 def test_ant_collector_records_the_stored_format(tmp_path):
     """Ant stitch collection with a (here untrained) saved expert: OGBench's row layout and noise."""
     from hgr_mjx import tasks
-    from hgr_mjx.data import collect
+    from hgr_mjx.data import collect, recipes
 
     cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
     params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(0), jnp.zeros((1, 29)))}
     ant.save(str(tmp_path), params, ppo.ObsNorm.init(29), dict(config=dataclasses.asdict(cfg)))
     expert = ant.load_policy(str(tmp_path))
-    recipe = dataclasses.replace(tasks.dataset_recipe('antmaze-medium-stitch'), episode_length=12)
+    recipe = dataclasses.replace(recipes.get('antmaze-medium-stitch'), episode_length=12)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
     rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=6, policy=expert)
     assert rows['observations'].shape == (36, 29) and rows['actions'].shape == (36, 8)

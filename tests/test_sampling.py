@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -125,26 +126,29 @@ def test_goal_mix_must_sum_to_one():
         sampling.GoalMix(0.2, 0.5, 0.5, True)
 
 
-def _primitive_count(jaxpr, name: str) -> int:
-    """How many equations of primitive `name` a jaxpr holds, nested jaxprs (jit, pjit) included."""
-    n = 0
-    for eqn in jaxpr.eqns:
-        n += eqn.primitive.name == name
-        for param in eqn.params.values():
-            inner = getattr(param, 'jaxpr', None)
-            if inner is not None:
-                n += _primitive_count(getattr(inner, 'jaxpr', inner), name)
-    return n
+def test_uniform_goals_have_no_parity_bias_at_large_row_indices():
+    """Near row 5M (the explore datasets' size), uniform trajectory goals still cover every future row
+    evenly: computed on offsets from the trajectory end, float32 rounding favours no row parity."""
+    n = 200_000
+    idx = jnp.full((n,), 5_000_001, jnp.int32) + jnp.arange(n, dtype=jnp.int32) % 7
+    final = idx + 100
+    g = np.asarray(sampling.uniform_future(jax.random.uniform(jax.random.PRNGKey(0), (n,)), idx, final))
+    off = g - np.asarray(idx)
+    assert off.min() == 1 and off.max() == 100
+    assert abs((g % 2 == 0).mean() - 0.5) < 0.01
+    inner = np.bincount(off, minlength=101)[2:100] / n  # uniform on [i + 1, final], half weight at both ends
+    np.testing.assert_allclose(inner, 1 / 99, rtol=0.08)
+    # what float32 on absolute indices gave: the rows' parity is biased
+    u = np.asarray(jax.random.uniform(jax.random.PRNGKey(0), (n,)))
+    absolute = np.round((np.asarray(idx) + 1).astype(np.float32) * u + np.asarray(final).astype(np.float32) * (1 - u))
+    assert abs((absolute % 2 == 0).mean() - 0.5) > 0.1
 
 
-@pytest.mark.parametrize('sampler', ['gc', 'hierarchical', 'contrastive'])
-def test_each_batch_draws_its_randomness_in_one_row_block_and_one_uniform_block(many, sampler):
-    # randint draws bits twice (high and low words), uniform once: 3 draws however many goals a
-    # batch holds; the triples' second block is of offsets (randint), so 4. A draw per quantity
-    # took 8 to 12, each its own kernel on a GPU.
-    mix = sampling.GoalMix(0.2, 0.5, 0.3, True)
-    fns = dict(gc=lambda k: sampling.gc_batch(k, many, 256, mix, mix, 0.99),
-               hierarchical=lambda k: sampling.hierarchical_batch(k, many, 256, mix, 0.3, True, 25, 0.99),
-               contrastive=lambda k: sampling.contrastive_triples(k, many, 256, 25))
-    jaxpr = jax.make_jaxpr(fns[sampler])(jax.random.PRNGKey(0)).jaxpr
-    assert _primitive_count(jaxpr, 'random_bits') == (4 if sampler == 'contrastive' else 3)
+def test_a_traced_discount_moves_the_sampled_goals():
+    """gamma is traced: under vmap over two discounts the geometric goals follow each lane's gamma."""
+    ds = synthetic([400] * 20)
+    mix = sampling.GoalMix(0.0, 1.0, 0.0, True)
+    idx = jax.numpy.zeros(20000, jax.numpy.int32)
+    fn = jax.jit(jax.vmap(lambda gamma: sampling.mixed_goals(jax.random.PRNGKey(0), ds, idx, mix, gamma)))
+    g = np.asarray(fn(jax.numpy.array([0.9, 0.99])))
+    assert abs(g[0].mean() - 10) < 0.5 and abs(g[1].mean() - 100) < 3

@@ -1,1 +1,12 @@
-"""Agents as pure functions: each module has Config, init, sample_batch, update and act."""
+"""Agents as pure functions, one per file, named in `registry.py`.
+
+The agent contract (every module in `registry.MODULES`):
+  Config                                          frozen dataclass, OGBench's defaults, every field commented
+  init(key, obs_dim, act_dim, cfg[, pretrained])  -> AgentState
+  sample_batch(key, ds, hparams, cfg)             -> batch (traced values, e.g. gamma, come from hparams)
+  update(state, batch, cfg)                       -> (state, metrics)
+  act(params, obs, goal, key, temperature, cfg)   -> actions in [-1, 1]
+and, where an agent pre-trains:
+  pretraining(cfg)                  -> (module, config) of a pre-training run before `init` (`pretrained`)
+Each term of a method's objective is a named loss function in its file.
+"""

@@ -1,8 +1,9 @@
 """What every agent shares: the AgentState pytree, the optimiser, losses, Polyak averaging.
 
-Static hyperparameters (shapes, widths, batch size, subgoal steps) live in each agent's frozen
-`Config`. Traced ones (alpha, expectile, discount, tau, learning rate) are copied into
-`AgentState.hparams` as arrays at `init`, so a sweep over them is a `vmap`, like seeds.
+Static hyperparameters (shapes, widths, batch size, subgoal steps, goal-mixing probabilities) live
+in each agent's frozen `Config`. Traced ones (alpha, expectile, discount, tau, learning rate) are
+copied into `AgentState.hparams` as arrays at `init`, and everything that uses one (losses and
+goal samplers alike) reads it from there, so a sweep over them is a `vmap`, like seeds.
 """
 
 from __future__ import annotations
@@ -66,10 +67,9 @@ def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[s
     train = trainable(state.params, frozen)
     grads, metrics = jax.grad(lambda p, *a: loss_fn({**p, **fixed}, *a), has_aux=True)(train, batch, state.hparams,
                                                                                        k_loss)
-    with jax.named_scope('optimizer'):
-        direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
-        lr = state.hparams['lr']
-        params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
+    direction, opt_state = OPTIMIZER.update(grads, state.opt_state, train)
+    lr = state.hparams['lr']
+    params = {**state.params, **jax.tree_util.tree_map(lambda p, d: p - lr * d, train, direction)}
     metrics['grad_norm'] = jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree_util.tree_leaves(grads)))
     new = state.replace(params=params, opt_state=opt_state, step=state.step + 1, key=key)
     return new, state.params, metrics
@@ -77,8 +77,7 @@ def apply_gradients(state: AgentState, loss_fn: Callable, batch, frozen: tuple[s
 
 def polyak(online, target, tau):
     """target <- tau * online + (1 - tau) * target."""
-    with jax.named_scope('target_update'):
-        return jax.tree_util.tree_map(lambda p, t: p * tau + t * (1 - tau), online, target)
+    return jax.tree_util.tree_map(lambda p, t: p * tau + t * (1 - tau), online, target)
 
 
 def expectile_loss(adv: jax.Array, diff: jax.Array, expectile) -> jax.Array:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
@@ -20,29 +21,31 @@ from hgr_mjx.data.dataset import Dataset
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """Defaults are OGBench's `get_config()`."""
+    """Defaults are OGBench's `get_config()`. Traced: lr, discount, tau, expectile, alpha."""
 
-    lr: float = 3e-4
-    batch_size: int = 1024
-    actor_hidden_dims: tuple[int, ...] = (512, 512, 512)
-    value_hidden_dims: tuple[int, ...] = (512, 512, 512)
-    discount: float = 0.99
+    lr: float = 3e-4  # Adam learning rate
+    batch_size: int = 1024  # transitions per update
+    actor_hidden_dims: tuple[int, ...] = (512, 512, 512)  # pi(a | s, g), no LayerNorm
+    value_hidden_dims: tuple[int, ...] = (512, 512, 512)  # each of the two V heads
+    discount: float = 0.99  # gamma of the TD target and of geometric goal sampling
     tau: float = 0.005  # target Polyak rate
-    expectile: float = 0.9
+    expectile: float = 0.9  # of the value loss
     alpha: float = 10.0  # AWR temperature
-    value_p_curgoal: float = 0.2
-    value_p_trajgoal: float = 0.5
-    value_p_randomgoal: float = 0.3
-    value_geom_sample: bool = True
-    actor_p_curgoal: float = 0.0
-    actor_p_trajgoal: float = 1.0
-    actor_p_randomgoal: float = 0.0
-    actor_geom_sample: bool = False
-    gc_negative: bool = True  # reward 0 at the goal, -1 elsewhere
-    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
+    value_p_curgoal: float = 0.2  # value goals: the current state ...
+    value_p_trajgoal: float = 0.5  # ... a future state of the same trajectory ...
+    value_p_randomgoal: float = 0.3  # ... or a random dataset state
+    value_geom_sample: bool = True  # trajectory value goals geometric (else uniform) in the future
+    actor_p_curgoal: float = 0.0  # actor goals: the current state ...
+    actor_p_trajgoal: float = 1.0  # ... a future state of the same trajectory ...
+    actor_p_randomgoal: float = 0.0  # ... or a random dataset state
+    actor_geom_sample: bool = False  # trajectory actor goals geometric (else uniform) in the future
+    gc_negative: bool = True  # reward 0 at the goal, -1 elsewhere (else 1 and 0)
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
         nets.compute_dtype(self.compute_dtype)
+        for prefix in ('value', 'actor'):  # each mix must sum to 1
+            sampling.GoalMix.from_config(self, prefix)
 
 
 FROZEN = ('target_value',)  # Polyak-averaged, never trained
@@ -65,10 +68,10 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> 
                                            alpha=cfg.alpha), FROZEN)
 
 
-def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
-    """A GC batch with the value and actor goal mixes of the config."""
+def sample_batch(key: jax.Array, ds: Dataset, hp: dict, cfg: Config = Config()) -> dict:
+    """A GC batch with the value and actor goal mixes of the config; gamma from `hp`."""
     vmix, amix = sampling.GoalMix.from_config(cfg, 'value'), sampling.GoalMix.from_config(cfg, 'actor')
-    return sampling.gc_batch(key, ds, cfg.batch_size, vmix, amix, cfg.discount, cfg.gc_negative)
+    return sampling.gc_batch(key, ds, cfg.batch_size, vmix, amix, hp['discount'], cfg.gc_negative)
 
 
 def ivl_value_loss(v, next_v_t, v_t, rewards, masks, discount, expectile):
@@ -80,38 +83,49 @@ def ivl_value_loss(v, next_v_t, v_t, rewards, masks, discount, expectile):
     return loss, adv
 
 
-def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, act_dim: int
-         ) -> tuple[jax.Array, dict]:
-    """(expectile value loss + AWR actor loss, metrics)."""
-    del key
-    value, actor = _nets(cfg, act_dim)
-    s, s2, g, ga = batch['observations'], batch['next_observations'], batch['value_goals'], batch['actor_goals']
-    b = s.shape[0]
-    # Target heads at (s', g) and (s, g) in one forward pass.
-    tv = value.apply(params['target_value'], jnp.concatenate([jnp.concatenate([s2, g], -1), jnp.concatenate([s, g], -1)]))
-    tv = jax.lax.stop_gradient(tv)
-    v = value.apply(params['value'], jnp.concatenate([s, g], -1))
-    v_loss, _ = ivl_value_loss(v, tv[:, :b], tv[:, b:], batch['rewards'], batch['masks'], hparams['discount'],
-                               hparams['expectile'])
-    # Actor advantage from the online value without gradient, (s, g_a) and (s', g_a) in one pass.
-    av = value.apply(jax.lax.stop_gradient(params['value']),
-                     jnp.concatenate([jnp.concatenate([s, ga], -1), jnp.concatenate([s2, ga], -1)])).mean(0)
-    adv = av[b:] - av[:b]
-    w = awr_weights(adv, hparams['alpha'])
+def _v(value: nn.Module, value_params, s: jax.Array, g: jax.Array) -> jax.Array:
+    return value.apply(value_params, jnp.concatenate([s, g], -1))
+
+
+def value_loss(params: dict, batch: dict, hp: dict, value: nn.Module) -> tuple[jax.Array, dict]:
+    """The expectile loss of the online heads at (s, g) against the target heads (no gradient)."""
+    s, s2, g = batch['observations'], batch['next_observations'], batch['value_goals']
+    target = jax.lax.stop_gradient(params['target_value'])
+    v = _v(value, params['value'], s, g)
+    loss, _ = ivl_value_loss(v, _v(value, target, s2, g), _v(value, target, s, g), batch['rewards'], batch['masks'],
+                             hp['discount'], hp['expectile'])
+    return loss, {'value/loss': loss, 'value/v_mean': v.mean(), 'value/v_max': v.max(), 'value/v_min': v.min()}
+
+
+def actor_loss(params: dict, batch: dict, hp: dict, value: nn.Module, actor: nn.Module) -> tuple[jax.Array, dict]:
+    """AWR with A = V(s', g_a) - V(s, g_a) from the online value's mean head, without gradient."""
+    s, s2, ga = batch['observations'], batch['next_observations'], batch['actor_goals']
+    v_params = jax.lax.stop_gradient(params['value'])
+    adv = _v(value, v_params, s2, ga).mean(0) - _v(value, v_params, s, ga).mean(0)
+    w = awr_weights(adv, hp['alpha'])
     mean = actor.apply(params['actor'], jnp.concatenate([s, ga], -1))
     log_prob = nets.gaussian_log_prob(mean, batch['actions'])
-    a_loss = -(w * log_prob).mean()
-    metrics = {'value/loss': v_loss, 'value/v_mean': v.mean(), 'value/v_max': v.max(), 'value/v_min': v.min(),
-               'actor/loss': a_loss, 'actor/adv': adv.mean(), 'actor/bc_log_prob': log_prob.mean(),
-               'actor/weight_mean': w.mean(), 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
-    return v_loss + a_loss, metrics
+    loss = -(w * log_prob).mean()
+    return loss, {'actor/loss': loss, 'actor/adv': adv.mean(), 'actor/bc_log_prob': log_prob.mean(),
+                  'actor/weight_mean': w.mean(), 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
+
+
+def total_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config, act_dim: int
+               ) -> tuple[jax.Array, dict]:
+    """value_loss + actor_loss, with both terms' metrics."""
+    del key
+    value, actor = _nets(cfg, act_dim)
+    lv, mv = value_loss(params, batch, hp, value)
+    la, ma = actor_loss(params, batch, hp, value, actor)
+    return lv + la, {**mv, **ma}
 
 
 def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
     """One Adam step, then the Polyak target update; returns (new state, metrics)."""
     check_batch(batch, batch['observations'].shape[-1], ('observations', 'next_observations', 'value_goals', 'actor_goals'))
     act_dim = batch['actions'].shape[-1]
-    state, old, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch, frozen=FROZEN)
+    state, old, metrics = apply_gradients(state, lambda *a: total_loss(*a, cfg=cfg, act_dim=act_dim), batch,
+                                          frozen=FROZEN)
     target = polyak(old['value'], old['target_value'], state.hparams['tau'])  # OGBench: pre-update online params
     return state.replace(params={**state.params, 'target_value': target}), metrics
 

@@ -1,28 +1,24 @@
-"""HIQL (OGBench `impls/agents/hiql.py`), and hiql-contrastive (the paper's method).
+"""HIQL: hierarchical implicit Q-learning (OGBench `impls/agents/hiql.py`).
 
-rep_mode 'joint' is HIQL:
-  phi(x) = LengthNormalize(MLP(512, 512, 512, rep_dim; LN)(x)) on x = [s; g], one instance;
-  V(s, g) = twin-head MLP on [s, phi([s; g])], trained with the GCIVL value loss (expectile 0.7);
-    the target V uses the target MLP weights with the *online* phi; phi is trained only by the
-    online value loss (the low actor's gradient is cut unless `low_actor_rep_grad`);
-  pi_l(a | [s, phi([s; w])]), w = s_{min(t+k, final)}, AWR with A = V(s', w) - V(s, w);
-  pi_h(z | [s, g]), a Gaussian over rep_dim regressed onto phi([s; s_tgt]), A = V(s_tgt, g) - V(s, g).
-rep_mode 'contrastive' is hiql-contrastive: pre-trained phi'(s) and psi'(g) (agents/contrastive.py)
-  replace phi: V(phi'(s), psi'(g)); pi_h predicts psi'(s_{t+k}) from (phi'(s), psi'(g));
-  pi_l(a | phi'(s), psi'(s_{t+k})). The encoders are frozen unless `finetune_encoders`, in which
-  case, like HIQL's phi, only the online value loss trains them. `concat_raw_state` appends the
-  raw s to phi'(s) everywhere.
-One Adam over the summed losses; target <- tau * (pre-update online) + (1 - tau) * target.
-With frozen encoders, `training_inputs` replaces every dataset row s by its codes
-[state_code(s), psi'(s)] once, before training (inputs 'codes'): the updates then read the codes
-instead of re-encoding each batch, which gives the same losses at about 60% of the compute.
-Acting re-plans every step: z = mean of pi_h, length-normalised; a = mean of pi_l(., z).
+  phi(x) = LengthNormalize(MLP(512, 512, 512, rep_dim; LN)(x)) on x = [s; g] (one instance, `goal_rep`);
+  V(s, g) = twin-head MLP(512, 512, 512, 1; LN) on [s, phi([s; g])], trained with GCIVL's value loss
+    (expectile 0.7); the target V has the target MLP weights and the online phi, without gradient;
+    phi is trained by the online value loss only (and the low actor's with `low_actor_rep_grad`);
+  pi_l(a | s, phi([s; w])), w = s_{min(t+k, final)}: AWR with A_l = V(s', w) - V(s, w);
+  pi_h(z | s, g): a Gaussian over rep_dim regressed onto phi([s; s_tgt]), AWR with A_h = V(s_tgt, g) - V(s, g).
+One Adam over value_loss + low_actor_loss + high_actor_loss; target <- tau * (pre-update online) +
+(1 - tau) * target. Acting re-plans every step: z = mean of pi_h, length-normalised; a = mean of pi_l(z).
+
+The losses see states and goals through an `Encoding`, so the paper's method
+(`agents/hiql_contrastive.py`) is these losses with its frozen encoders in place of phi.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable, NamedTuple
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
@@ -32,238 +28,215 @@ from hgr_mjx.agents.gcivl import ivl_value_loss
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
-REP_MODES = ('joint', 'contrastive')
-
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """Defaults are OGBench's HIQL `get_config()`; the last block configures hiql-contrastive."""
+    """Defaults are OGBench's HIQL `get_config()`. Traced: lr, discount, tau, expectile, the alphas."""
 
-    lr: float = 3e-4
-    batch_size: int = 1024
-    actor_hidden_dims: tuple[int, ...] = (512, 512, 512)
-    value_hidden_dims: tuple[int, ...] = (512, 512, 512)
-    discount: float = 0.99
-    tau: float = 0.005
-    expectile: float = 0.7
-    low_alpha: float = 3.0
-    high_alpha: float = 3.0
-    subgoal_steps: int = 25  # k
-    rep_dim: int = 10
-    low_actor_rep_grad: bool = False
-    value_p_curgoal: float = 0.2
-    value_p_trajgoal: float = 0.5
-    value_p_randomgoal: float = 0.3
-    value_geom_sample: bool = True
-    actor_p_curgoal: float = 0.0  # ignored by the hierarchical sampler, as in OGBench
-    actor_p_trajgoal: float = 1.0
-    actor_p_randomgoal: float = 0.0
-    actor_geom_sample: bool = False
-    gc_negative: bool = True
-    # hiql-contrastive
-    rep_mode: str = 'joint'  # 'joint' (HIQL) or 'contrastive' (pre-trained phi', psi')
-    rep_hidden_dims: tuple[int, ...] = (512, 512, 512)  # phi', psi' widths (contrastive mode)
-    rep_normalize: bool = True  # phi', psi' length-normalised, like HIQL's phi
-    finetune_encoders: bool = False  # False: phi', psi' frozen (the paper's setting)
-    concat_raw_state: bool = False  # True: state code is [phi'(s), s]
-    inputs: str = 'observations'  # 'codes': dataset rows are [state_code(s), psi'(s)] (training_inputs)
-    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py)
+    lr: float = 3e-4  # Adam learning rate
+    batch_size: int = 1024  # transitions per update
+    actor_hidden_dims: tuple[int, ...] = (512, 512, 512)  # pi_l and pi_h, each
+    value_hidden_dims: tuple[int, ...] = (512, 512, 512)  # V heads, and phi's hidden layers
+    discount: float = 0.99  # gamma of the TD target and of geometric goal sampling
+    tau: float = 0.005  # target Polyak rate
+    expectile: float = 0.7  # of the value loss
+    low_alpha: float = 3.0  # AWR temperature of pi_l
+    high_alpha: float = 3.0  # AWR temperature of pi_h
+    subgoal_steps: int = 25  # k: the low actor's subgoal is k steps ahead
+    rep_dim: int = 10  # size of the goal code phi([s; g])
+    low_actor_rep_grad: bool = False  # True: the low actor's loss trains phi too (OGBench: pixel runs only)
+    value_p_curgoal: float = 0.2  # value goals: the current state ...
+    value_p_trajgoal: float = 0.5  # ... a future state of the same trajectory ...
+    value_p_randomgoal: float = 0.3  # ... or a random dataset state
+    value_geom_sample: bool = True  # trajectory value goals geometric (else uniform) in the future
+    actor_p_curgoal: float = 0.0  # high-actor goals: ignored by HIQL's sampler, as in OGBench
+    actor_p_trajgoal: float = 1.0  # high-actor goals from the same trajectory ...
+    actor_p_randomgoal: float = 0.0  # ... or random
+    actor_geom_sample: bool = False  # trajectory high-actor goals geometric (else uniform) in the future
+    gc_negative: bool = True  # reward 0 at the goal, -1 elsewhere (else 1 and 0)
+    compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
         nets.compute_dtype(self.compute_dtype)
-        if self.rep_mode not in REP_MODES:
-            raise ValueError(f'rep_mode must be one of {REP_MODES}, got {self.rep_mode!r}')
-        if self.inputs not in ('observations', 'codes'):
-            raise ValueError(f"inputs must be 'observations' or 'codes', got {self.inputs!r}")
-        if self.inputs == 'codes' and (self.rep_mode != 'contrastive' or self.finetune_encoders):
-            raise ValueError("inputs='codes' needs rep_mode='contrastive' with frozen encoders")
+        sampling.GoalMix.from_config(self, 'value')  # the value mix must sum to 1
 
 
-def _modules(cfg: Config, act_dim: int) -> dict:
+class Networks(NamedTuple):
+    """HIQL's flax modules; `goal_rep` is None where an `Encoding` brings its own codes."""
+
+    value: nn.Module
+    low_actor: nn.Module
+    high_actor: nn.Module
+    goal_rep: nn.Module | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Encoding:
+    """How the networks see states and goals; each function takes the full parameter tree.
+
+    Attributes:
+      state: (params, s) -> what V and pi_l see of the state.
+      goal: (params, s, g) -> the goal code: V's and pi_l's goal input, and pi_h's output space.
+      high: (params, s, g) -> pi_h's input.
+      normalize: whether pi_h's output is length-normalised when acting (as the codes are).
+    """
+
+    state: Callable
+    goal: Callable
+    high: Callable
+    normalize: bool = True
+
+    def pair(self, params: dict, s: jax.Array, g: jax.Array) -> jax.Array:
+        """[state(s), goal(s, g)]: the input of V and pi_l."""
+        return jnp.concatenate([self.state(params, s), self.goal(params, s, g)], -1)
+
+
+def _goal_rep(cfg: Config) -> nn.Module:
+    return nets.Encoder(cfg.value_hidden_dims, cfg.rep_dim, dtype=nets.compute_dtype(cfg.compute_dtype))
+
+
+def networks(cfg: Config, act_dim: int, with_goal_rep: bool = True) -> Networks:
     dtype = nets.compute_dtype(cfg.compute_dtype)
-    m = dict(value=nets.ValueEnsemble(cfg.value_hidden_dims, dtype=dtype),
-             low_actor=nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=dtype),
-             high_actor=nets.GaussianActor(cfg.actor_hidden_dims, cfg.rep_dim, dtype=dtype))
-    if cfg.rep_mode == 'joint':
-        m['goal_rep'] = nets.Encoder(cfg.value_hidden_dims, cfg.rep_dim, normalize=True, dtype=dtype)
-    else:
-        m['phi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize, dtype=dtype)
-        m['psi'] = nets.Encoder(cfg.rep_hidden_dims, cfg.rep_dim, normalize=cfg.rep_normalize, dtype=dtype)
-    return m
+    return Networks(value=nets.ValueEnsemble(cfg.value_hidden_dims, dtype=dtype),
+                    low_actor=nets.GaussianActor(cfg.actor_hidden_dims, act_dim, dtype=dtype),
+                    high_actor=nets.GaussianActor(cfg.actor_hidden_dims, cfg.rep_dim, dtype=dtype),
+                    goal_rep=_goal_rep(cfg) if with_goal_rep else None)
 
 
-def frozen_keys(cfg: Config) -> tuple[str, ...]:
-    """Parameter entries the optimiser leaves alone: the target value, and frozen encoders."""
-    if cfg.rep_mode == 'contrastive' and not cfg.finetune_encoders:
-        return ('target_value', 'phi', 'psi')
-    return ('target_value',)
+def encoding(cfg: Config) -> Encoding:
+    """HIQL's own: V and pi_l see [s, phi([s; g])], pi_h sees [s, g]."""
+    goal_rep = _goal_rep(cfg)
+    return Encoding(state=lambda p, s: s,
+                    goal=lambda p, s, g: goal_rep.apply(p['goal_rep'], jnp.concatenate([s, g], -1)),
+                    high=lambda p, s, g: jnp.concatenate([s, g], -1))
 
 
-def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(), encoders: dict | None = None) -> AgentState:
-    """Fresh HIQL state. In contrastive mode pass the pre-trained `encoders` {'phi', 'psi'}."""
-    m = _modules(cfg, act_dim)
-    ks = jax.random.split(key, 6)
-    s = jnp.zeros((1, obs_dim))
-    params = {}
-    if cfg.rep_mode == 'joint':
-        params['goal_rep'] = m['goal_rep'].init(ks[0], jnp.zeros((1, 2 * obs_dim)))
-        state_dim = obs_dim
-    else:
-        if encoders is None:
-            encoders = {'phi': m['phi'].init(ks[0], s), 'psi': m['psi'].init(ks[1], s)}
-        params['phi'], params['psi'] = encoders['phi'], encoders['psi']
-        state_dim = cfg.rep_dim + (obs_dim if cfg.concat_raw_state else 0)
-    code = jnp.zeros((1, state_dim + cfg.rep_dim))
-    params['value'] = m['value'].init(ks[2], code)
-    params['target_value'] = jax.tree_util.tree_map(jnp.copy, params['value'])  # own buffers (donation)
-    params['low_actor'] = m['low_actor'].init(ks[3], code)
-    high_in = jnp.zeros((1, 2 * obs_dim)) if cfg.rep_mode == 'joint' else code
-    params['high_actor'] = m['high_actor'].init(ks[4], high_in)
-    hp = dict(lr=cfg.lr, discount=cfg.discount, tau=cfg.tau, expectile=cfg.expectile, low_alpha=cfg.low_alpha,
-              high_alpha=cfg.high_alpha, actor_p_randomgoal=cfg.actor_p_randomgoal)
-    return new_state(ks[5], params, hp, frozen_keys(cfg))
+FROZEN = ('target_value',)  # Polyak-averaged, never trained
 
 
-def sample_batch(key: jax.Array, ds: Dataset, cfg: Config = Config()) -> dict:
-    """A hierarchical batch: value goals, low-actor subgoals, high-actor goals and targets."""
-    vmix = sampling.GoalMix.from_config(cfg, 'value')
-    return sampling.hierarchical_batch(key, ds, cfg.batch_size, vmix, cfg.actor_p_randomgoal, cfg.actor_geom_sample,
-                                       cfg.subgoal_steps, cfg.discount, cfg.gc_negative)
+def init_params(key: jax.Array, nn_: Networks, state_dim: int, high_in_dim: int, rep_dim: int) -> dict:
+    """Value (and its target copy), low and high actors for inputs of these sizes."""
+    k_v, k_low, k_high = jax.random.split(key, 3)
+    code = jnp.zeros((1, state_dim + rep_dim))
+    value = nn_.value.init(k_v, code)
+    return dict(value=value, target_value=jax.tree_util.tree_map(jnp.copy, value),  # own buffers (donation)
+                low_actor=nn_.low_actor.init(k_low, code), high_actor=nn_.high_actor.init(k_high, jnp.zeros((1, high_in_dim))))
 
 
-class _Codes:
-    """State and goal codes for a rep mode: value / low-actor input = [state_code(s), goal_code(s, g)]."""
-
-    def __init__(self, params, cfg: Config, m: dict):
-        self.params, self.cfg, self.m = params, cfg, m
-
-    def state_code(self, s):
-        if self.cfg.rep_mode == 'joint':
-            return s
-        if self.cfg.inputs == 'codes':
-            return s[..., :-self.cfg.rep_dim]
-        z = self.m['phi'].apply(self.params['phi'], s)
-        return jnp.concatenate([z, s], -1) if self.cfg.concat_raw_state else z
-
-    def goal_code(self, s, g):
-        if self.cfg.rep_mode == 'joint':
-            return self.m['goal_rep'].apply(self.params['goal_rep'], jnp.concatenate([s, g], -1))
-        if self.cfg.inputs == 'codes':
-            return g[..., -self.cfg.rep_dim:]
-        return self.m['psi'].apply(self.params['psi'], g)
-
-    def pair(self, s, g):
-        return jnp.concatenate([self.state_code(s), self.goal_code(s, g)], -1)
-
-    def high_input(self, s, g):
-        return jnp.concatenate([s, g], -1) if self.cfg.rep_mode == 'joint' else self.pair(s, g)
+def hparams(cfg: Config) -> dict:
+    """The traced hyperparameters (AgentState.hparams)."""
+    return dict(lr=cfg.lr, discount=cfg.discount, tau=cfg.tau, expectile=cfg.expectile, low_alpha=cfg.low_alpha,
+                high_alpha=cfg.high_alpha)
 
 
-def training_config(cfg: Config) -> Config:
-    """The config the updates use: inputs 'codes' for frozen contrastive encoders, else `cfg`."""
-    if cfg.rep_mode != 'contrastive' or cfg.finetune_encoders:
-        return cfg
-    return dataclasses.replace(cfg, inputs='codes')
+def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config()) -> AgentState:
+    """A fresh AgentState: phi (goal_rep), the value heads and their target, both actors, Adam's state."""
+    k_rep, k_rest, k_state = jax.random.split(key, 3)
+    nn_ = networks(cfg, act_dim)
+    params = init_params(k_rest, nn_, obs_dim, 2 * obs_dim, cfg.rep_dim)
+    params['goal_rep'] = nn_.goal_rep.init(k_rep, jnp.zeros((1, 2 * obs_dim)))
+    return new_state(k_state, params, hparams(cfg), FROZEN)
 
 
-def training_inputs(params, ds: Dataset, cfg: Config, chunk_rows: int = 65536) -> tuple[Config, Dataset]:
-    """(config, dataset) the updates read. With frozen contrastive encoders every observation is
-    replaced by its codes [state_code(s), psi'(s)], computed once in chunks of `chunk_rows`, and the
-    config reads codes; otherwise both are returned unchanged."""
-    train_cfg = training_config(cfg)
-    if train_cfg is cfg or cfg.inputs == 'codes':
-        return cfg, ds
-    act_dim = params['low_actor']['params']['Dense_0']['kernel'].shape[-1]
-    codes = _Codes(params, cfg, _modules(cfg, act_dim))
-    rows = jax.lax.map(lambda s: jnp.concatenate([codes.state_code(s), codes.goal_code(s, s)], -1),
-                       ds.observations, batch_size=chunk_rows)
-    return train_cfg, ds.replace(observations=rows)
+def sample_batch(key: jax.Array, ds: Dataset, hp: dict, cfg: Config = Config()) -> dict:
+    """A hierarchical batch (value goals, low-actor subgoals, high-actor goals and targets); gamma from `hp`."""
+    return sampling.hierarchical_batch(key, ds, cfg.batch_size, sampling.GoalMix.from_config(cfg, 'value'),
+                                       cfg.actor_p_randomgoal, cfg.actor_geom_sample, cfg.subgoal_steps,
+                                       hp['discount'], cfg.gc_negative)
 
 
-def _rep_keys(cfg: Config) -> tuple[str, ...]:
-    return ('goal_rep',) if cfg.rep_mode == 'joint' else ('phi', 'psi')
+def _value(nn_: Networks, value_params, enc: Encoding, params, s, g) -> jax.Array:
+    """V heads (2, B) at (s, g), the codes computed with `params`."""
+    return nn_.value.apply(value_params, enc.pair(params, s, g))
 
 
-def loss(params: dict, batch: dict, hparams: dict, key: jax.Array, cfg: Config, act_dim: int
-         ) -> tuple[jax.Array, dict]:
-    """(value loss + low-actor + high-actor AWR losses, metrics)."""
-    del key
-    m = _modules(cfg, act_dim)
-    b = batch['observations'].shape[0]
-    s, s2, gv = batch['observations'], batch['next_observations'], batch['value_goals']
-    w, gh, st = batch['low_actor_goals'], batch['high_actor_goals'], batch['high_actor_targets']
-    sg = jax.lax.stop_gradient
-    online = _Codes(params, cfg, m)  # gradient reaches the representation only through this pass
-    nograd = _Codes(sg(params), cfg, m)
-
-    # One no-gradient representation pass for the target value's (s', g), both actors' advantages,
-    # (s, w), (s', w), (s, g_h), (s_tgt, g_h), and the high actor's target code of (s, s_tgt).
-    adv_states = jnp.concatenate([s, s2, s, st])
-    with jax.named_scope('goal_codes'):
-        goal_codes = nograd.goal_code(jnp.concatenate([adv_states, s, s2]), jnp.concatenate([w, w, gh, gh, st, gv]))
-
-    # Value: online heads at (s, g) with gradient; target heads at (s', g) and (s, g), the latter
-    # reusing the online code of (s, g) (the same values, one representation pass fewer).
-    with jax.named_scope('value_online'):
-        sv_code = online.pair(s, gv)
-        v = m['value'].apply(params['value'], sv_code)
-    with jax.named_scope('value_target'):
-        next_code = jnp.concatenate([nograd.state_code(s2), goal_codes[5 * b:]], -1)
-        tv = m['value'].apply(sg(params['target_value']), jnp.concatenate([next_code, sg(sv_code)]))
-    v_loss, _ = ivl_value_loss(v, tv[:, :b], tv[:, b:], batch['rewards'], batch['masks'], hparams['discount'],
-                               hparams['expectile'])
-
-    # Advantages from one online-V pass without gradient.
-    with jax.named_scope('value_advantage'):
-        adv_in = jnp.concatenate([nograd.state_code(adv_states), goal_codes[:4 * b]], -1)
-        av = m['value'].apply(sg(params['value']), adv_in).mean(0)
-    low_adv, high_adv = av[b:2 * b] - av[:b], av[3 * b:] - av[2 * b:3 * b]
-
-    low_in = online.pair(s, w) if cfg.low_actor_rep_grad else adv_in[:b]
-    with jax.named_scope('low_actor'):
-        low_mean = m['low_actor'].apply(params['low_actor'], low_in)
-    low_logp = nets.gaussian_log_prob(low_mean, batch['actions'])
-    low_w = awr_weights(low_adv, hparams['low_alpha'])
-    low_loss = -(low_w * low_logp).mean()
-
-    target = goal_codes[4 * b:5 * b]
-    with jax.named_scope('high_actor'):
-        high_mean = m['high_actor'].apply(params['high_actor'], nograd.high_input(s, gh))
-    high_logp = nets.gaussian_log_prob(high_mean, target)
-    high_w = awr_weights(high_adv, hparams['high_alpha'])
-    high_loss = -(high_w * high_logp).mean()
-
-    metrics = {
-        'value/loss': v_loss, 'value/v_mean': v.mean(), 'value/v_max': v.max(), 'value/v_min': v.min(),
-        'actor/low/loss': low_loss, 'actor/low/adv': low_adv.mean(), 'actor/low/bc_log_prob': low_logp.mean(),
-        'actor/low/weight_mean': low_w.mean(), 'actor/low/mse': jnp.mean((low_mean - batch['actions']) ** 2),
-        'actor/high/loss': high_loss, 'actor/high/adv': high_adv.mean(), 'actor/high/bc_log_prob': high_logp.mean(),
-        'actor/high/weight_mean': high_w.mean(), 'actor/high/mse': jnp.mean((high_mean - target) ** 2),
-    }
-    return v_loss + low_loss + high_loss, metrics
+def advantage(params: dict, nn_: Networks, enc: Encoding, s: jax.Array, s_next: jax.Array, g: jax.Array) -> jax.Array:
+    """V(s', g) - V(s, g) from the online value's mean head, without gradient."""
+    p = jax.lax.stop_gradient(params)
+    return _value(nn_, p['value'], enc, p, s_next, g).mean(0) - _value(nn_, p['value'], enc, p, s, g).mean(0)
 
 
-def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
-    """One Adam step, then the Polyak target update; returns (new state, metrics)."""
-    keys = ('observations', 'next_observations', 'value_goals', 'low_actor_goals', 'high_actor_goals',
-            'high_actor_targets')
-    check_batch(batch, batch['observations'].shape[-1], keys)
-    act_dim = batch['actions'].shape[-1]
-    state, old, metrics = apply_gradients(state, lambda *a: loss(*a, cfg=cfg, act_dim=act_dim), batch,
-                                          frozen=frozen_keys(cfg))
-    target = polyak(old['value'], old['target_value'], state.hparams['tau'])
+def value_loss(params: dict, batch: dict, hp: dict, nn_: Networks, enc: Encoding) -> tuple[jax.Array, dict]:
+    """GCIVL's expectile loss on V(s, g); the target heads (target weights, online codes) without gradient."""
+    s, s2, g = batch['observations'], batch['next_observations'], batch['value_goals']
+    frozen = jax.lax.stop_gradient(params)
+    v = _value(nn_, params['value'], enc, params, s, g)
+    next_v = _value(nn_, frozen['target_value'], enc, frozen, s2, g)
+    v_t = _value(nn_, frozen['target_value'], enc, frozen, s, g)
+    loss, _ = ivl_value_loss(v, next_v, v_t, batch['rewards'], batch['masks'], hp['discount'], hp['expectile'])
+    return loss, {'value/loss': loss, 'value/v_mean': v.mean(), 'value/v_max': v.max(), 'value/v_min': v.min()}
+
+
+def _awr(mean: jax.Array, target: jax.Array, adv: jax.Array, alpha, prefix: str) -> tuple[jax.Array, dict]:
+    log_prob = nets.gaussian_log_prob(mean, target)
+    w = awr_weights(adv, alpha)
+    loss = -(w * log_prob).mean()
+    return loss, {f'{prefix}/loss': loss, f'{prefix}/adv': adv.mean(), f'{prefix}/bc_log_prob': log_prob.mean(),
+                  f'{prefix}/weight_mean': w.mean(), f'{prefix}/mse': jnp.mean((mean - target) ** 2)}
+
+
+def low_actor_loss(params: dict, batch: dict, hp: dict, nn_: Networks, enc: Encoding,
+                   rep_grad: bool = False) -> tuple[jax.Array, dict]:
+    """AWR of pi_l(a | s, code(s, w)) with A_l = V(s', w) - V(s, w); the code without gradient unless `rep_grad`."""
+    s, s2, w = batch['observations'], batch['next_observations'], batch['low_actor_goals']
+    adv = advantage(params, nn_, enc, s, s2, w)
+    code_params = params if rep_grad else jax.lax.stop_gradient(params)
+    mean = nn_.low_actor.apply(params['low_actor'], enc.pair(code_params, s, w))
+    return _awr(mean, batch['actions'], adv, hp['low_alpha'], 'actor/low')
+
+
+def high_actor_loss(params: dict, batch: dict, hp: dict, nn_: Networks, enc: Encoding) -> tuple[jax.Array, dict]:
+    """AWR of pi_h(code(s, s_tgt) | s, g) with A_h = V(s_tgt, g) - V(s, g); the target code without gradient."""
+    s, g, s_tgt = batch['observations'], batch['high_actor_goals'], batch['high_actor_targets']
+    adv = advantage(params, nn_, enc, s, s_tgt, g)
+    frozen = jax.lax.stop_gradient(params)
+    mean = nn_.high_actor.apply(params['high_actor'], enc.high(frozen, s, g))
+    return _awr(mean, enc.goal(frozen, s, s_tgt), adv, hp['high_alpha'], 'actor/high')
+
+
+def total_loss(params: dict, batch: dict, hp: dict, nn_: Networks, enc: Encoding,
+               rep_grad: bool = False) -> tuple[jax.Array, dict]:
+    """value_loss + low_actor_loss + high_actor_loss, with every term's metrics."""
+    lv, mv = value_loss(params, batch, hp, nn_, enc)
+    ll, ml = low_actor_loss(params, batch, hp, nn_, enc, rep_grad)
+    lh, mh = high_actor_loss(params, batch, hp, nn_, enc)
+    return lv + ll + lh, {**mv, **ml, **mh}
+
+
+BATCH_KEYS = ('observations', 'next_observations', 'value_goals', 'low_actor_goals', 'high_actor_goals',
+              'high_actor_targets')
+
+
+def update_with(state: AgentState, batch: dict, nn_: Networks, enc: Encoding, frozen: tuple[str, ...],
+                rep_grad: bool = False) -> tuple[AgentState, dict]:
+    """One Adam step on `total_loss` (entries in `frozen` untouched), then the Polyak target update."""
+    check_batch(batch, batch['observations'].shape[-1], BATCH_KEYS)
+    state, old, metrics = apply_gradients(state, lambda p, b, hp, k: total_loss(p, b, hp, nn_, enc, rep_grad), batch,
+                                          frozen=frozen)
+    target = polyak(old['value'], old['target_value'], state.hparams['tau'])  # OGBench: pre-update online params
     return state.replace(params={**state.params, 'target_value': target}), metrics
 
 
-def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
-    """High level proposes a subgoal code (normalised as the codes are), low level acts on it."""
-    act_dim = params['low_actor']['params']['Dense_0']['kernel'].shape[-1]
-    m = _modules(cfg, act_dim)
-    codes = _Codes(params, cfg, m)
+def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One HIQL update; returns (new state, metrics)."""
+    return update_with(state, batch, networks(cfg, batch['actions'].shape[-1]), encoding(cfg), FROZEN,
+                       cfg.low_actor_rep_grad)
+
+
+def act_with(params: dict, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, nn_: Networks,
+             enc: Encoding) -> jax.Array:
+    """pi_h proposes a subgoal code z (normalised as the codes are), pi_l acts on [state(s), z]; clipped."""
     k_high, k_low = jax.random.split(key)
-    z = nets.gaussian_sample(k_high, m['high_actor'].apply(params['high_actor'], codes.high_input(obs, goal)), temperature)
-    if cfg.rep_mode == 'joint' or cfg.rep_normalize:
+    z = nets.gaussian_sample(k_high, nn_.high_actor.apply(params['high_actor'], enc.high(params, obs, goal)),
+                             temperature)
+    if enc.normalize:
         z = nets.length_normalize(z)
-    low_in = jnp.concatenate([codes.state_code(obs), z], -1)
-    a = nets.gaussian_sample(k_low, m['low_actor'].apply(params['low_actor'], low_in), temperature)
+    low_in = jnp.concatenate([enc.state(params, obs), z], -1)
+    a = nets.gaussian_sample(k_low, nn_.low_actor.apply(params['low_actor'], low_in), temperature)
     return jnp.clip(a, -1.0, 1.0)
+
+
+def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
+    """HIQL's action at `temperature` (0: the means)."""
+    act_dim = nets.GaussianActor.output_dim(params['low_actor'])
+    return act_with(params, obs, goal, key, temperature, networks(cfg, act_dim), encoding(cfg))

@@ -10,8 +10,7 @@
 Every module is used as a plain function of (params, inputs) through `.apply`.
 
 `dtype` (the agents' `compute_dtype`) sets the activations' and matmuls' dtype: 'float32' is
-OGBench's; 'bfloat16' keeps float32 parameters, LayerNorm statistics and outputs, and halves the
-memory traffic that bounds a step on the GPU (a deviation, opt-in, see the README).
+OGBench's; 'bfloat16' keeps float32 parameters and outputs (an opt-in deviation, docs/deviations.md).
 """
 
 from __future__ import annotations
@@ -96,7 +95,8 @@ class ValueEnsemble(nn.Module):
 
 
 class GaussianActor(nn.Module):
-    """Mean of a constant-std Gaussian policy (OGBench's GCActor with const_std, no tanh)."""
+    """Mean of a constant-std Gaussian policy (OGBench's GCActor with const_std, no tanh). Its output
+    layer is named 'mean', so `output_dim` reads the action size from the parameters."""
 
     hidden_dims: Sequence[int]
     action_dim: int
@@ -107,8 +107,14 @@ class GaussianActor(nn.Module):
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         h = MLP(self.hidden_dims, activate_final=True, layer_norm=self.layer_norm, dtype=self.dtype)(x)
-        mean = nn.Dense(self.action_dim, kernel_init=default_init(self.final_init_scale), dtype=self.dtype)(h)
+        mean = nn.Dense(self.action_dim, kernel_init=default_init(self.final_init_scale), dtype=self.dtype,
+                        name='mean')(h)
         return mean.astype(jnp.float32)
+
+    @staticmethod
+    def output_dim(params: dict) -> int:
+        """The output size of a GaussianActor's parameters (its 'mean' layer's width)."""
+        return int(params['params']['mean']['kernel'].shape[-1])
 
 
 def gaussian_log_prob(mean: jax.Array, x: jax.Array, std: float | jax.Array = 1.0) -> jax.Array:

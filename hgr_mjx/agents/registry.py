@@ -1,4 +1,4 @@
-"""Agent names -> modules and resolved configs, and the fused training scan they all share."""
+"""Agent names -> modules, and configs resolved from overrides (the one place that names agents)."""
 
 from __future__ import annotations
 
@@ -6,97 +6,57 @@ import dataclasses
 from types import ModuleType
 from typing import Any
 
-import jax
-import jax.numpy as jnp
+from hgr_mjx.agents import gcbc, gcivl, hiql, hiql_contrastive
 
-from hgr_mjx.agents import contrastive, gcbc, gcivl, hiql
-from hgr_mjx.data import sampling
-from hgr_mjx.data.dataset import Dataset
-
-MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'hiql': hiql, 'hiql-contrastive': hiql}
+MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'hiql': hiql, 'hiql-contrastive': hiql_contrastive}
 AGENT_NAMES = tuple(MODULES)
 
 
 @dataclasses.dataclass(frozen=True)
 class AgentSpec:
-    """A resolved agent: its module, its Config and (hiql-contrastive) the pre-training Config."""
+    """A resolved agent: its name, module and Config.
+
+    The module follows the agent contract (agents/__init__.py). `pretrain` is what its optional
+    `pretraining(cfg)` names, (module, config), else None.
+    """
 
     name: str
     module: ModuleType
     config: Any
-    pretrain: contrastive.Config | None = None
+
+    @property
+    def pretrain(self) -> tuple[ModuleType, Any] | None:
+        fn = getattr(self.module, 'pretraining', None)
+        return None if fn is None else fn(self.config)
 
 
-def _replace_checked(cfg, overrides: dict, what: str):
-    fields = {f.name: f for f in dataclasses.fields(cfg)}
-    unknown = sorted(set(overrides) - set(fields))
-    if unknown:
-        raise ValueError(f'unknown {what} keys {unknown}; valid keys: {", ".join(sorted(fields))}')
-    coerced = {}
-    for k, v in overrides.items():
-        default = getattr(cfg, k)
-        coerced[k] = tuple(v) if isinstance(default, tuple) else type(default)(v) if default is not None else v
-    return dataclasses.replace(cfg, **coerced)
+def config_fields(name: str) -> set[str]:
+    """The Config field names of agent `name`."""
+    return {f.name for f in dataclasses.fields(_module(name).Config)}
 
 
-def make_agent(name: str, overrides: dict | None = None, pretrain_overrides: dict | None = None) -> AgentSpec:
-    """Resolve an agent by name with config overrides; unknown names or keys raise ValueError."""
+def _module(name: str) -> ModuleType:
     if name not in MODULES:
         raise ValueError(f'Unknown agent {name!r}. Valid agents: {", ".join(AGENT_NAMES)}')
-    module = MODULES[name]
-    pretrain = None
-    cfg = module.Config()
-    if name == 'hiql-contrastive':
-        pretrain = _replace_checked(contrastive.Config(), pretrain_overrides or {}, 'pretrain')
-        cfg = dataclasses.replace(cfg, **contrastive.hiql_overrides(pretrain))
-    elif pretrain_overrides:
-        raise ValueError(f'agent {name!r} has no pre-training; pretrain overrides {sorted(pretrain_overrides)} '
-                         f'apply only to hiql-contrastive')
-    cfg = _replace_checked(cfg, overrides or {}, f'{name} config')
-    if pretrain is not None:
-        clash = {k: (getattr(cfg, k), v) for k, v in contrastive.hiql_overrides(pretrain).items() if getattr(cfg, k) != v}
-        if clash:
-            raise ValueError(f'hiql-contrastive: {sorted(clash)} must match the pre-training config; set them '
-                             f'there (pretrain keys rep_dim, hidden_dims, normalize)')
-    for prefix in ('value', 'actor'):  # HIQL reads only actor_p_randomgoal, as OGBench does
-        if hasattr(cfg, f'{prefix}_p_curgoal') and not (name.startswith('hiql') and prefix == 'actor'):
-            try:
-                sampling.GoalMix.from_config(cfg, prefix)
-            except ValueError as e:
-                raise ValueError(f'{name}: {prefix}_p_curgoal/trajgoal/randomgoal: {e}') from e
-    return AgentSpec(name=name, module=module, config=cfg, pretrain=pretrain)
+    return MODULES[name]
 
 
-METRICS_MODES = ('last', 'mean')
-
-
-def train_steps(module: ModuleType, cfg, state, ds: Dataset, num_steps: int, metrics: str = 'last'):
-    """`num_steps` updates in one `lax.scan`, sampling on device; returns (state, metrics).
-
-    metrics 'last' (the default) returns the last update's metrics, which is what OGBench logs at
-    each log step; the other updates then compute none, and XLA drops their reductions (154 of
-    the 759 ops of a 4-seed HIQL step in the CPU program), at the price of compiling the update
-    twice. 'mean' returns every update's metrics averaged over the scan. Both modes give the same
-    states up to rounding (the final update of 'last' is compiled apart from the loop).
-    Jit it with `static_argnums` for (module, cfg, num_steps, metrics) and the dataset as an
-    argument, so the data is not baked into the program.
-    """
-    if metrics not in METRICS_MODES:
-        raise ValueError(f'metrics must be one of {METRICS_MODES}, got {metrics!r}')
-    if num_steps < 1:
-        raise ValueError(f'num_steps must be >= 1, got {num_steps}')
-
-    def step(s):
-        key, k_batch = jax.random.split(s.key)
-        with jax.named_scope('sample_batch'):  # named scopes: metadata for benchmarks/step_profile.py
-            batch = module.sample_batch(k_batch, ds, cfg)
-        return module.update(s.replace(key=key), batch, cfg)
-
-    if metrics == 'mean':
-        state, per_step = jax.lax.scan(lambda s, _: step(s), state, None, length=num_steps)
-        return state, jax.tree_util.tree_map(jnp.mean, per_step)
-    state, _ = jax.lax.scan(lambda s, _: (step(s)[0], None), state, None, length=num_steps - 1)
-    return step(state)
-
-
-train_steps_jit = jax.jit(train_steps, static_argnums=(0, 1, 4, 5), donate_argnums=(2,))
+def make_agent(name: str, overrides: dict | None = None) -> AgentSpec:
+    """Agent `name` with its Config's defaults replaced by `overrides`; an unknown name or key, or a
+    value its Config refuses, raises ValueError naming it."""
+    module = _module(name)
+    fields = {f.name: f for f in dataclasses.fields(module.Config)}
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ValueError(f'unknown {name} config keys {unknown}; valid keys: {", ".join(sorted(fields))}')
+    defaults = module.Config()
+    coerced = {}
+    for k, v in overrides.items():
+        default = getattr(defaults, k)
+        coerced[k] = tuple(v) if isinstance(default, tuple) else type(default)(v)
+    try:
+        cfg = dataclasses.replace(defaults, **coerced)
+    except ValueError as e:
+        raise ValueError(f'{name}: {e}') from e
+    return AgentSpec(name=name, module=module, config=cfg)

@@ -1,0 +1,1 @@
+"""Datasets: the OGBench format, recipes, where files live, samplers, collectors."""

@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from hgr_mjx import tasks
+from hgr_mjx.data import recipes
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,23 +33,23 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == 'list':
-        for r in tasks.DATASETS.values():
+        for r in recipes.DATASETS.values():
             tag = '' if r.in_ogbench else '  (hgr_mjx extension)'
             print(f'{r.name:36s} {r.num_episodes:6d} x {r.episode_length:5d} rows, noise {r.noise}{tag}')
         return 0
 
     from tqdm import tqdm
 
-    from hgr_mjx.data import locate
+    from hgr_mjx.data import store
     from hgr_mjx.data.generate import generate_dataset
     from hgr_mjx.runtime import enable_compilation_cache
 
     try:
-        recipe = tasks.dataset_recipe(args.dataset)
+        recipe = recipes.get(args.dataset)
     except ValueError as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
-    out_dir = os.path.expanduser(args.out) if args.out else locate.cache_dir()
+    out_dir = os.path.expanduser(args.out) if args.out else store.cache_dir()
     path = os.path.join(out_dir, f'{recipe.name}.npz')
     if os.path.exists(path) and not args.force:
         print(f'{path} exists; pass --force to overwrite', file=sys.stderr)
@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
-    print(f'wrote {path} and {locate.val_path(path)} in {info["generation_seconds"]:.1f} s '
+    print(f'wrote {path} and {store.val_path(path)} in {info["generation_seconds"]:.1f} s '
           f'({info["success_steps_per_episode"]:.2f} success steps per episode)')
     return 0
 

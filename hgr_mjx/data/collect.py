@@ -30,7 +30,7 @@ from flax import struct
 from hgr_mjx.envs import mazes
 from hgr_mjx.envs.core import random_unit_direction
 from hgr_mjx.envs.maze_env import MazeEnv
-from hgr_mjx.tasks import DatasetRecipe
+from hgr_mjx.data.recipes import DatasetRecipe
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (observation, unit direction) -> action
 

@@ -158,7 +158,7 @@ def from_npz(path: str, obs_dim: int | None = None, action_dim: int | None = Non
 def stand_in(num_episodes: int, episode_length: int, obs_dim: int, action_dim: int) -> Dataset:
     """Zeros with a recipe's shapes (episodes of `episode_length` rows, the last one terminal):
     a program compiled for it is the program for the recipe's real data, so runs can be compiled
-    ahead of the data (`benchmarks/paper_runs.py --compile-only`)."""
+    ahead of the data (`experiments/paper_runs.py --compile-only`)."""
     n = num_episodes * episode_length
     terminals = np.zeros(n, bool)
     terminals[episode_length - 1::episode_length] = True

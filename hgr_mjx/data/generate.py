@@ -11,12 +11,12 @@ import numpy as np
 
 import hgr_mjx
 from hgr_mjx import tasks
-from hgr_mjx.data import collect, locate
+from hgr_mjx.data import collect, recipes, store
 from hgr_mjx.data.dataset import save_stored
 from hgr_mjx.files import write_json
 
 
-def collection_stats(recipe: tasks.DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
+def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
     """How the training episodes went, beyond the mean goal count: for navigate, the goals reached
     in each half of an episode (a steady rate means equal halves); for the ant, the fraction of
     rows whose torso is upright (its z axis points up; a flipped ant cannot walk on)."""
@@ -45,7 +45,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     Files appear only once complete: each is written to a temporary name and renamed.
     Returns the sidecar dict.
     """
-    recipe = tasks.dataset_recipe(name)
+    recipe = recipes.get(name)
     policy = collect.follow_direction
     if recipe.needs_expert:  # the ant's locomotion expert (FileNotFoundError, naming the fix, if untrained)
         from hgr_mjx.experts import ant
@@ -64,7 +64,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     split = n_train * recipe.episode_length
     train = {k: v[:split] for k, v in rows.items()}
     val = {k: v[split:] for k, v in rows.items()}
-    vpath = locate.val_path(out_path)
+    vpath = store.val_path(out_path)
     try:
         save_stored(out_path, train, compress)
         save_stored(vpath, val, compress)

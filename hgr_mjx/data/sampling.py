@@ -4,10 +4,12 @@ All sampling is index arithmetic and gathers on device:
   * rows i are uniform over valid rows; final(i) = the last valid row of i's episode;
   * traj goal, geometric: min(i + k, final), k ~ Geom(1 - gamma) on {1, 2, ...}
     (sampled as 1 + floor(log(1 - U) / log gamma), U ~ U[0, 1));
-  * traj goal, uniform: round(u * min(i + 1, final) + (1 - u) * final), u ~ U[0, 1);
+  * traj goal, uniform: round(u * min(i + 1, final) + (1 - u) * final), u ~ U[0, 1), computed as
+    final - round(u * (final - min(i + 1, final))) on the offset from the trajectory end;
   * random goal: a uniform valid row; cur goal: i;
   * mixing: g = traj if U < p_traj / (1 - p_cur) else random; then g = i with prob. p_cur;
   * success = [g == i]; mask = 1 - success; reward = success - 1 with gc_negative.
+gamma (`discount`) may be traced, so a vmapped sweep over it changes the goals and the TD target alike.
 """
 
 from __future__ import annotations
@@ -39,72 +41,61 @@ class GoalMix:
     @classmethod
     def from_config(cls, cfg, prefix: str) -> 'GoalMix':
         """The mix named by an agent Config's `{prefix}_p_curgoal/trajgoal/randomgoal` and `{prefix}_geom_sample`."""
-        return cls(getattr(cfg, f'{prefix}_p_curgoal'), getattr(cfg, f'{prefix}_p_trajgoal'),
-                   getattr(cfg, f'{prefix}_p_randomgoal'), getattr(cfg, f'{prefix}_geom_sample'))
+        try:
+            return cls(getattr(cfg, f'{prefix}_p_curgoal'), getattr(cfg, f'{prefix}_p_trajgoal'),
+                       getattr(cfg, f'{prefix}_p_randomgoal'), getattr(cfg, f'{prefix}_geom_sample'))
+        except ValueError as e:
+            raise ValueError(f'{prefix}_p_curgoal/trajgoal/randomgoal: {e}') from e
 
 
 def random_rows(key: jax.Array, ds: Dataset, n: int) -> jax.Array:
     """n uniform valid row indices."""
-    return random_row_block(key, ds, 1, n)[0]
-
-
-def random_row_block(key: jax.Array, ds: Dataset, rows: int, n: int) -> jax.Array:
-    """(rows, n) uniform valid row indices, from one draw."""
-    return ds.valid_idx[jax.random.randint(key, (rows, n), 0, ds.valid_idx.shape[0])]
+    return ds.valid_idx[jax.random.randint(key, (n,), 0, ds.valid_idx.shape[0])]
 
 
 def geometric_offsets(key: jax.Array, n: int, discount: float | jax.Array) -> jax.Array:
     """k ~ Geom(1 - discount) on {1, 2, ...}, as numpy's `geometric(p=1 - discount)`."""
-    return _geometric(jax.random.uniform(key, (n,)), discount)
-
-
-def _geometric(u: jax.Array, discount) -> jax.Array:
-    """Geom(1 - discount) offsets from u ~ U[0, 1): 1 + floor(log(1 - u) / log(discount)), 1 - u in (0, 1]."""
-    k = 1 + jnp.floor(jnp.log1p(-u) / jnp.log(discount))
+    u = jax.random.uniform(key, (n,))
+    k = 1 + jnp.floor(jnp.log1p(-u) / jnp.log(discount))  # 1 - u in (0, 1]
     return jnp.minimum(k, 2**30).astype(jnp.int32)
+
+
+def uniform_future(u: jax.Array, idx: jax.Array, final: jax.Array) -> jax.Array:
+    """OGBench's uniform trajectory goal, round(u min(i + 1, f) + (1 - u) f), from u ~ U[0, 1).
+
+    Computed on the offset from the trajectory end, f - round(u (f - min(i + 1, f))): in float32 on
+    absolute row indices, rounding above ~2M rows would favour even rows.
+    """
+    span = (final - jnp.minimum(idx + 1, final)).astype(jnp.float32)
+    return final - jnp.round(u * span).astype(jnp.int32)
 
 
 def traj_goals(key: jax.Array, ds: Dataset, idx: jax.Array, geom: bool, discount) -> jax.Array:
     """A future row of the same trajectory (geometric or uniform, OGBench's formulas)."""
-    return _traj_goals(jax.random.uniform(key, idx.shape), ds, idx, geom, discount)
-
-
-def _traj_goals(u: jax.Array, ds: Dataset, idx: jax.Array, geom: bool, discount) -> jax.Array:
-    """`traj_goals` on a drawn u ~ U[0, 1) per row."""
     final = ds.final_idx[idx]
     if geom:
-        return jnp.minimum(idx + _geometric(u, discount), final)
-    return jnp.round(jnp.minimum(idx + 1, final) * u + final * (1 - u)).astype(jnp.int32)
+        return jnp.minimum(idx + geometric_offsets(key, idx.shape[0], discount), final)
+    return uniform_future(jax.random.uniform(key, idx.shape), idx, final)
 
 
 def mixed_goals(key: jax.Array, ds: Dataset, idx: jax.Array, mix: GoalMix, discount) -> jax.Array:
     """Goal rows mixed from cur / traj / random as OGBench's `sample_goals`."""
-    k_rows, k_u = jax.random.split(key)
-    return _mixed_goals(jax.random.uniform(k_u, (3,) + idx.shape), random_rows(k_rows, ds, idx.shape[0]),
-                        ds, idx, mix, discount)
-
-
-def _mixed_goals(u: jax.Array, rand: jax.Array, ds: Dataset, idx: jax.Array, mix: GoalMix, discount) -> jax.Array:
-    """`mixed_goals` on drawn uniforms u (3, n): traj offset, traj-or-random pick, current pick; and
-    drawn random rows rand (n,)."""
     if mix.p_cur == 1.0:
         return idx
-    goals = jnp.where(u[1] < mix.p_traj / (1.0 - mix.p_cur), _traj_goals(u[0], ds, idx, mix.geom, discount), rand)
-    return jnp.where(u[2] < mix.p_cur, idx, goals)
+    k_traj, k_rand, k_pick, k_cur = jax.random.split(key, 4)
+    traj = traj_goals(k_traj, ds, idx, mix.geom, discount)
+    rand = random_rows(k_rand, ds, idx.shape[0])
+    goals = jnp.where(jax.random.uniform(k_pick, idx.shape) < mix.p_traj / (1.0 - mix.p_cur), traj, rand)
+    return jnp.where(jax.random.uniform(k_cur, idx.shape) < mix.p_cur, idx, goals)
 
-
-# Each batch draws its randomness in two calls, one block of row indices and one of uniforms,
-# rather than one call per quantity: on a GPU every draw is its own kernel (or several).
 
 def gc_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: GoalMix, actor_mix: GoalMix,
              discount, gc_negative: bool = True) -> dict[str, jax.Array]:
     """OGBench GCDataset batch: observations, actions, next_observations, value/actor goals, rewards, masks."""
-    k_rows, k_u = jax.random.split(key)
-    rows = random_row_block(k_rows, ds, 3, batch_size)  # i, value random goal, actor random goal
-    u = jax.random.uniform(k_u, (6, batch_size))
-    idx = rows[0]
-    v_idx = _mixed_goals(u[:3], rows[1], ds, idx, value_mix, discount)
-    a_idx = _mixed_goals(u[3:], rows[2], ds, idx, actor_mix, discount)
+    k_idx, k_value, k_actor = jax.random.split(key, 3)
+    idx = random_rows(k_idx, ds, batch_size)
+    v_idx = mixed_goals(k_value, ds, idx, value_mix, discount)
+    a_idx = mixed_goals(k_actor, ds, idx, actor_mix, discount)
     success = (idx == v_idx).astype(jnp.float32)
     return dict(
         observations=ds.observations[idx],
@@ -120,7 +111,7 @@ def gc_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: GoalMix, a
     )
 
 
-def hierarchical_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: GoalMix, actor_p_rand,
+def hierarchical_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: GoalMix, actor_p_rand: float,
                        actor_geom: bool, subgoal_steps: int, discount, gc_negative: bool = True) -> dict[str, jax.Array]:
     """OGBench HGCDataset batch: adds low_actor_goals, high_actor_goals and high_actor_targets.
 
@@ -128,16 +119,14 @@ def hierarchical_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: 
     high target = min(i + k, high goal) for traj goals and min(i + k, final) for random goals.
     (`actor_p_curgoal` is ignored, as in OGBench.)
     """
-    k_rows, k_u = jax.random.split(key)
-    rows = random_row_block(k_rows, ds, 3, batch_size)  # i, value random goal, high-actor random goal
-    u = jax.random.uniform(k_u, (5, batch_size))  # value mix (3), high-actor traj offset, random pick
-    idx = rows[0]
-    v_idx = _mixed_goals(u[:3], rows[1], ds, idx, value_mix, discount)
+    k_idx, k_value, k_traj, k_rand, k_pick = jax.random.split(key, 5)
+    idx = random_rows(k_idx, ds, batch_size)
+    v_idx = mixed_goals(k_value, ds, idx, value_mix, discount)
     final = ds.final_idx[idx]
     low_idx = jnp.minimum(idx + subgoal_steps, final)
-    traj = _traj_goals(u[3], ds, idx, actor_geom, discount)
-    pick_rand = u[4] < actor_p_rand
-    high_idx = jnp.where(pick_rand, rows[2], traj)
+    traj = traj_goals(k_traj, ds, idx, actor_geom, discount)
+    pick_rand = jax.random.uniform(k_pick, (batch_size,)) < actor_p_rand
+    high_idx = jnp.where(pick_rand, random_rows(k_rand, ds, batch_size), traj)
     target_idx = jnp.where(pick_rand, low_idx, jnp.minimum(idx + subgoal_steps, traj))
     success = (idx == v_idx).astype(jnp.float32)
     obs = ds.observations
@@ -177,20 +166,17 @@ def contrastive_triples(key: jax.Array, ds: Dataset, batch_size: int, horizon: i
         raise ValueError(f"no_negative must be 'resample' or 'other', got {no_negative!r}")
     if horizon < 1:
         raise ValueError(f'horizon H must be >= 1, got {horizon}')
-    k_rows, k_tau = jax.random.split(key)
+    k_anchor, k_other, k_pos, k_neg = jax.random.split(key, 4)
     tries = max_tries if no_negative == 'resample' else 1
-    rows = random_row_block(k_rows, ds, tries + 1, batch_size)  # anchor candidates, other-trajectory negatives
-    cand = rows[:tries]
+    cand = random_rows(k_anchor, ds, tries * batch_size).reshape(tries, batch_size)
     has_neg = ds.final_idx[cand] - cand > horizon
     first = jnp.argmax(has_neg, axis=0)  # first try with a negative (0 if none)
     u_idx = jnp.take_along_axis(cand, first[None], axis=0)[0]
-    final = ds.final_idx[u_idx]
-    room = final - u_idx  # >= 1
-    spans = jnp.stack([jnp.maximum(jnp.minimum(room, horizon), 1), jnp.maximum(room - horizon, 1)])
-    pos_off, neg_off = jax.random.randint(k_tau, spans.shape, 0, spans)
-    pos_tau, neg_tau = 1 + pos_off, horizon + 1 + neg_off
+    room = ds.final_idx[u_idx] - u_idx  # >= 1
+    pos_tau = 1 + jax.random.randint(k_pos, (batch_size,), 0, jnp.maximum(jnp.minimum(room, horizon), 1))
+    neg_tau = horizon + 1 + jax.random.randint(k_neg, (batch_size,), 0, jnp.maximum(room - horizon, 1))
     same = room > horizon
-    neg_idx = jnp.where(same, u_idx + neg_tau, rows[tries])
+    neg_idx = jnp.where(same, u_idx + neg_tau, random_rows(k_other, ds, batch_size))
     chex.assert_shape([u_idx, neg_idx], (batch_size,))
     return dict(
         anchors=ds.observations[u_idx],

@@ -46,30 +46,12 @@ def ant_reset_data(model: mjx.Model, mj_model: mujoco.MjModel, key: jax.Array) -
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class AntMaze(MazeEnv):
-    """An ant maze (see `MazeEnv` for the attributes).
+    """An ant maze (see `MazeEnv` for the attributes), with MJX's contact and solver caps.
 
-    max_geom_pairs defaults to 16: MJX then keeps the 16 nearest candidate pairs of each collision
-    function per step instead of one slot for each of the ~500 (C MuJoCo replays needed at least
-    14 for the ant). The parity tests cover wall contacts with it. MJX limits each collision
-    function separately, so the 16 kept capsule-box pairs, 16 sphere-box pairs and 12
-    capsule-plane pairs still make 73 contact slots (292 rows); max_contact_points = 8 keeps the
-    8 most penetrating of them. The generated expert datasets have at most 6 contacts at once
-    (C MuJoCo over 55k rows, `benchmarks/ant_contact_counts.py`). From 4.3k of those states, the
-    most crowded included, the step under 8 points and 16 pairs is the step under 32 and 32 to
-    float rounding (2.8e-5 at most in qpos and qvel; 4 points move it by up to 0.14). From the
-    states of the wall-contact rollout its gaps to the uncapped step and to OGBench are those of
-    32 and 32. On the CPU at batch 64 it steps 1.55x faster than 16 points with 32 pairs, the
-    default until then (`ant_solver_caps_combined_cpu.json`), which ran 1.26x faster than 32
-    points on the H100 (109.2k against 86.6k env steps/s at batch 8k).
-
-    The solver is capped at 4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and
-    50). Under vmap MJX's line search runs all its steps in every iteration, and the batch runs as
-    many Newton iterations as its slowest member: on the CPU at batch 64 the caps step the ant
-    5.2x faster (30.8 -> 159.1 env steps/s; 310.3 with the contact cap too; see
-    `benchmarks/ant_solver_caps.py`). From the 150 states of the wall-contact parity rollout, the
-    capped step is within 8e-4 of the uncapped one (MJX itself is ~1e-3 from C MuJoCo there) and
-    its parity with OGBench is the same (median 1.1e-3, max 1.0e-2). A cap of 2 iterations doubles
-    the median gap and triples the max, so 4 it is.
+    max_geom_pairs 16: MJX keeps the 16 nearest candidate pairs of each collision function per
+    step; max_contact_points 8: of their contacts, the 8 most penetrating; the solver runs at most
+    4 Newton iterations of at most 4 line-search steps (MuJoCo: 100 and 50). The evidence that these
+    leave the physics as OGBench's is in docs/physics.md, and the parity tests cover wall contacts.
     """
 
     max_geom_pairs: int | None = 16

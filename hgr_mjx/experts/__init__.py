@@ -1,0 +1,1 @@
+"""Direction-conditioned locomotion experts trained in MJX, which record the datasets."""

@@ -6,7 +6,8 @@ downloaded here, so hgr_mjx trains its own with `experts.ppo` on `envs.ant_direc
 orbax into `--out` (default: `hgr_mjx/experts/ant/` inside the package) beside `expert.json`:
 the config, the training curve, the wall time and the measured quality (mean speed along the
 commanded direction, healthy fraction). `--max-minutes` ends training at a time budget (then it
-measures and saves as usual); `--resume DIR` continues from the train state saved in DIR.
+measures and saves as usual). `--keep-train-state` also saves what `--resume DIR` needs to
+continue training (both networks and the optimiser state, 2.5 MB; the package ships the policy only).
 
 Contract (OGBench's ant expert): input = the AntMaze observation without xy (27) || a unit
 direction (2), output = 8 actions in [-1, 1], deterministic. `load_policy()` returns
@@ -27,7 +28,7 @@ import jax.numpy as jnp
 
 from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
 from hgr_mjx.experts import ppo
-from hgr_mjx.files import atomic_output, write_json
+from hgr_mjx.files import write_json
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
 OBS_SIZE, ACTION_SIZE = 29, 8
@@ -48,22 +49,6 @@ def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: p
     write_json(os.path.join(out_dir, 'expert.json'), meta)
 
 
-def archive(expert_dir: str, path: str) -> str:
-    """One .tar.gz of a saved expert whose top folder is `ant`, written atomically. A device call
-    returns single files, not orbax's nested folders; unpack it into the package with
-    `tar xzf PATH -C hgr_mjx/experts`. Orbax's commit markers are left out: they name the
-    machine's path, and restoring does not read them."""
-    import tarfile
-
-    def keep(info: tarfile.TarInfo) -> tarfile.TarInfo | None:
-        return None if os.path.basename(info.name) == 'commit_success.txt' else info
-
-    with atomic_output(path) as tmp:
-        with tarfile.open(tmp, 'w:gz') as tar:
-            tar.add(expert_dir, arcname='ant', filter=keep)
-    return path
-
-
 def _resumable(state: ppo.TrainState) -> dict:
     return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
 
@@ -74,7 +59,8 @@ def _restore_train_state(path: str, fresh: ppo.TrainState) -> ppo.TrainState:
 
     where = os.path.join(os.path.abspath(path), 'train_state')
     if not os.path.isdir(where):
-        raise FileNotFoundError(f'no train state to resume at {where} (it is saved by `python -m hgr_mjx.experts.ant`)')
+        raise FileNotFoundError(f'no train state to resume at {where} (saved by `python -m hgr_mjx.experts.ant '
+                                f'--keep-train-state`; the package ships the policy only)')
     saved = ocp.StandardCheckpointer().restore(where, _resumable(fresh))
     return fresh.replace(**saved)
 
@@ -142,13 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--out', default=PACKAGE_DIR, help='where the expert is saved (default: inside the package)')
-    p.add_argument('--archive', default=None,
-                   help='also pack the saved expert into this .tar.gz (top folder `ant`), e.g. to bring it back '
-                        'from a remote machine; unpack with `tar xzf FILE -C hgr_mjx/experts`')
+    p.add_argument('--keep-train-state', action='store_true',
+                   help='also save the train state (both networks, the optimiser) under OUT/train_state, for --resume')
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    from hgr_mjx.records import git_revision
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
     args = build_parser().parse_args(argv)
@@ -195,11 +181,9 @@ def main(argv: list[str] | None = None) -> int:
               compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
               env_steps_per_second=round(rate), quality=quality,
               env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
-              git_revision=os.environ.get('HGR_MJX_GIT_REV'), versions=versions(),
+              git_revision=git_revision(), versions=versions(),
               command=' '.join(['python -m hgr_mjx.experts.ant'] + (argv if argv is not None else sys.argv[1:]))),
-         train_state=state)
-    if args.archive:
-        print('packed it into', archive(args.out, args.archive))
+         train_state=state if args.keep_train_state else None)
     print(json.dumps(quality))
     print(f'saved the ant expert to {args.out} after {seconds / 60:.1f} min of training '
           f'({rate:,.0f} env steps/s, compile {compile_seconds:.0f} s)')

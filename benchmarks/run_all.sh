@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Every recorded GPU figure, in one go, on a machine with one GPU and hgr_mjx installed
+# (`pip install -e .`): speeds into benchmarks/results/<name>_<device>.json, then the paper rows
+# and ablations, then docs/results.md. Hours in all (the 1M-step rows dominate); STAGES picks parts,
+# e.g. STAGES="speed" bash benchmarks/run_all.sh. Set STEPS=100000 for the 100k-step rows.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+stages=" ${STAGES:-speed data paper ablations report} "
+steps=${STEPS:-1000000}
+interval=$(( steps >= 1000000 ? 100000 : 10000 ))
+
+if [[ $stages == *" speed "* ]]; then
+  python -m benchmarks.env_throughput --mazes medium giant --variants naive scan scan+pairs scan+pairs+ls \
+    --batches 1024 8192 65536 --naive-batches 1024 8192 --ant-mazes medium
+  python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
+  python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
+  python -m benchmarks.eval_throughput --agent hiql --episodes 200 2000 --sequential-episodes 0
+  python -m benchmarks.datagen --dataset pointmaze-medium-navigate-v0 --keep
+  python -m benchmarks.end_to_end --preset ogbench --seeds 1 4 --extra='--steps 100000 --eval-interval 10000'
+fi
+if [[ $stages == *" data "* ]]; then
+  for d in pointmaze-large-stitch antmaze-medium-explore antmaze-large-explore antmaze-large-navigate; do
+    python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
+  done
+fi
+if [[ $stages == *" paper "* ]]; then
+  python -m experiments.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \
+    --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval
+  python -m experiments.paper_runs --datasets antmaze-medium-explore antmaze-large-explore antmaze-large-navigate \
+    --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
+    --final-eval-episodes 200 --compute-dtype bfloat16
+fi
+if [[ $stages == *" ablations "* ]]; then
+  python -m experiments.ablations --seeds 4 --steps 50000 --eval-interval 10000 --compute-dtype bfloat16
+fi
+if [[ $stages == *" report "* ]]; then
+  python -m experiments.report
+fi

@@ -1,0 +1,211 @@
+"""docs/results.md and its plots, generated from the paper-row and ablation records in benchmarks/results/.
+
+Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json and ablations_<dataset>[_<tag>]_<device>.json.
+Every success number is labelled with the protocol that made it (steps, seeds, report points,
+episodes per task, compute dtype, matmul precision where not JAX's default), and beside it OGBench's
+published number, which is under OGBench's protocol (1M steps, 8 seeds, report at 800k/900k/1M).
+Plots go to docs/plots/: one per dataset (mean ± std over seeds of each row's curve) and one per
+ablation study.
+
+  python -m experiments.report
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+
+import numpy as np
+
+from experiments.ablations import VARIANTS
+from hgr_mjx import plots
+from hgr_mjx.files import atomic_output
+from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, protocol_label
+
+DOCS_DIR = os.path.join(REPO_ROOT, 'docs')
+
+# OGBench's numbers (spec: OGBench paper, 1M steps, 8 seeds) for GCBC, GCIVL and HIQL; the paper's
+# Table 1 for its method (hiql-contrastive).
+PUBLISHED = {
+    'pointmaze-medium-navigate': dict(gcbc='9 ± 6', gcivl='63 ± 6', hiql='79 ± 5', method='98'),
+    'pointmaze-large-stitch': dict(gcbc='7 ± 5', gcivl='12 ± 6', hiql='13 ± 6', method='23'),
+    'antmaze-medium-explore': dict(gcbc='2 ± 1', gcivl='19 ± 3', hiql='37 ± 10', method='47'),
+    'antmaze-large-explore': dict(gcbc='0 ± 0', gcivl='10 ± 3', hiql='4 ± 5', method='22'),
+    'antmaze-large-navigate': dict(gcbc='24 ± 2', gcivl='16 ± 5', hiql='91 ± 2'),
+    'antmaze-giant-navigate': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='65 ± 5'),
+}
+AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
+ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',
+                                                    'fine-tuned encoders', 'in-batch negatives', 'pretrain 5k steps',
+                                                    'pretrain 100k steps'])}
+ABLATION_PANELS = {  # the ablation plot's panels: each family of variants beside the base
+    'horizon H': ('H=5', 'H=10', 'H=50', 'H=100'),
+    'rep_dim': ('rep_dim=32', 'rep_dim=64'),
+    'encoders, negatives': ('fine-tuned encoders', 'in-batch negatives'),
+    'pre-training steps': ('pretrain 5k steps', 'pretrain 100k steps'),
+}
+assert set(VARIANTS) <= set(ABLATION_ORDER), 'a new ablation variant needs its place in the report'
+
+
+def load(results_dir: str, prefix: str) -> list[dict]:
+    out = []
+    for path in sorted(glob.glob(os.path.join(results_dir, f'{prefix}_*.json'))):
+        with open(path) as f:
+            rec = json.load(f)
+        rec['_file'] = os.path.relpath(path, REPO_ROOT)
+        out.append(rec)
+    return out
+
+
+def pct(mean: float, std: float) -> str:
+    return f'{100 * mean:.1f} ± {100 * std:.1f}'
+
+
+def protocol(rec: dict, dtype: str | None = None) -> str:
+    """The protocol label of a record (older records carry no label of their own)."""
+    rc = rec['run_config']
+    dtype = dtype or rec.get('compute_dtype') or rec.get('agent_config', {}).get('compute_dtype', 'float32')
+    label = protocol_label(rc['steps'], rec['seeds'], rc['report_steps'], rc['eval_episodes'], dtype)
+    precision = rec.get('matmul_precision', 'default')
+    return label + ('' if precision in (None, 'default') else f', matmul {precision}')
+
+
+def label(run: dict) -> str:
+    """The run's row name: its agent, and its variant in brackets."""
+    return run['agent'] + (f' ({run["variant"]})' if run.get('variant') else '')
+
+
+def ordered(runs: list[dict], dataset: str) -> list[tuple[str, dict]]:
+    """(row name, run) for the agents in order, then the dataset's variant runs; an agent's longest
+    run first, its shorter ones after it."""
+    out = []
+    for a in AGENTS:
+        plain = sorted((r for r in runs if (r['dataset'], r['agent']) == (dataset, a) and not r.get('variant')),
+                       key=lambda r: -r['run_config']['steps'])
+        out += [(a, r) for r in plain]
+    variants = sorted((r for r in runs if r['dataset'] == dataset and r.get('variant')), key=label)
+    return out + [(label(r), r) for r in variants]
+
+
+def published(dataset: str, agent: str) -> str:
+    return PUBLISHED.get(dataset, {}).get('method' if agent == 'hiql-contrastive' else agent, '-')
+
+
+def paper_table(runs: list[dict]) -> str:
+    lines = ['| dataset | agent | success % | protocol | final policy % (episodes/task) | published % | device | '
+             'revision | file |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    for d in sorted({r['dataset'] for r in runs}):
+        for name, r in ordered(runs, d):
+            final = f"{pct(r['final_mean'], r['final_std'])} ({r['final_eval_episodes']})" if 'final_mean' in r else '-'
+            pub = '-' if r.get('variant') else published(d, r['agent'])
+            lines.append(f'| {d} | {name} | {pct(r["reported_mean"], r["reported_std"])} | {protocol(r)} | {final} | '
+                         f'{pub} | {r["versions"]["device"]} | {r.get("git_revision", "?")[:7]} | `{r["_file"]}` |')
+    return '\n'.join(lines)
+
+
+def ablation_studies(records: list[dict]) -> dict[tuple, list[tuple[dict, dict]]]:
+    """(dataset, steps, seeds, base seed, compute dtype) -> [(variant row, its file's record)]."""
+    studies: dict[tuple, list[tuple[dict, dict]]] = {}
+    for rec in records:
+        key = (rec['dataset'], rec['run_config']['steps'], rec['seeds'], rec.get('base_seed', 0),
+               rec.get('compute_dtype', 'float32'))
+        studies.setdefault(key, []).extend((r, rec) for r in rec['rows'])
+    return studies
+
+
+def ablation_table(records: list[dict]) -> str:
+    """One table per study (files of the same dataset, steps, seeds, base seed and dtype merged), each
+    row against the base as the mean ± std over seeds of the per-seed difference: every variant runs
+    the same seed keys (initial parameters, batches, evaluation episodes)."""
+    lines = []
+    for key, rows in ablation_studies(records).items():
+        dataset, rec0 = key[0], rows[0][1]
+        base = next((r for r, _ in rows if r['variant'] == 'base'), None)
+        lines += [f'\n{dataset}: {protocol(rec0, key[4])}\n',
+                  '| variant | success % | vs base | per seed | pre-training accuracy | device | revision | file |',
+                  '| --- | --- | --- | --- | --- | --- | --- | --- |']
+        for r, rec in sorted(rows, key=lambda x: ABLATION_ORDER.get(x[0]['variant'], len(ABLATION_ORDER))):
+            delta = ''
+            if base is not None and r is not base:
+                diff = 100 * (np.asarray(r['reported_per_seed']) - np.asarray(base['reported_per_seed']))
+                delta = f'{diff.mean():+.1f} ± {diff.std():.1f}'
+            acc = r.get('pretrain_metrics', {}).get('rep/accuracy')
+            lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | '
+                         f'{", ".join(f"{100 * v:.0f}" for v in r["reported_per_seed"])} | '
+                         f'{"-" if acc is None else f"{np.mean(acc):.3f}"} | {rec["versions"]["device"]} | '
+                         f'{rec.get("git_revision", "?")[:7]} | `{rec["_file"]}` |')
+    return '\n'.join(lines)
+
+
+def _draw_curves(ax, runs: list[tuple[str, dict]]) -> None:
+    """Mean ± std band over seeds of each (label, run)'s overall success curve."""
+    for name, r in runs:
+        steps = np.asarray(r['eval_steps'])
+        curves = 100 * np.asarray(r['overall_success'])  # (S, P)
+        mean, std = curves.mean(0), curves.std(0)
+        ax.plot(steps, mean, label=f'{name} ({r["seeds"]} seeds)')
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+    ax.set(xlabel='training step', ylabel='success (%)', ylim=(0, 100))
+    ax.grid(alpha=0.3)
+    ax.legend(loc='upper left', fontsize=7)
+
+
+def write_plots(runs: list[dict], ablations: list[dict], plots_dir: str) -> list[str]:
+    paths = []
+    for d in sorted({r['dataset'] for r in runs}):
+        fig, axes = plots.figure(size=(5.5, 3.6))
+        _draw_curves(axes[0, 0], ordered(runs, d))
+        axes[0, 0].set_title(d)
+        paths.append(plots.save_figure(fig, os.path.join(plots_dir, f'paper_{d}.png')))
+    for (dataset, *_), rows in ablation_studies(ablations).items():
+        rc = rows[0][1]['run_config']
+        eval_steps = list(range(0, rc['steps'] + 1, rc['eval_interval']))
+        by = {r['variant']: dict(r, eval_steps=eval_steps, seeds=rows[0][1]['seeds']) for r, _ in rows}
+        panels = [(n, [v for v in ('base',) + vs if v in by]) for n, vs in ABLATION_PANELS.items()]
+        panels = [(n, vs) for n, vs in panels if len(vs) > 1]
+        fig, axes = plots.figure(1, max(1, len(panels)), size=(4.2, 3.6))
+        for ax, (name, variants) in zip(axes[0], panels):
+            _draw_curves(ax, [(v, by[v]) for v in variants])
+            ax.set_title(f'{dataset}: {name}', fontsize=9)
+        paths.append(plots.save_figure(fig, os.path.join(plots_dir, f'ablations_{dataset}.png')))
+    return paths
+
+
+def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[str], docs_dir: str) -> str:
+    figures = '\n'.join(f'![{os.path.basename(p)}]({os.path.relpath(p, docs_dir)})' for p in plot_paths)
+    retired = sorted({r['variant'] for rec in ablations for r in rec['rows']} - set(VARIANTS))
+    retired_note = (f'Variants no longer in `experiments/ablations.py` ({", ".join(retired)}) are records of the '
+                    f'revision named in their row.' if retired else '')
+    return '\n'.join([
+        '# Results', '',
+        'Generated by `python -m experiments.report` from `benchmarks/results/`; do not edit by hand.',
+        'Every number is the mean ± std over seeds of the overall success (mean over the env\'s 5 tasks) at the',
+        '"protocol" column\'s report points. "published" is under OGBench\'s protocol (1M steps, 8 seeds, report at',
+        '800k/900k/1M, 50 episodes per task, float32): OGBench\'s numbers for GCBC, GCIVL and HIQL, the paper\'s',
+        'Table 1 for hiql-contrastive. A number here under a shorter protocol is not comparable to it one to one.',
+        'The revision column names the commit that made the record; later code changes (samplers, losses) may',
+        'move a number within its seed spread.', '',
+        '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
+        '## Ablations (hiql-contrastive)', ablation_table(ablations) or '\nnone yet', '', retired_note, '',
+        '## Plots', '', figures, ''])
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--results', default=RESULTS_DIR, help='records to read (default benchmarks/results)')
+    p.add_argument('--docs', default=DOCS_DIR, help='where results.md and plots/ go (default docs)')
+    args = p.parse_args()
+    runs, ablations = load(args.results, 'paper'), load(args.results, 'ablations')
+    paths = write_plots(runs, ablations, os.path.join(args.docs, 'plots'))
+    text = results_markdown(runs, ablations, paths, args.docs)
+    out = os.path.join(args.docs, 'results.md')
+    with atomic_output(out) as tmp, open(tmp, 'w') as f:
+        f.write(text)
+    print(text)
+    print('\nwrote', out, *paths)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,104 @@
+"""hiql-contrastive, the paper's method: HIQL on frozen, contrastively pre-trained encoders.
+
+1. Pre-train phi'(s) and psi'(g) with `agents/contrastive.py` (binary NCE, horizon H).
+2. Freeze them and train HIQL's losses (`agents/hiql.py`) with the codes in place of phi:
+     V(phi'(s), psi'(g));  pi_l(a | phi'(s), psi'(w));  pi_h(psi'(s_tgt) | phi'(s), psi'(g)).
+   This is the literal reading of the paper's formulas, where phi'(s) replaces s everywhere
+   (`concat_raw_state` gives the low levels [phi'(s), s] instead; docs/deviations.md).
+Every update and every action encodes its states and goals with the frozen encoders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from types import ModuleType
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.agents import contrastive, hiql, nets
+from hgr_mjx.agents.common import AgentState, new_state
+from hgr_mjx.data.dataset import Dataset
+
+_PRE = contrastive.Config()
+
+
+@dataclasses.dataclass(frozen=True)
+class Config(hiql.Config):
+    """HIQL's fields and OGBench's defaults (agents/hiql.py; `rep_dim` is the size of both codes), then
+    the pre-training's (agents/contrastive.py) and the method's own."""
+
+    rep_hidden_dims: tuple[int, ...] = _PRE.hidden_dims  # phi' and psi' widths
+    rep_normalize: bool = _PRE.normalize  # codes length-normalised, like HIQL's phi
+    horizon: int = _PRE.horizon  # H of the pre-training's positives and negatives
+    temperature: float = _PRE.temperature  # T of the pre-training's logits
+    negatives: str = _PRE.negatives  # 'same_traj' (the paper) or 'in_batch' (an ablation)
+    no_negative: str = _PRE.no_negative  # see contrastive.Config
+    pretrain_steps: int = _PRE.steps  # the paper's 20k
+    pretrain_lr: float = _PRE.lr  # the pre-training's Adam learning rate
+    pretrain_batch_size: int = _PRE.batch_size  # triples per pre-training update
+    concat_raw_state: bool = False  # True: V and pi_l see [phi'(s), s] (not the paper's formulas)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.low_actor_rep_grad:
+            raise ValueError('hiql-contrastive: low_actor_rep_grad must be False (the encoders are frozen)')
+        pretraining(self)  # validates the pre-training fields
+
+
+FROZEN = ('target_value', 'phi', 'psi')
+
+
+def pretraining(cfg: Config) -> tuple[ModuleType, contrastive.Config]:
+    """The pre-training this agent needs: (module, its config)."""
+    return contrastive, contrastive.Config(
+        lr=cfg.pretrain_lr, batch_size=cfg.pretrain_batch_size, steps=cfg.pretrain_steps, hidden_dims=cfg.rep_hidden_dims,
+        rep_dim=cfg.rep_dim, normalize=cfg.rep_normalize, horizon=cfg.horizon, temperature=cfg.temperature,
+        negatives=cfg.negatives, no_negative=cfg.no_negative, compute_dtype=cfg.compute_dtype)
+
+
+def encoding(cfg: Config) -> hiql.Encoding:
+    """The method's inputs: state phi'(s) (|| s with concat_raw_state), goal psi'(g), pi_h on both."""
+    enc = contrastive.encoder(pretraining(cfg)[1])
+
+    def state(p, s):
+        z = enc.apply(p['phi'], s)
+        return jnp.concatenate([z, s], -1) if cfg.concat_raw_state else z
+
+    return hiql.Encoding(state=state, goal=lambda p, s, g: enc.apply(p['psi'], g),
+                         high=lambda p, s, g: jnp.concatenate([state(p, s), enc.apply(p['psi'], g)], -1),
+                         normalize=cfg.rep_normalize)
+
+
+def _state_dim(cfg: Config, obs_dim: int) -> int:
+    return cfg.rep_dim + (obs_dim if cfg.concat_raw_state else 0)
+
+
+def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(),
+         pretrained: AgentState | None = None) -> AgentState:
+    """HIQL's value and actors over the codes, with the `pretrained` encoders (fresh ones, for shapes, if None)."""
+    k_enc, k_rest, k_state = jax.random.split(key, 3)
+    if pretrained is None:
+        pretrained = contrastive.init(k_enc, obs_dim, pretraining(cfg)[1])
+    state_dim = _state_dim(cfg, obs_dim)
+    params = hiql.init_params(k_rest, hiql.networks(cfg, act_dim, with_goal_rep=False), state_dim,
+                              state_dim + cfg.rep_dim, cfg.rep_dim)
+    params.update(phi=pretrained.params['phi'], psi=pretrained.params['psi'])
+    return new_state(k_state, params, hiql.hparams(cfg), FROZEN)
+
+
+def sample_batch(key: jax.Array, ds: Dataset, hp: dict, cfg: Config = Config()) -> dict:
+    """HIQL's hierarchical batch."""
+    return hiql.sample_batch(key, ds, hp, cfg)
+
+
+def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[AgentState, dict]:
+    """One HIQL update with the encoders frozen; returns (new state, metrics)."""
+    nn_ = hiql.networks(cfg, batch['actions'].shape[-1], with_goal_rep=False)
+    return hiql.update_with(state, batch, nn_, encoding(cfg), FROZEN)
+
+
+def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
+    """HIQL's hierarchical action on phi'(obs) and psi'(goal)."""
+    nn_ = hiql.networks(cfg, nets.GaussianActor.output_dim(params['low_actor']), with_goal_rep=False)
+    return hiql.act_with(params, obs, goal, key, temperature, nn_, encoding(cfg))

@@ -1,0 +1,75 @@
+"""Plots of a run: success curves and rollouts drawn on the maze. Each file is written atomically."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hgr_mjx.envs import mazes
+from hgr_mjx.files import atomic_output
+
+
+def figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (5.0, 3.5)):
+    """(fig, axes (rows, cols)) of a headless matplotlib figure; `size` is per panel."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+
+
+def save_figure(fig, path: str, dpi: int = 120) -> str:
+    """Write `fig` as a PNG at `path` atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format='png')
+    plt.close(fig)
+    return path
+
+
+def plot_success(path: str, steps: list[int], overall: np.ndarray, title: str) -> None:
+    """Success against steps: mean over seeds with a +-1 std band. overall: (points, seeds)."""
+    overall = np.asarray(overall, float)
+    mean, std = overall.mean(1), overall.std(1)
+    fig, axes = figure()
+    ax = axes[0, 0]
+    ax.plot(steps, 100 * mean, marker='o')
+    ax.fill_between(steps, 100 * (mean - std), 100 * (mean + std), alpha=0.25)
+    ax.set_xlabel('training step')
+    ax.set_ylabel('success (%)')
+    ax.set_ylim(-2, 102)
+    ax.set_title(title, fontsize=8)
+    ax.grid(alpha=0.3)
+    save_figure(fig, path)
+
+
+def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals: np.ndarray,
+                      success: np.ndarray, lengths: np.ndarray, title: str, per_task: int = 3) -> None:
+    """Rollouts drawn on the maze: trajectories (T, E, L + 1, >= 2; xy first), goals (T, E, 2)."""
+    import matplotlib.pyplot as plt
+
+    walls = mazes.maze_map(maze_type)
+    rows, cols = walls.shape
+    fig, axes = figure(size=(0.6 * cols + 1, 0.6 * rows + 1))
+    ax = axes[0, 0]
+    for i, j in np.argwhere(walls == 1):
+        x, y = mazes.ij_to_xy(np.array([i, j]))
+        ax.add_patch(plt.Rectangle((x - 2, y - 2), 4, 4, color='0.35'))
+    colors = plt.cm.tab10(np.arange(trajectories.shape[0]))
+    for t in range(trajectories.shape[0]):
+        for e in range(min(per_task, trajectories.shape[1])):
+            n = int(lengths[t, e]) + 1
+            xy = trajectories[t, e, :n, :2]
+            ax.plot(xy[:, 0], xy[:, 1], color=colors[t], lw=1.2, alpha=0.9, ls='-' if success[t, e] else ':')
+            ax.plot(*xy[0], 'o', color=colors[t], ms=4)
+            ax.plot(*goals[t, e], '*', color=colors[t], ms=11, mec='k', mew=0.5)
+    ax.set_xlim(-6, 4 * cols - 6)
+    ax.set_ylim(-6, 4 * rows - 6)
+    ax.invert_yaxis()  # row 0 at the top, as the map is printed
+    ax.set_aspect('equal')
+    ax.set_title(title + '\nsolid: success, dotted: failure; o start, * goal', fontsize=8)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    save_figure(fig, path, dpi=110)

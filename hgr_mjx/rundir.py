@@ -1,0 +1,160 @@
+"""A run directory and everything in it, each file written atomically:
+
+  config.json     the resolved run: task, agent config, schedule, dataset, versions, command
+  metrics.jsonl   one line per training chunk: step, steps/s and the chunk's mean metrics
+  pretrain.json   the last pre-training chunk's metrics (agents with pre-training)
+  eval.json       per evaluation point, per seed and task success; the reported number; the final policy's
+  segments.json   one entry per sitting (a first start or a --resume): steps, wall time, device, revision
+  checkpoints/    orbax checkpoints of the full state (parameters and targets, optimiser, RNG, step)
+  success.png, trajectories.png   plots (hgr_mjx/plots.py)
+
+Orbax writes each checkpoint to a temporary directory and renames it when complete, so a kill
+leaves the last finished checkpoint intact, and `--resume` goes on from it with nothing lost.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+import orbax.checkpoint as ocp
+
+from hgr_mjx.files import atomic_output, write_json
+
+
+class RunDir:
+    """The files of one run directory, with its orbax checkpoint manager."""
+
+    def __init__(self, path: str, max_checkpoints: int = 2):
+        self.path = path
+        os.makedirs(path, exist_ok=True)
+        self.checkpoints = ocp.CheckpointManager(os.path.abspath(os.path.join(path, 'checkpoints')),
+                                                 options=ocp.CheckpointManagerOptions(max_to_keep=max_checkpoints,
+                                                                                      create=True))
+
+    def file(self, name: str) -> str:
+        return os.path.join(self.path, name)
+
+    # ---- checkpoints ---------------------------------------------------------------------------
+    def latest_step(self) -> int | None:
+        return self.checkpoints.latest_step()
+
+    def save(self, step: int, state) -> None:
+        self.checkpoints.save(step, args=ocp.args.StandardSave(state))
+        self.checkpoints.wait_until_finished()
+
+    def restore(self, like) -> tuple[int | None, object]:
+        """(step, state) of the latest checkpoint, shaped like `like`; (None, like) if there is none."""
+        step = self.latest_step()
+        if step is None:
+            return None, like
+        try:
+            return step, self.checkpoints.restore(step, args=ocp.args.StandardRestore(like))
+        except ValueError as e:  # orbax: tree structures or shapes differ
+            raise ValueError(f"checkpoint {step} in {self.checkpoints.directory} does not match this run's state: "
+                             f"another agent, config or seed count, or an older hgr_mjx. Resume with the run's own "
+                             f"settings, or start a new run directory. ({e})") from e
+
+    # ---- JSON files ------------------------------------------------------------------------------
+    def write(self, name: str, obj) -> None:
+        write_json(self.file(name), obj)
+
+    def read(self, name: str, default=None):
+        if not os.path.exists(self.file(name)):
+            return default
+        with open(self.file(name)) as f:
+            return json.load(f)
+
+    def eval_points(self, resume_step: int | None) -> list[dict]:
+        """The evaluation points an earlier sitting recorded up to `resume_step` ([] for a new run)."""
+        if resume_step is None:
+            return []
+        return [p for p in self.read('eval.json', {}).get('points', []) if p['step'] <= resume_step]
+
+
+def load_run(path: str):
+    """(agent spec, config.json, step, per-seed AgentState) of the latest checkpoint of a
+    `hgr_mjx.train` run directory; FileNotFoundError if it has no config or no checkpoint."""
+    from hgr_mjx import pipeline
+    from hgr_mjx.agents import registry
+
+    if not os.path.exists(os.path.join(path, 'config.json')):
+        raise FileNotFoundError(f'{path}: no config.json; not a hgr_mjx.train run directory')
+    run_dir = RunDir(path)
+    cfg = run_dir.read('config.json')
+    spec = registry.make_agent(cfg['agent'], cfg['agent_config'])
+    like = pipeline.initial_state(pipeline.seed_keys(cfg['seed'], cfg['seeds']), spec, cfg['env']['observation_size'],
+                                  cfg['env']['action_size'])
+    step, state = run_dir.restore(like)
+    if step is None:
+        raise FileNotFoundError(f'{path}: no checkpoint to load')
+    return spec, cfg, step, state
+
+
+class MetricsWriter:
+    """metrics.jsonl: one JSON object per line. A new run starts the file afresh; a resumed one keeps
+    the lines up to its checkpoint's step."""
+
+    def __init__(self, path: str, resume_step: int | None = None):
+        self.path = path
+        keep = []
+        if resume_step is not None and os.path.exists(path):
+            with open(path) as f:
+                keep = [line for line in f if json.loads(line).get('step', 0) <= resume_step]
+        with atomic_output(path) as tmp, open(tmp, 'w') as f:
+            f.writelines(keep)
+
+    def write(self, record: dict) -> None:
+        with open(self.path, 'a') as f:
+            f.write(json.dumps({k: np.asarray(v).tolist() if hasattr(v, 'tolist') else v
+                                for k, v in record.items()}) + '\n')
+
+
+class Segments:
+    """segments.json: one entry per sitting, rewritten at every checkpoint. A sitting that was killed
+    counts up to its last checkpoint, as a resume goes on from there."""
+
+    def __init__(self, path: str, start: int, resume: bool, device: str, git_revision: str | None):
+        self.path, self.done = path, []
+        if resume and os.path.exists(path):
+            with open(path) as f:
+                self.done = [s for s in json.load(f) if s['end_step'] <= start]
+        self.current = dict(start_step=start, end_step=start, wall_s=0.0, train_s=0.0, steps_per_s=None,
+                            device=device, git_revision=git_revision,
+                            time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()), finished=False)
+
+    def update(self, step: int, wall_s: float, timed_steps: int, timed_secs: float, done: bool = False) -> None:
+        rate = timed_steps / timed_secs if timed_secs else None
+        self.current.update(end_step=step, wall_s=round(wall_s, 1), train_s=round(timed_secs, 2),
+                            steps_per_s=None if rate is None else round(rate, 1), finished=done)
+        write_json(self.path, self.done + [self.current])
+
+
+def eval_point(step: int, result) -> dict:
+    """eval.json's record of one point from a per-seed EvalResult (leading axis S)."""
+    task = np.asarray(result.success).mean(-1)  # (S, T)
+    length = np.asarray(result.length)
+    return dict(step=step, task_success=task.tolist(), overall=task.mean(-1).tolist(),
+                mean_length=float(length.mean()), mean_length_per_seed=length.mean(axis=(-1, -2)).tolist())
+
+
+def eval_summary(points: list[dict], eval_episodes: int, report_steps: tuple[int, ...], protocol: dict,
+                 final=None) -> dict:
+    """eval.json: the points, OGBench's reported number (mean over `report_steps`, per seed), the
+    protocol that number follows, and the final policy's success (S, T, F) when there is one."""
+    steps = [p['step'] for p in points]
+    overall = np.array([p['overall'] for p in points])  # (P, S)
+    idx = [steps.index(s) for s in report_steps if s in steps] or [len(steps) - 1]
+    reported = overall[idx].mean(0)
+    out = dict(points=points, eval_episodes=eval_episodes, report_steps=[steps[i] for i in idx], protocol=protocol,
+               reported_per_seed=reported.tolist(), reported_mean=float(reported.mean()),
+               reported_std=float(reported.std()))
+    if final is not None:
+        task = np.asarray(final, np.float64).mean(-1)  # (S, T)
+        out['final'] = dict(episodes=int(np.asarray(final).shape[-1]), task_success=task.tolist(),
+                            per_seed=task.mean(-1).tolist(), mean=float(task.mean(-1).mean()),
+                            std=float(task.mean(-1).std()))
+    return out
+

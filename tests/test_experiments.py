@@ -1,0 +1,138 @@
+"""The paper study's scripts end to end on a tiny dataset: the ablation sweep trains and evaluates
+its vmapped variants, paper_runs compiles ahead without running, and the report labels every
+number with its protocol, merges studies and rows variants apart."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+
+import jax
+import numpy as np
+
+from experiments import ablations, paper_runs, report
+from hgr_mjx.data import recipes
+from hgr_mjx.data.dataset import from_npz, stand_in
+
+
+def test_ablation_sweep_and_report(monkeypatch, tmp_path, generated):
+    """base and in-batch negatives share one vmapped graph (2 variants x 2 seeds); the report tables
+    them with paired differences into docs/results.md and draws the ablation plot."""
+    path, _ = generated('navigate')
+    cache = tmp_path / 'cache'
+    cache.mkdir()
+    shutil.copy(path, cache / 'pointmaze-medium-navigate-v0.npz')
+    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    tiny = [f'--agent={kv}' for kv in ('actor_hidden_dims=[16]', 'value_hidden_dims=[16]', 'batch_size=32',
+                                       'rep_hidden_dims=[16]', 'pretrain_batch_size=32', 'pretrain_steps=40')]
+    results = tmp_path / 'results'
+    monkeypatch.setattr(sys, 'argv', ['ablations', '--seeds', '2', '--steps', '40', '--eval-interval', '20',
+                                      '--eval-episodes', '2', '--max-episode-steps', '20', '--tag', 'sweep',
+                                      '--out', str(results), '--variants', 'base', 'in-batch negatives', *tiny])
+    ablations.main()
+    (path,) = results.glob('ablations_pointmaze-medium-navigate_sweep_*.json')
+    rec = json.loads(path.read_text())
+    assert [r['variant'] for r in rec['rows']] == ['base', 'in-batch negatives']
+    for r in rec['rows']:
+        assert len(r['reported_per_seed']) == 2
+        assert np.asarray(r['overall_success']).shape == (2, 3)  # seeds x eval points (0, 20, 40)
+        assert r['group'] == ['base', 'in-batch negatives']
+        assert all(np.isfinite(np.asarray(v)).all() for v in r['pretrain_metrics'].values())
+    assert rec['rows'][1]['agent_config']['negatives'] == 'in_batch'
+
+    docs = tmp_path / 'docs'
+    monkeypatch.setattr(sys, 'argv', ['report', '--results', str(results), '--docs', str(docs)])
+    report.main()
+    text = (docs / 'results.md').read_text()
+    assert '| base |' in text and '| in-batch negatives |' in text
+    assert 'pointmaze-medium-navigate: 40 steps, 2 seeds, report at 40, 2 ep./task, float32' in text
+    assert (docs / 'plots' / 'ablations_pointmaze-medium-navigate.png').exists()
+
+
+def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path, capsys):
+    """--compile-only compiles each run and stops: nothing is executed, no result file is written, and
+    a dataset not on disk is not generated (zeros of its recipe's shapes stand in)."""
+    from hgr_mjx import study
+
+    monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+
+    def never(*_):
+        raise AssertionError('--compile-only ran the compiled program')
+
+    monkeypatch.setattr(study, 'timed', never)
+    out = tmp_path / 'results'
+    monkeypatch.setattr(sys, 'argv', ['paper_runs', '--datasets', 'pointmaze-medium-navigate', '--agents', 'gcbc',
+                                      '--seeds', '2', '--steps', '20', '--eval-interval', '20', '--eval-episodes', '2',
+                                      '--final-eval-episodes', '0', '--max-episode-steps', '10',
+                                      '--agent', 'actor_hidden_dims=[16]', '--agent', 'batch_size=32',
+                                      '--out', str(out), '--compile-only'])
+    paper_runs.main()
+    printed = capsys.readouterr().out
+    assert "recipe's shapes" in printed and "'compiled_into_cache_s'" in printed
+    assert not out.exists() or not list(out.iterdir())
+    assert not (tmp_path / 'empty-cache' / 'pointmaze-medium-navigate-v0.npz').exists()
+
+
+def test_stand_in_has_the_shapes_of_generated_data(generated):
+    """A program compiled for the stand-in serves the real data only if every array's shape and dtype
+    match: checked against a generated dataset of the same episode count."""
+    path, _ = generated('navigate')
+    real = from_npz(path)
+    recipe = recipes.get('pointmaze-medium-navigate-v0')
+    n_episodes = real.observations.shape[0] // recipe.episode_length
+    fake = stand_in(n_episodes, recipe.episode_length, real.observations.shape[1], real.actions.shape[1])
+    shapes = lambda ds: jax.tree.map(lambda x: (x.shape, x.dtype), ds)  # noqa: E731
+    assert shapes(fake) == shapes(real)
+    np.testing.assert_array_equal(fake.start_idx, real.start_idx)
+    np.testing.assert_array_equal(fake.valid_idx, real.valid_idx)
+
+
+def _study(variants: dict[str, list[float]], steps: int = 100, device: str = 'cpu') -> dict:
+    rows = [dict(variant=v, reported_per_seed=s, reported_mean=float(np.mean(s)), reported_std=float(np.std(s)),
+                 pretrain_metrics={'rep/accuracy': [0.8, 0.9]}) for v, s in variants.items()]
+    return dict(dataset='d', run_config=dict(steps=steps, eval_interval=50, report_steps=[steps], eval_episodes=50),
+                seeds=2, base_seed=0, compute_dtype='bfloat16', versions=dict(device=device), rows=rows,
+                git_revision='abcdef123', _file='f.json')
+
+
+def test_ablation_table_merges_files_and_pairs_seeds():
+    """Two files of one study (here from two devices) make one table, rows in the sweep's order, each
+    against the base as the mean ± std of the per-seed difference and naming its device; another
+    step count is another study, with its own protocol line."""
+    table = report.ablation_table([_study({'H=5': [0.5, 0.9]}, device='gpu'), _study({'base': [0.6, 0.7]}),
+                                   _study({'base': [0.1, 0.1]}, steps=200)])
+    first, second = table.split('\nd: 200 steps, 2 seeds, report at 200, 50 ep./task, bfloat16')
+    assert 'd: 100 steps, 2 seeds, report at 100, 50 ep./task, bfloat16' in first
+    lines = [ln for ln in first.splitlines() if ln.startswith('| base') or ln.startswith('| H=5')]
+    assert [ln.split(' | ')[0] for ln in lines] == ['| base', '| H=5']
+    assert '| +5.0 ± 15.0 |' in lines[1]  # differences -10 and +20 points
+    assert '| 0.850 | gpu | abcdef1 |' in lines[1] and '| cpu |' in lines[0]
+    assert '| base |' in second and 'H=5' not in second
+
+
+def _paper_run(agent: str, mean: float, variant: str | None = None, steps: int = 100, precision: str = 'default'):
+    return dict(dataset='antmaze-medium-explore', agent=agent, variant=variant, seeds=4, reported_mean=mean,
+                reported_std=0.0, run_config=dict(steps=steps, report_steps=[steps], eval_episodes=50),
+                agent_config=dict(compute_dtype='bfloat16'), matmul_precision=precision, versions=dict(device='gpu'),
+                git_revision='0123456789', _file=f'{agent}-{variant}-{steps}.json')
+
+
+def test_paper_table_labels_each_number_with_its_protocol_and_rows_variants_apart():
+    """Each row says how its number was made; OGBench's published number sits beside the plain rows
+    only, a variant run follows the agents under its own name, and an agent's longer run comes first."""
+    table = report.paper_table([_paper_run('hiql-contrastive', 0.1, 'raw-state'), _paper_run('hiql', 0.3),
+                                _paper_run('hiql-contrastive', 0.0), _paper_run('gcbc', 0.2, steps=1_000_000),
+                                _paper_run('gcbc', 0.1, precision='BF16_BF16_F32')])
+    cells = [[c.strip() for c in ln.split('|')[1:-1]] for ln in table.splitlines()[2:]]
+    assert [(c[1], c[2], c[3], c[5]) for c in cells] == [
+        ('gcbc', '20.0 ± 0.0', '1M steps, 4 seeds, report at 1M, 50 ep./task, bfloat16', '2 ± 1'),
+        ('gcbc', '10.0 ± 0.0', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16, matmul BF16_BF16_F32',
+         '2 ± 1'),
+        ('hiql', '30.0 ± 0.0', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16', '37 ± 10'),
+        ('hiql-contrastive', '0.0 ± 0.0', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16', '47'),
+        ('hiql-contrastive (raw-state)', '10.0 ± 0.0', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16',
+         '-')]
+    assert 'OGBench protocol' not in table

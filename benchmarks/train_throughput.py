@@ -77,7 +77,7 @@ def main():
     p.add_argument('--episodes', type=int, default=1000, help='episodes of 1001 rows in the synthetic dataset')
     p.add_argument('--small', action='store_true', help='tiny networks and batch (a CPU check, not a timing)')
     p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
-                   help='config override for every agent that has KEY (repeatable), e.g. concat_raw_state=true')
+                   help='config override for every agent that has KEY (repeatable), e.g. inputs=drop-in')
     add_precision_flags(p)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()

@@ -2,7 +2,8 @@
 
 Variants (each against `base`, hiql-contrastive's defaults, with the same seeds):
   H in {5, 10, 25, 50, 100}, rep_dim in {10, 32, 64}, same-trajectory or in-batch negatives,
-  pre-training steps in {5k, 20k, 100k}.
+  pre-training steps in {5k, 20k, 100k}, and the paper's two readings of HIQL's inputs (`inputs`:
+  'literal', the default, or 'drop-in'; agents/hiql_contrastive.py) at rep_dim 10 and 64.
 Variants whose training graphs are the same (they differ in pre-training only) form one group:
 each variant is pre-trained on its own (its sampler and step count are static), and then the
 whole group (variants x seeds, each lane with its own frozen encoders) trains and evaluates in one
@@ -23,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hgr_mjx import pipeline, sharding, study
+from hgr_mjx import diagnostics, pipeline, sharding, study
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 
 # name -> hiql-contrastive overrides
@@ -35,6 +36,8 @@ VARIANTS = {
     'H=100': dict(horizon=100),
     'rep_dim=32': dict(rep_dim=32),
     'rep_dim=64': dict(rep_dim=64),
+    'drop-in': dict(inputs='drop-in'),
+    'drop-in rep_dim=64': dict(inputs='drop-in', rep_dim=64),
     'in-batch negatives': dict(negatives='in_batch'),
     'pretrain 5k steps': dict(pretrain_steps=5_000),
     'pretrain 100k steps': dict(pretrain_steps=100_000),
@@ -49,11 +52,12 @@ def group_key(cfg) -> tuple:
     return tuple((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in PRETRAIN_ONLY)
 
 
-def prepare(spec, keys, ds, rc):
-    """Pre-train and initialise one variant for every seed: (states, pre-training metrics)."""
+def prepare(spec, keys, env, ds, rc):
+    """Pre-train and initialise one variant for every seed: (states, pre-training metrics with the
+    encoders' diagnostic)."""
 
     def one(k, d):
-        pretrained, metrics = pipeline.pretrain(k, spec, d, rc)
+        pretrained, metrics = pipeline.pretrain(k, spec, d, rc, diagnostics.maze_probe(env, d))
         return pipeline.agent_init(k, spec, d.obs_dim, d.action_dim, pretrained), metrics
 
     return jax.jit(jax.vmap(one, in_axes=(0, None)))(keys, ds)
@@ -79,7 +83,7 @@ def main():
 
     records, rows = [], []
     for names in groups.values():
-        prepared = [prepare(specs[n], keys, ds, rc) for n in names]
+        prepared = [prepare(specs[n], keys, env, ds, rc) for n in names]
         spec, v = specs[names[0]], len(names)
         # variants x seeds flattened into one lane axis, which the mesh splits over its devices
         flat = lambda t: jax.tree_util.tree_map(lambda *x: jnp.concatenate(x), *t)  # noqa: E731
@@ -88,8 +92,9 @@ def main():
             lane_keys = sharding.shard_lanes(jnp.tile(keys, (v, 1)), mesh)
             lane_states = sharding.shard_lanes(flat([q[0] for q in prepared]), mesh)
             data = sharding.replicate(ds, mesh)
-            fn = jax.jit(sharding.vmap_lanes(lambda k, s, d: pipeline.train_and_evaluate(k, s, spec, env, d, rc),
-                                             in_axes=(0, 0, None)))
+            fn = jax.jit(sharding.vmap_lanes(
+                lambda k, s, d: pipeline.train_and_evaluate(k, s, spec, env, d, rc, diagnostics.maze_probe(env, d)),
+                in_axes=(0, 0, None)))
             compiled, c_s = compile_seconds(fn, lane_keys, lane_states, data)
             result, wall = timed(compiled, lane_keys, lane_states, data)
         result = jax.tree_util.tree_map(lambda x: x.reshape((v, args.seeds) + x.shape[1:]), result)
@@ -100,6 +105,7 @@ def main():
                        reported_mean=float(reported[i].mean()), reported_std=float(reported[i].std()),
                        overall_success=curves[i].mean(-1).tolist(), task_success=curves[i].tolist(),
                        pretrain_metrics={k: np.asarray(x).tolist() for k, x in prepared[i][1].items()},
+                       diagnostic={k: np.asarray(x)[i].tolist() for k, x in result.diagnostic.items()},
                        agent_config=dataclasses.asdict(specs[n].config), group_compile_s=round(c_s, 2),
                        group_wall_s=round(wall, 2))
             if result.final_success is not None:

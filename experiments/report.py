@@ -38,11 +38,12 @@ PUBLISHED = {
 }
 AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',
-                                                    'fine-tuned encoders', 'in-batch negatives', 'pretrain 5k steps',
-                                                    'pretrain 100k steps'])}
+                                                    'drop-in', 'drop-in rep_dim=64', 'fine-tuned encoders',
+                                                    'in-batch negatives', 'pretrain 5k steps', 'pretrain 100k steps'])}
 ABLATION_PANELS = {  # the ablation plot's panels: each family of variants beside the base
     'horizon H': ('H=5', 'H=10', 'H=50', 'H=100'),
     'rep_dim': ('rep_dim=32', 'rep_dim=64'),
+    'inputs (literal = base)': ('rep_dim=64', 'drop-in', 'drop-in rep_dim=64'),
     'encoders, negatives': ('fine-tuned encoders', 'in-batch negatives'),
     'pre-training steps': ('pretrain 5k steps', 'pretrain 100k steps'),
 }
@@ -93,15 +94,27 @@ def published(dataset: str, agent: str) -> str:
     return PUBLISHED.get(dataset, {}).get('method' if agent == 'hiql-contrastive' else agent, '-')
 
 
+def diagnostic(r: dict) -> str:
+    """'code / value': the mean over seeds of the rank correlations of the pre-trained code and of
+    the final value with minus the maze distance (diagnostics.py); '-' for what a record lacks."""
+    code = r.get('pretrain_metrics', {}).get('diagnostic/rank_corr_code')
+    value = r.get('diagnostic', {}).get('diagnostic/rank_corr_value')
+    if code is None and value is None:
+        return '-'
+    return ' / '.join('-' if v is None else f'{np.mean(v):.2f}' for v in (code, value))
+
+
 def paper_table(runs: list[dict]) -> str:
-    lines = ['| dataset | agent | success % | protocol | final policy % (episodes/task) | published % | device | '
-             'revision | file |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    lines = ['| dataset | agent | success % | protocol | final policy % (episodes/task) | published % | '
+             'rank corr. code / value | device | revision | file |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for d in sorted({r['dataset'] for r in runs}):
         for name, r in ordered(runs, d):
             final = f"{pct(r['final_mean'], r['final_std'])} ({r['final_eval_episodes']})" if 'final_mean' in r else '-'
             pub = '-' if r.get('variant') else published(d, r['agent'])
             lines.append(f'| {d} | {name} | {pct(r["reported_mean"], r["reported_std"])} | {protocol(r)} | {final} | '
-                         f'{pub} | {r["versions"]["device"]} | {r.get("git_revision", "?")[:7]} | `{r["_file"]}` |')
+                         f'{pub} | {diagnostic(r)} | {r["versions"]["device"]} | {r.get("git_revision", "?")[:7]} | '
+                         f'`{r["_file"]}` |')
     return '\n'.join(lines)
 
 
@@ -124,8 +137,8 @@ def ablation_table(records: list[dict]) -> str:
         dataset, rec0 = key[0], rows[0][1]
         base = next((r for r, _ in rows if r['variant'] == 'base'), None)
         lines += [f'\n{dataset}: {protocol(rec0, key[4])}\n',
-                  '| variant | success % | vs base | per seed | pre-training accuracy | device | revision | file |',
-                  '| --- | --- | --- | --- | --- | --- | --- | --- |']
+                  '| variant | success % | vs base | per seed | rank corr. code / value | pre-training accuracy | device '
+                  '| revision | file |', '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
         for r, rec in sorted(rows, key=lambda x: ABLATION_ORDER.get(x[0]['variant'], len(ABLATION_ORDER))):
             delta = ''
             if base is not None and r is not base:
@@ -133,7 +146,7 @@ def ablation_table(records: list[dict]) -> str:
                 delta = f'{diff.mean():+.1f} ± {diff.std():.1f}'
             acc = r.get('pretrain_metrics', {}).get('rep/accuracy')
             lines.append(f'| {r["variant"]} | {pct(r["reported_mean"], r["reported_std"])} | {delta} | '
-                         f'{", ".join(f"{100 * v:.0f}" for v in r["reported_per_seed"])} | '
+                         f'{", ".join(f"{100 * v:.0f}" for v in r["reported_per_seed"])} | {diagnostic(r)} | '
                          f'{"-" if acc is None else f"{np.mean(acc):.3f}"} | {rec["versions"]["device"]} | '
                          f'{rec.get("git_revision", "?")[:7]} | `{rec["_file"]}` |')
     return '\n'.join(lines)

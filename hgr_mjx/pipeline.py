@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from hgr_mjx import diagnostics
 from hgr_mjx.agents.common import AgentState
 from hgr_mjx.agents.registry import AgentSpec
 from hgr_mjx.data.dataset import Dataset
@@ -81,8 +82,9 @@ class RunResult:
     state: AgentState
     eval_success: jax.Array  # (num_points, T, E)
     eval_length: jax.Array  # (num_points, T, E)
-    pretrain_metrics: dict  # the last pre-training chunk's mean metrics ({} without pre-training)
+    pretrain_metrics: dict  # the last pre-training chunk's mean metrics and the encoders' diagnostic
     train_metrics: dict  # per evaluation period, the mean over its updates, (num_points - 1,)
+    diagnostic: dict  # the final agent's `diagnostics.diagnose` ({} without a maze or scores)
     final_success: jax.Array | None = None  # (T, final_eval_episodes) when asked for
 
 
@@ -176,8 +178,10 @@ def reported_success(eval_success: jax.Array, rc: RunConfig) -> jax.Array:
 
 # ---- the whole run in one graph ----------------------------------------------------------------
 
-def pretrain(key: jax.Array, spec: AgentSpec, ds: Dataset, rc: RunConfig) -> tuple[AgentState | None, dict]:
-    """The whole pre-training of one seed in one graph, in chunks as `drive` runs it."""
+def pretrain(key: jax.Array, spec: AgentSpec, ds: Dataset, rc: RunConfig,
+             probe: diagnostics.Probe | None = None) -> tuple[AgentState | None, dict]:
+    """The whole pre-training of one seed in one graph, in chunks as `drive` runs it; its metrics are
+    the last chunk's means and, with a `probe`, the trained encoders' diagnostic."""
     state = pretrain_init(key, spec, ds.obs_dim)
     if state is None:
         return None, {}
@@ -185,26 +189,28 @@ def pretrain(key: jax.Array, spec: AgentSpec, ds: Dataset, rc: RunConfig) -> tup
     chunk = rc.pretrain_chunk(cfg.steps)
     state, metrics = jax.lax.scan(lambda s, _: train_steps(module, cfg, s, ds, chunk), state, None,
                                   length=cfg.steps // chunk)
-    return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
+    metrics = jax.tree_util.tree_map(lambda m: m[-1], metrics)
+    return state, {**metrics, **diagnostics.diagnose(module, cfg, state.params, probe)}
 
 
 def run(key: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig) -> RunResult:
-    """The whole run of one seed in one graph: pre-train, train, evaluate every point.
+    """The whole run of one seed in one graph: pre-train, train, evaluate every point, diagnose.
 
     `spec`, `env` and `rc` are static; jit with them bound and `ds` as an argument.
     """
-    pretrained, pre_metrics = pretrain(key, spec, ds, rc)
+    probe = diagnostics.maze_probe(env, ds)
+    pretrained, pre_metrics = pretrain(key, spec, ds, rc, probe)
     state = agent_init(key, spec, ds.obs_dim, ds.action_dim, pretrained)
-    result = train_and_evaluate(key, state, spec, env, ds, rc)
+    result = train_and_evaluate(key, state, spec, env, ds, rc, probe)
     return result.replace(pretrain_metrics=pre_metrics)
 
 
 def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, ds: Dataset,
-                       rc: RunConfig) -> RunResult:
+                       rc: RunConfig, probe: diagnostics.Probe | None = None) -> RunResult:
     """`run` after initialisation: train `state` on `ds`, keeping the policy at every evaluation
     point, then evaluate all points (and the final policy's extra episodes) in one batched rollout,
-    which on a GPU costs about what one point costs alone. A sweep over pre-training variants vmaps
-    this over their initial states."""
+    which on a GPU costs about what one point costs alone; with a `probe`, diagnose the final
+    agent. A sweep over pre-training variants vmaps this over their initial states."""
     chunks = rc.eval_interval // rc.chunk_steps
 
     def period(s, _):
@@ -224,7 +230,8 @@ def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, 
     n = len(rc.eval_steps)
     final = final_success(res.success[n - 1], res.success[n:]) if rc.final_eval_episodes else None
     return RunResult(state=state, eval_success=res.success[:n], eval_length=res.length[:n], pretrain_metrics={},
-                     train_metrics=metrics, final_success=final)
+                     train_metrics=metrics, diagnostic=diagnostics.diagnose(spec.module, spec.config, state.params, probe),
+                     final_success=final)
 
 
 # ---- the same run, driven chunk by chunk from the host -------------------------------------------
@@ -232,9 +239,11 @@ def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, 
 @dataclasses.dataclass
 class Event:
     """What `drive` yields. kind: 'pretrain' (after a pre-training chunk; `step` counts pre-training
-    steps), 'train' (after a training chunk), 'eval' (an evaluation point: `result`), or 'final'
-    (the run is done: `result` is the last point's, `final` the final policy's success (S, T, F)
-    when asked for). `state` and `metrics` are per seed (leading axis S)."""
+    steps; the last one's metrics hold the encoders' diagnostic), 'train' (after a training chunk),
+    'eval' (an evaluation point: `result`), or 'final' (the run is done: `result` is the last
+    point's, `final` the final policy's success (S, T, F) when asked for, `metrics` the final
+    agent's diagnostic and `scores` seed 0's score matrices, for a maze). `state` and `metrics`
+    are per seed (leading axis S)."""
 
     kind: str
     step: int
@@ -242,6 +251,7 @@ class Event:
     metrics: dict | None = None
     result: EvalResult | None = None
     final: jax.Array | None = None
+    scores: dict | None = None
 
 
 def check_finite(metrics: dict, what: str) -> None:
@@ -261,6 +271,10 @@ class Programs(NamedTuple):
     train_chunk: Callable  # (states, data) -> (states, metrics): one chunk of updates
     evaluate: Callable  # (params, eval keys, point) -> EvalResult with trajectories
     final_extra: Callable | None  # (params, eval keys) -> success (S, X, T, E) of the final policy's extra points
+    probe: Callable  # ds -> the env's diagnostics.Probe (None without a maze)
+    pretrain_diagnostic: Callable | None  # (pre-training states, probe) -> per-seed diagnostic
+    diagnostic: Callable  # (params, probe) -> per-seed diagnostic of the agent
+    scores: Callable  # (one seed's params, probe) -> {name: (C, C)} score matrices
 
 
 @functools.lru_cache(maxsize=8)
@@ -268,12 +282,14 @@ def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, la
     """The compiled pieces of a run, built once per (agent, env, schedule, dims, lanes) in a process,
     so that repeated drives (a resumed run, a notebook, the tests) trace and compile nothing again."""
     pre = spec.pretrain
-    pre_chunk = None
+    pre_chunk = pre_diag = None
     if pre is not None:
         module, cfg = pre
         chunk = rc.pretrain_chunk(cfg.steps)
         pre_chunk = jax.jit(lanes(lambda s, d: train_steps(module, cfg, s, d, chunk), in_axes=(0, None)),
                             donate_argnums=0)
+        pre_diag = jax.jit(lanes(lambda s, pr: diagnostics.diagnose(module, cfg, s.params, pr), in_axes=(0, None)))
+    score_fn = getattr(spec.module, 'scores', None)
     extra = jnp.asarray(final_points(rc))
     return Programs(
         eval_keys=jax.jit(lanes(lambda k: run_keys(k).eval)),
@@ -286,7 +302,12 @@ def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, la
                                in_axes=(0, 0, None))),
         final_extra=jax.jit(lanes(lambda p, k: jax.vmap(
             lambda i: evaluate_point(env, spec, p, k, i, rc.eval_episodes).success)(extra)))
-        if rc.final_eval_episodes else None)
+        if rc.final_eval_episodes else None,
+        probe=jax.jit(lambda d: diagnostics.maze_probe(env, d)),
+        pretrain_diagnostic=pre_diag,
+        diagnostic=jax.jit(lanes(lambda p, pr: diagnostics.diagnose(spec.module, spec.config, p, pr), in_axes=(0, None))),
+        scores=jax.jit(lambda p, pr: diagnostics.score_matrices(lambda q, o, g: score_fn(q, o, g, spec.config), p, pr)
+                       if score_fn is not None else {}))
 
 
 def initial_state(keys: jax.Array, spec: AgentSpec, obs_dim: int, act_dim: int,
@@ -306,13 +327,17 @@ def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
     """
     fns = programs(spec, env, rc, ds.obs_dim, ds.action_dim, lanes)
     k_eval = fns.eval_keys(keys)
+    probe = fns.probe(ds)
     if start is None:
         pstate = fns.pretrain_init(keys)
         if pstate is not None:
             chunk = rc.pretrain_chunk(spec.pretrain[1].steps)
-            for i in range(spec.pretrain[1].steps // chunk):
+            n = spec.pretrain[1].steps // chunk
+            for i in range(n):
                 pstate, metrics = fns.pretrain_chunk(pstate, ds)
                 check_finite(metrics, f'after pre-training step {(i + 1) * chunk}')
+                if i == n - 1 and probe is not None:
+                    metrics = {**metrics, **fns.pretrain_diagnostic(pstate, probe)}
                 yield Event('pretrain', (i + 1) * chunk, pstate, metrics)
         state, step = fns.agent_init(keys, pstate), 0
     else:
@@ -332,4 +357,8 @@ def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
     if last is None:  # resumed after the last point: the same key gives the same result
         last = fns.evaluate(state.params, k_eval, len(rc.eval_steps) - 1)
     final = final_success(last.success, fns.final_extra(state.params, k_eval)) if rc.final_eval_episodes else None
-    yield Event('final', step, state, result=last, final=final)
+    diag = scores = None
+    if probe is not None:
+        diag = fns.diagnostic(state.params, probe)
+        scores = fns.scores(jax.tree_util.tree_map(lambda a: a[0], state.params), probe)
+    yield Event('final', step, state, metrics=diag, result=last, final=final, scores=scores)

@@ -1,4 +1,4 @@
-"""Plots of a run: success curves and rollouts drawn on the maze. Each file is written atomically."""
+"""Plots of a run: success curves, rollouts and representations drawn on the maze. Each file is written atomically."""
 
 from __future__ import annotations
 
@@ -45,6 +45,51 @@ def plot_success(path: str, steps: list[int], overall: np.ndarray, title: str) -
     save_figure(fig, path)
 
 
+def _draw_walls(ax, walls: np.ndarray) -> None:
+    import matplotlib.pyplot as plt
+
+    for i, j in np.argwhere(walls == 1):
+        x, y = mazes.ij_to_xy(np.array([i, j]))
+        ax.add_patch(plt.Rectangle((x - 2, y - 2), 4, 4, color='0.35'))
+
+
+def _maze_axes(ax, walls: np.ndarray) -> None:
+    rows, cols = walls.shape
+    ax.set_xlim(-6, 4 * cols - 6)
+    ax.set_ylim(-6, 4 * rows - 6)
+    ax.invert_yaxis()  # row 0 at the top, as the map is printed
+    ax.set_aspect('equal')
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_representation(path: str, maze_type: str, matrices: dict, goals: np.ndarray, corr: dict,
+                        title: str) -> None:
+    """For each score (rows) and goal cell (columns): the score of every free cell as a state
+    toward that goal, over the maze. matrices: {name: (C, C)} over the maze's free cells (state,
+    goal); goals: free-cell indices; corr: {name: rank correlation} for the row titles."""
+    tables = mazes.maze_tables(maze_type)
+    walls = tables.walls
+    rows, cols = walls.shape
+    fig, axes = figure(len(matrices), len(goals), size=(0.45 * cols + 1, 0.45 * rows + 0.8))
+    x0, y0 = mazes.ij_to_xy(np.array([0, 0])) - 2
+    extent = (x0, x0 + 4 * cols, y0 + 4 * rows, y0)
+    for r, (name, mat) in enumerate(matrices.items()):
+        mat = np.asarray(mat, np.float64)
+        for c, g in enumerate(goals):
+            ax = axes[r, c]
+            grid = np.full(walls.shape, np.nan)
+            grid[tables.free_cells[:, 0], tables.free_cells[:, 1]] = mat[:, g]
+            im = ax.imshow(grid, cmap='viridis', extent=extent, interpolation='nearest')
+            _draw_walls(ax, walls)
+            ax.plot(*mazes.ij_to_xy(tables.free_cells[g]), '*', color='r', ms=12, mec='w', mew=0.8)
+            _maze_axes(ax, walls)
+            ax.set_title(f'{name} (rank corr. {corr.get(name, float("nan")):.2f}), goal {c + 1}', fontsize=8)
+            fig.colorbar(im, ax=ax, fraction=0.04, pad=0.02)
+    fig.suptitle(title + '\nbrighter = nearer to the goal (*) by the score', fontsize=8)
+    save_figure(fig, path, dpi=100)
+
+
 def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals: np.ndarray,
                       success: np.ndarray, lengths: np.ndarray, title: str, per_task: int = 3) -> None:
     """Rollouts drawn on the maze: trajectories (T, E, L + 1, >= 2; xy first), goals (T, E, 2)."""
@@ -54,9 +99,7 @@ def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals
     rows, cols = walls.shape
     fig, axes = figure(size=(0.6 * cols + 1, 0.6 * rows + 1))
     ax = axes[0, 0]
-    for i, j in np.argwhere(walls == 1):
-        x, y = mazes.ij_to_xy(np.array([i, j]))
-        ax.add_patch(plt.Rectangle((x - 2, y - 2), 4, 4, color='0.35'))
+    _draw_walls(ax, walls)
     colors = plt.cm.tab10(np.arange(trajectories.shape[0]))
     for t in range(trajectories.shape[0]):
         for e in range(min(per_task, trajectories.shape[1])):
@@ -65,11 +108,6 @@ def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals
             ax.plot(xy[:, 0], xy[:, 1], color=colors[t], lw=1.2, alpha=0.9, ls='-' if success[t, e] else ':')
             ax.plot(*xy[0], 'o', color=colors[t], ms=4)
             ax.plot(*goals[t, e], '*', color=colors[t], ms=11, mec='k', mew=0.5)
-    ax.set_xlim(-6, 4 * cols - 6)
-    ax.set_ylim(-6, 4 * rows - 6)
-    ax.invert_yaxis()  # row 0 at the top, as the map is printed
-    ax.set_aspect('equal')
+    _maze_axes(ax, walls)
     ax.set_title(title + '\nsolid: success, dotted: failure; o start, * goal', fontsize=8)
-    ax.set_xticks([])
-    ax.set_yticks([])
     save_figure(fig, path, dpi=110)

@@ -116,4 +116,5 @@ def summarise(result: pipeline.RunResult, rc: pipeline.RunConfig) -> dict:
                    final_std=float(final.mean(-1).std()))
     out['train_metrics_last'] = {k: np.asarray(v)[:, -1].tolist() for k, v in result.train_metrics.items()}
     out['pretrain_metrics'] = {k: np.asarray(v).tolist() for k, v in result.pretrain_metrics.items()}
+    out['diagnostic'] = {k: np.asarray(v).tolist() for k, v in result.diagnostic.items()}
     return out

@@ -249,9 +249,11 @@ def _train(args, task, spec, rc, env, ds, run_dir, mesh, t_start: float) -> int:
         else:  # 'final'
             bar.close()
             summary = eval_summary(points, rc.eval_episodes, rc.report_steps, protocol, ev.final)
+            if ev.metrics:
+                summary['diagnostic'] = {k: np.asarray(v).tolist() for k, v in ev.metrics.items()}
             run_dir.write('eval.json', summary)
             segments.update(ev.step, now - t_start, timed_steps, timed_secs, done=True)
-            _outputs(run_dir, task, args, env, points, summary, ev.result, label)
+            _outputs(run_dir, task, args, env, points, summary, ev, label)
         chunk_t0 = time.perf_counter()
     return 0
 
@@ -266,10 +268,11 @@ def _stop(run_dir, segments, bar, ev, t_start, timed_steps, timed_secs, saved: b
     return STOPPED
 
 
-def _outputs(run_dir, task, args, env, points, summary, last, label: str) -> None:
-    """Plots and the printed summary of a finished run."""
-    from hgr_mjx import plots
+def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> None:
+    """Plots and the printed summary of a finished run (`final`: drive's last Event)."""
+    from hgr_mjx import diagnostics, plots
 
+    last = final.result
     steps = [p['step'] for p in points]
     overall = np.array([p['overall'] for p in points])  # (P, S)
     title = f'{task.name}, {args.agent}, {label}'
@@ -278,11 +281,17 @@ def _outputs(run_dir, task, args, env, points, summary, last, label: str) -> Non
         plots.plot_trajectories(run_dir.file('trajectories.png'), env.maze_type, np.asarray(last.trajectories[0]),
                                 np.asarray(last.targets[0]), np.asarray(last.success[0]), np.asarray(last.length[0]),
                                 title + ', seed 0')
+    if final.scores:
+        corr = {k.rsplit('_', 1)[-1]: float(np.asarray(v)[0]) for k, v in final.metrics.items()}
+        plots.plot_representation(run_dir.file('representation.png'), env.maze_type, final.scores,
+                                  diagnostics.picture_goals(env.maze_type), corr, title + ', seed 0')
     task_success = np.array(points[-1]['task_success'])  # (S, T)
     print(f'\n{"task":>6}  ' + '  '.join(f'task{t + 1:d}' for t in range(task_success.shape[1])) + '  overall')
     print(f'{"final":>6}  ' + '  '.join(f'{100 * v:5.1f}' for v in task_success.mean(0))
           + f'  {100 * task_success.mean():6.1f}')
     print(f'reported ({label}): {100 * summary["reported_mean"]:.1f} +- {100 * summary["reported_std"]:.1f} %')
+    for k, v in (final.metrics or {}).items():
+        print(f'{k} (Spearman with -maze distance): {float(np.mean(v)):.3f}')
     if 'final' in summary:
         f = summary['final']
         print(f'final policy, {f["episodes"]} episodes per task: {100 * f["mean"]:.1f} +- {100 * f["std"]:.1f} %')

@@ -394,20 +394,31 @@ def test_a_task_without_its_env_is_neither_listed_nor_loaded(tmp_path):
         tasks.get('cube-single-play', str(tmp_path))
 
 
-def test_concat_raw_state_gives_the_low_levels_the_raw_state_too():
-    """With concat_raw_state, V and pi_l (and pi_h's input) see [phi'(s), s]; pi_h still predicts psi'."""
-    spec = tiny('hiql-contrastive', concat_raw_state=True)
-    st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
-    enc = hiql_contrastive.encoding(spec.config)
-    s = jnp.ones((4, 3))
-    phi, psi = contrastive.encode(st.params, s, s, contrastive.Config(hidden_dims=(16, 16)))
-    np.testing.assert_allclose(enc.state(st.params, s), jnp.concatenate([phi, s], -1), rtol=1e-6)
-    np.testing.assert_allclose(enc.goal(st.params, s, s), psi, rtol=1e-6)
-    nn_ = hiql.networks(spec.config, 2, with_goal_rep=False)
-    assert nn_.value.apply(st.params['value'], enc.pair(st.params, s, s)).shape == (2, 4)  # the 23-D input
-    with pytest.raises(Exception):
-        nn_.value.apply(st.params['value'], jnp.zeros((4, 20)))  # [phi'(s), psi'(g)] alone does not fit
-    assert nets.GaussianActor.output_dim(st.params['high_actor']) == 10
+def test_hiql_contrastive_inputs_literal_and_drop_in():
+    """'literal': V and pi_l see [phi'(s), psi'(g)], pi_h sees [phi'(s), psi'(g)]; 'drop-in': V and
+    pi_l see [s, psi'(g)], pi_h sees [s, g] (OGBench's HIQL inputs). pi_h predicts psi' in both, and
+    every action runs on the networks of its variant's input sizes."""
+    s, g = jax.random.normal(jax.random.PRNGKey(1), (2, 4, 3))
+    pre = contrastive.Config(hidden_dims=(16, 16))
+    for inputs, state_dim, high_dim in (('literal', 10, 20), ('drop-in', 3, 6)):
+        spec = tiny('hiql-contrastive', inputs=inputs)
+        st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
+        phi, psi = contrastive.encode(st.params, s, g, pre)
+        enc = hiql_contrastive.encoding(spec.config)
+        np.testing.assert_allclose(enc.goal(st.params, s, g), psi, rtol=1e-6)
+        want_state, want_high = (phi, jnp.concatenate([phi, psi], -1)) if inputs == 'literal' else (s, jnp.concatenate([s, g], -1))
+        np.testing.assert_allclose(enc.state(st.params, s), want_state, rtol=1e-6)
+        np.testing.assert_allclose(enc.high(st.params, s, g), want_high, rtol=1e-6)
+        nn_ = hiql.networks(spec.config, 2, with_goal_rep=False)
+        assert nn_.value.apply(st.params['value'], jnp.zeros((4, state_dim + 10))).shape == (2, 4)
+        with pytest.raises(Exception):  # the other variant's input does not fit
+            nn_.value.apply(st.params['value'], jnp.zeros((4, 13 + 10 - state_dim)))
+        assert nn_.high_actor.apply(st.params['high_actor'], jnp.zeros((4, high_dim))).shape == (4, 10)
+        a = spec.module.act(st.params, s, g, jax.random.PRNGKey(2), 0.0, spec.config)
+        assert a.shape == (4, 2)
+        assert set(spec.module.scores(st.params, s, g, spec.config)) == {'code', 'value'}
+    with pytest.raises(ValueError, match="inputs must be one of"):
+        tiny('hiql-contrastive', inputs='raw')
 
 
 @pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'])

@@ -42,13 +42,13 @@ def test_train_throughput_times_every_agent_and_records_it(monkeypatch, tmp_path
     count, finite metrics, and a record naming the device, the command and the revision."""
     monkeypatch.setattr(sys, 'argv', [train_throughput.__file__, '--small', '--scan-steps', '3', '--repeats', '1',
                                       '--episodes', '5', '--seeds', '2', '--agents', 'gcbc', 'hiql-contrastive',
-                                      'contrastive', '--agent', 'concat_raw_state=true', '--out', str(tmp_path)])
+                                      'contrastive', '--agent', 'inputs=drop-in', '--out', str(tmp_path)])
     train_throughput.main()
     (path,) = tmp_path.glob('train_throughput_*.json')
     rec = json.loads(path.read_text())
     assert [(r['agent'], r['seeds']) for r in rec['rows']] == [('gcbc', 2), ('hiql-contrastive', 2), ('contrastive', 2)]
     assert all(r['finite'] and r['steps_per_s'] > 0 for r in rec['rows'])
-    assert rec['rows'][1]['overrides']['concat_raw_state'] is True
-    assert 'concat_raw_state' not in rec['rows'][0]['overrides']
+    assert rec['rows'][1]['overrides']['inputs'] == 'drop-in'
+    assert 'inputs' not in rec['rows'][0]['overrides']
     assert rec['command'].startswith('python -m benchmarks.train_throughput --small')
     assert rec['git_revision'] and rec['versions']['device']

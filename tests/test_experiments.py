@@ -136,3 +136,12 @@ def test_paper_table_labels_each_number_with_its_protocol_and_rows_variants_apar
         ('hiql-contrastive (raw-state)', '10.0 ± 0.0', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16',
          '-')]
     assert 'OGBench protocol' not in table
+    assert [c[6] for c in cells] == ['-'] * 5
+
+
+def test_tables_show_the_diagnostic_of_code_and_value():
+    run = dict(_paper_run('hiql-contrastive', 0.5), pretrain_metrics={'diagnostic/rank_corr_code': [0.5, 0.7]},
+               diagnostic={'diagnostic/rank_corr_value': [0.2, 0.4], 'diagnostic/rank_corr_code': [0.5, 0.7]})
+    hiql = dict(_paper_run('hiql', 0.5), diagnostic={'diagnostic/rank_corr_value': [0.9, 0.9]})
+    assert report.diagnostic(run) == '0.60 / 0.30' and report.diagnostic(hiql) == '- / 0.90'
+    assert '| 0.60 / 0.30 |' in report.paper_table([run])

@@ -52,8 +52,11 @@ def test_run_directory_contents(full_run):
     assert 0.0 <= ev['reported_mean'] <= 1.0 and ev['report_steps'] == [40]
     assert ev['protocol'] == dict(steps=40, seeds=1, report_steps=[40], eval_episodes=2, compute_dtype='float32')
     assert ev['final']['episodes'] == 6
-    assert set(json.loads((full_run / 'pretrain.json').read_text())) >= {'rep/loss', 'rep/accuracy'}
-    for png in ('success.png', 'trajectories.png'):
+    assert set(json.loads((full_run / 'pretrain.json').read_text())) >= {'rep/loss', 'rep/accuracy',
+                                                                         'diagnostic/rank_corr_code'}
+    assert set(ev['diagnostic']) == {'diagnostic/rank_corr_code', 'diagnostic/rank_corr_value'}
+    assert all(-1 <= v[0] <= 1 for v in ev['diagnostic'].values())
+    for png in ('success.png', 'trajectories.png', 'representation.png'):
         assert (full_run / png).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert RunDir(str(full_run)).latest_step() == 40
 
@@ -110,6 +113,13 @@ def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
     assert final.shape == (5, 6)  # the last point's 2 episodes per task, then 4 more under new keys
     np.testing.assert_array_equal(final[:, :2], np.asarray(result.eval_success[0, -1]))
     np.testing.assert_allclose(ev['final']['task_success'][0], final.mean(-1))
+    pre = json.loads((full_run / 'pretrain.json').read_text())
+    for k, v in result.diagnostic.items():  # the diagnostic of both paths, pre-training's and the agent's
+        np.testing.assert_allclose(v, ev['diagnostic'][k], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(result.pretrain_metrics['diagnostic/rank_corr_code'], pre['diagnostic/rank_corr_code'],
+                               rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(ev['diagnostic']['diagnostic/rank_corr_code'], pre['diagnostic/rank_corr_code'],
+                               rtol=1e-4, atol=1e-5)  # the encoders stay frozen
 
 
 def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(dataset_path, tmp_path, monkeypatch,

@@ -8,5 +8,7 @@ The agent contract (every module in `registry.MODULES`):
   act(params, obs, goal, key, temperature, cfg)   -> actions in [-1, 1]
 and, where an agent pre-trains:
   pretraining(cfg)                  -> (module, config) of a pre-training run before `init` (`pretrained`)
+and, where it learns how near goals are (`hgr_mjx/diagnostics.py` reads them):
+  scores(params, obs, goals, cfg)   -> {name: (N,) score}, larger = nearer, for N (state, goal) pairs
 Each term of a method's objective is a named loss function in its file.
 """

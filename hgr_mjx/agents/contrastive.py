@@ -113,3 +113,9 @@ def encode(params, obs: jax.Array, goals: jax.Array, cfg: Config = Config()) -> 
     """(phi'(obs), psi'(goals))."""
     enc = encoder(cfg)
     return enc.apply(params['phi'], obs), enc.apply(params['psi'], goals)
+
+
+def scores(params, obs: jax.Array, goals: jax.Array, cfg: Config = Config()) -> dict:
+    """How near each goal looks from each state (larger = nearer): {'code': phi'(s) . psi'(g)}."""
+    u, v = encode(params, obs, goals, cfg)
+    return {'code': jnp.sum(u * v, -1)}

@@ -133,3 +133,9 @@ def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[Agen
 def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
     """The same flat goal-conditioned actor as GCBC's (it reads only `actor_hidden_dims`)."""
     return gcbc.act(params, obs, goal, key, temperature, cfg)
+
+
+def scores(params, obs: jax.Array, goals: jax.Array, cfg: Config = Config()) -> dict:
+    """How near each goal looks from each state (larger = nearer): {'value': V(s, g)}, the heads' mean."""
+    value, _ = _nets(cfg, 1)
+    return {'value': _v(value, params['value'], obs, goals).mean(0)}

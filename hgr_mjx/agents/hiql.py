@@ -240,3 +240,15 @@ def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cf
     """HIQL's action at `temperature` (0: the means)."""
     act_dim = nets.GaussianActor.output_dim(params['low_actor'])
     return act_with(params, obs, goal, key, temperature, networks(cfg, act_dim), encoding(cfg))
+
+
+def scores_with(params: dict, obs: jax.Array, goals: jax.Array, nn_: Networks, enc: Encoding) -> dict:
+    """{'value': V(s, g)}, the mean of the heads, for states and goals of the same leading shape."""
+    return {'value': _value(nn_, params['value'], enc, params, obs, goals).mean(0)}
+
+
+def scores(params, obs: jax.Array, goals: jax.Array, cfg: Config = Config()) -> dict:
+    """How near each goal looks from each state (larger = nearer). phi([s; g]) has no scalar of its
+    own; its scalar is the value over it, V(s, phi([s; g])) ('value')."""
+    act_dim = nets.GaussianActor.output_dim(params['low_actor'])
+    return scores_with(params, obs, goals, networks(cfg, act_dim), encoding(cfg))

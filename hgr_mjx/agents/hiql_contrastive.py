@@ -1,10 +1,13 @@
 """hiql-contrastive, the paper's method: HIQL on frozen, contrastively pre-trained encoders.
 
 1. Pre-train phi'(s) and psi'(g) with `agents/contrastive.py` (binary NCE, horizon H).
-2. Freeze them and train HIQL's losses (`agents/hiql.py`) with the codes in place of phi:
-     V(phi'(s), psi'(g));  pi_l(a | phi'(s), psi'(w));  pi_h(psi'(s_tgt) | phi'(s), psi'(g)).
-   This is the literal reading of the paper's formulas, where phi'(s) replaces s everywhere
-   (`concat_raw_state` gives the low levels [phi'(s), s] instead; docs/deviations.md).
+2. Freeze them and train HIQL's losses (`agents/hiql.py`) with the codes in place of phi.
+The paper can be read two ways (docs/deviations.md); `inputs` picks one:
+  'literal'  its formulas, phi'(s) in place of s everywhere:
+               V(phi'(s), psi'(g));  pi_l(a | phi'(s), psi'(w));  pi_h(psi'(w) | phi'(s), psi'(g));
+  'drop-in'  its text, the encoders "replace the original encoder in HIQL": OGBench's input
+             structure with psi'(g) where HIQL has phi([s; g]):
+               V(s, psi'(g));  pi_l(a | s, psi'(w));  pi_h(psi'(w) | s, g).
 Every update and every action encodes its states and goals with the frozen encoders.
 """
 
@@ -37,15 +40,18 @@ class Config(hiql.Config):
     pretrain_steps: int = _PRE.steps  # the paper's 20k
     pretrain_lr: float = _PRE.lr  # the pre-training's Adam learning rate
     pretrain_batch_size: int = _PRE.batch_size  # triples per pre-training update
-    concat_raw_state: bool = False  # True: V and pi_l see [phi'(s), s] (not the paper's formulas)
+    inputs: str = 'literal'  # 'literal' (the paper's formulas) or 'drop-in' (its text); module docstring
 
     def __post_init__(self):
         super().__post_init__()
+        if self.inputs not in INPUTS:
+            raise ValueError(f'hiql-contrastive: inputs must be one of {INPUTS}, got {self.inputs!r}')
         if self.low_actor_rep_grad:
             raise ValueError('hiql-contrastive: low_actor_rep_grad must be False (the encoders are frozen)')
         pretraining(self)  # validates the pre-training fields
 
 
+INPUTS = ('literal', 'drop-in')
 FROZEN = ('target_value', 'phi', 'psi')
 
 
@@ -58,20 +64,26 @@ def pretraining(cfg: Config) -> tuple[ModuleType, contrastive.Config]:
 
 
 def encoding(cfg: Config) -> hiql.Encoding:
-    """The method's inputs: state phi'(s) (|| s with concat_raw_state), goal psi'(g), pi_h on both."""
+    """The method's inputs (`cfg.inputs`): the goal is always psi'(g); the state phi'(s) ('literal')
+    or s ('drop-in'); pi_h sees [phi'(s), psi'(g)] ('literal') or [s, g] ('drop-in')."""
     enc = contrastive.encoder(pretraining(cfg)[1])
 
-    def state(p, s):
-        z = enc.apply(p['phi'], s)
-        return jnp.concatenate([z, s], -1) if cfg.concat_raw_state else z
+    def goal(p, s, g):
+        return enc.apply(p['psi'], g)
 
-    return hiql.Encoding(state=state, goal=lambda p, s, g: enc.apply(p['psi'], g),
-                         high=lambda p, s, g: jnp.concatenate([state(p, s), enc.apply(p['psi'], g)], -1),
+    if cfg.inputs == 'drop-in':
+        return hiql.Encoding(state=lambda p, s: s, goal=goal, high=lambda p, s, g: jnp.concatenate([s, g], -1),
+                             normalize=cfg.rep_normalize)
+    return hiql.Encoding(state=lambda p, s: enc.apply(p['phi'], s), goal=goal,
+                         high=lambda p, s, g: jnp.concatenate([enc.apply(p['phi'], s), goal(p, s, g)], -1),
                          normalize=cfg.rep_normalize)
 
 
-def _state_dim(cfg: Config, obs_dim: int) -> int:
-    return cfg.rep_dim + (obs_dim if cfg.concat_raw_state else 0)
+def _input_dims(cfg: Config, obs_dim: int) -> tuple[int, int]:
+    """(what V and pi_l see of the state, the size of pi_h's input)."""
+    if cfg.inputs == 'drop-in':
+        return obs_dim, 2 * obs_dim
+    return cfg.rep_dim, 2 * cfg.rep_dim
 
 
 def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(),
@@ -80,9 +92,9 @@ def init(key: jax.Array, obs_dim: int, act_dim: int, cfg: Config = Config(),
     k_enc, k_rest, k_state = jax.random.split(key, 3)
     if pretrained is None:
         pretrained = contrastive.init(k_enc, obs_dim, pretraining(cfg)[1])
-    state_dim = _state_dim(cfg, obs_dim)
-    params = hiql.init_params(k_rest, hiql.networks(cfg, act_dim, with_goal_rep=False), state_dim,
-                              state_dim + cfg.rep_dim, cfg.rep_dim)
+    state_dim, high_dim = _input_dims(cfg, obs_dim)
+    params = hiql.init_params(k_rest, hiql.networks(cfg, act_dim, with_goal_rep=False), state_dim, high_dim,
+                              cfg.rep_dim)
     params.update(phi=pretrained.params['phi'], psi=pretrained.params['psi'])
     return new_state(k_state, params, hiql.hparams(cfg), FROZEN)
 
@@ -99,6 +111,16 @@ def update(state: AgentState, batch: dict, cfg: Config = Config()) -> tuple[Agen
 
 
 def act(params, obs: jax.Array, goal: jax.Array, key: jax.Array, temperature, cfg: Config = Config()) -> jax.Array:
-    """HIQL's hierarchical action on phi'(obs) and psi'(goal)."""
-    nn_ = hiql.networks(cfg, nets.GaussianActor.output_dim(params['low_actor']), with_goal_rep=False)
-    return hiql.act_with(params, obs, goal, key, temperature, nn_, encoding(cfg))
+    """HIQL's hierarchical action on the `cfg.inputs` encoding of obs and goal."""
+    return hiql.act_with(params, obs, goal, key, temperature, _networks(cfg, params), encoding(cfg))
+
+
+def scores(params, obs: jax.Array, goals: jax.Array, cfg: Config = Config()) -> dict:
+    """How near each goal looks from each state (larger = nearer): the pre-trained code similarity
+    phi'(s) . psi'(g) ('code') and the learned value V ('value')."""
+    return {**contrastive.scores(params, obs, goals, pretraining(cfg)[1]),
+            **hiql.scores_with(params, obs, goals, _networks(cfg, params), encoding(cfg))}
+
+
+def _networks(cfg: Config, params: dict) -> hiql.Networks:
+    return hiql.networks(cfg, nets.GaussianActor.output_dim(params['low_actor']), with_goal_rep=False)

@@ -3,7 +3,8 @@
 Variants (each against `base`, hiql-contrastive's defaults, with the same seeds):
   H in {5, 10, 25, 50, 100}, rep_dim in {10, 32, 64}, same-trajectory or in-batch negatives,
   pre-training steps in {5k, 20k, 100k}, and the paper's two readings of HIQL's inputs (`inputs`:
-  'literal', the default, or 'drop-in'; agents/hiql_contrastive.py) at rep_dim 10 and 64.
+  'literal', the default, or 'drop-in'; agents/hiql_contrastive.py) at rep_dim 10 and 64, and
+  cross-trajectory positives (data/joins.py) on either.
 Variants whose training graphs are the same (they differ in pre-training only) form one group:
 each variant is pre-trained on its own (its sampler and step count are static), and then the
 whole group (variants x seeds, each lane with its own frozen encoders) trains and evaluates in one
@@ -38,13 +39,16 @@ VARIANTS = {
     'rep_dim=64': dict(rep_dim=64),
     'drop-in': dict(inputs='drop-in'),
     'drop-in rep_dim=64': dict(inputs='drop-in', rep_dim=64),
+    'cross-trajectory': dict(cross_trajectory=True),
+    'drop-in cross-trajectory': dict(inputs='drop-in', cross_trajectory=True),
     'in-batch negatives': dict(negatives='in_batch'),
     'pretrain 5k steps': dict(pretrain_steps=5_000),
     'pretrain 100k steps': dict(pretrain_steps=100_000),
 }
 # fields that change only the pre-training, not the graph that trains and evaluates with its encoders
 PRETRAIN_ONLY = ('horizon', 'temperature', 'negatives', 'no_negative', 'pretrain_steps', 'pretrain_lr',
-                 'pretrain_batch_size')
+                 'pretrain_batch_size', 'cross_trajectory', 'p_cross', 'join_stride', 'join_neighbours',
+                 'join_radius_scale', 'join_dims')
 
 
 def group_key(cfg) -> tuple:

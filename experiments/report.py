@@ -1,6 +1,8 @@
-"""docs/results.md and its plots, generated from the paper-row and ablation records in benchmarks/results/.
+"""docs/results.md and its plots, generated from the paper-row, ablation and representation records in
+benchmarks/results/.
 
-Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json and ablations_<dataset>[_<tag>]_<device>.json.
+Reads every paper_<dataset>_<agent>[_<variant>]_<device>.json, ablations_<dataset>[_<tag>]_<device>.json and
+representations_<dataset>[_<tag>]_<device>.json.
 Every success number is labelled with the protocol that made it (steps, seeds, report points,
 episodes per task, compute dtype, matmul precision where not JAX's default), and beside it OGBench's
 published number, which is under OGBench's protocol (1M steps, 8 seeds, report at 800k/900k/1M).
@@ -22,7 +24,7 @@ import numpy as np
 from experiments.ablations import VARIANTS
 from hgr_mjx import plots
 from hgr_mjx.files import atomic_output
-from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, protocol_label
+from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, protocol_label, steps_label
 
 DOCS_DIR = os.path.join(REPO_ROOT, 'docs')
 
@@ -38,12 +40,14 @@ PUBLISHED = {
 }
 AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',
-                                                    'drop-in', 'drop-in rep_dim=64', 'fine-tuned encoders',
+                                                    'drop-in', 'drop-in rep_dim=64', 'cross-trajectory',
+                                                    'drop-in cross-trajectory', 'fine-tuned encoders',
                                                     'in-batch negatives', 'pretrain 5k steps', 'pretrain 100k steps'])}
 ABLATION_PANELS = {  # the ablation plot's panels: each family of variants beside the base
     'horizon H': ('H=5', 'H=10', 'H=50', 'H=100'),
     'rep_dim': ('rep_dim=32', 'rep_dim=64'),
     'inputs (literal = base)': ('rep_dim=64', 'drop-in', 'drop-in rep_dim=64'),
+    'cross-trajectory positives': ('cross-trajectory', 'drop-in', 'drop-in cross-trajectory'),
     'encoders, negatives': ('fine-tuned encoders', 'in-batch negatives'),
     'pre-training steps': ('pretrain 5k steps', 'pretrain 100k steps'),
 }
@@ -152,6 +156,27 @@ def ablation_table(records: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+def representation_table(records: list[dict]) -> str:
+    """One row per (record, pre-training variant): the diagnostic of the pre-trained code over seeds,
+    the final pre-training accuracy, the join radius and the share of anchors with a join in reach
+    (cross-trajectory positives), the pre-training's wall time, and what made it."""
+    lines = ['| dataset | variant | rank corr. code | accuracy | join radius | join in reach | pre-training s | '
+             'pre-training | data | device | revision | file |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+    for rec in sorted(records, key=lambda r: (r['dataset'], r['_file'])):
+        for r in rec['rows']:
+            c = r['pretrain_config']
+            made = (f'{steps_label(c["steps"])} steps, batch {c["batch_size"]}, hidden {c["hidden_dims"]}, '
+                    f'{rec["seeds"]} seeds')
+            radius = f'{r["join_radius"]:.3g}' if 'join_radius' in r else '-'
+            reach = f'{100 * r["cross_available"]:.0f} %' if 'cross_available' in r else '-'
+            lines.append(f'| {rec["dataset"]} | {r["variant"]} | {r["rank_corr_mean"]:.2f} ± {r["rank_corr_std"]:.2f} | '
+                         f'{r["accuracy"]:.3f} | {radius} | {reach} | {r["wall_s"]:.0f} | {made} | '
+                         f'{rec.get("dataset_source", "?")} | {rec["versions"]["device"]} | '
+                         f'{rec.get("git_revision", "?")[:7]} | `{rec["_file"]}` |')
+    return '\n'.join(lines)
+
+
 def _draw_curves(ax, runs: list[tuple[str, dict]]) -> None:
     """Mean ± std band over seeds of each (label, run)'s overall success curve."""
     for name, r in runs:
@@ -186,7 +211,8 @@ def write_plots(runs: list[dict], ablations: list[dict], plots_dir: str) -> list
     return paths
 
 
-def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[str], docs_dir: str) -> str:
+def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[str], docs_dir: str,
+                     representations: list[dict] = ()) -> str:
     figures = '\n'.join(f'![{os.path.basename(p)}]({os.path.relpath(p, docs_dir)})' for p in plot_paths)
     retired = sorted({r['variant'] for rec in ablations for r in rec['rows']} - set(VARIANTS))
     retired_note = (f'Variants no longer in `experiments/ablations.py` ({", ".join(retired)}) are records of the '
@@ -202,6 +228,10 @@ def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[s
         'move a number within its seed spread.', '',
         '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
         '## Ablations (hiql-contrastive)', ablation_table(ablations) or '\nnone yet', '', retired_note, '',
+        '## Pre-trained representations (hiql-contrastive, before any RL)', '',
+        'Spearman\'s rank correlation of phi\'(s) . psi\'(g) with minus the maze distance over all pairs of free '
+        'cells (`hgr_mjx/diagnostics.py`), mean ± std over seeds; written by `experiments/representations.py`.', '',
+        representation_table(list(representations)) if representations else 'none yet', '',
         '## Plots', '', figures, ''])
 
 
@@ -211,8 +241,9 @@ def main():
     p.add_argument('--docs', default=DOCS_DIR, help='where results.md and plots/ go (default docs)')
     args = p.parse_args()
     runs, ablations = load(args.results, 'paper'), load(args.results, 'ablations')
+    representations = load(args.results, 'representations')
     paths = write_plots(runs, ablations, os.path.join(args.docs, 'plots'))
-    text = results_markdown(runs, ablations, paths, args.docs)
+    text = results_markdown(runs, ablations, paths, args.docs, representations)
     out = os.path.join(args.docs, 'results.md')
     with atomic_output(out) as tmp, open(tmp, 'w') as f:
         f.write(text)

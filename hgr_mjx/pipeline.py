@@ -124,6 +124,12 @@ def train_steps(module, cfg, state: AgentState, ds: Dataset, num_steps: int) -> 
     return state, jax.tree_util.tree_map(jnp.mean, metrics)
 
 
+def prepared(module, cfg, ds: Dataset):
+    """What `module.sample_batch` reads: `module.prepare(ds, cfg)` where the module has one, else `ds`."""
+    fn = getattr(module, 'prepare', None)
+    return ds if fn is None else fn(ds, cfg)
+
+
 def pretrain_init(key: jax.Array, spec: AgentSpec, obs_dim: int) -> AgentState | None:
     """The pre-training state of a run (None for agents without pre-training)."""
     if spec.pretrain is None:
@@ -187,7 +193,8 @@ def pretrain(key: jax.Array, spec: AgentSpec, ds: Dataset, rc: RunConfig,
         return None, {}
     module, cfg = spec.pretrain
     chunk = rc.pretrain_chunk(cfg.steps)
-    state, metrics = jax.lax.scan(lambda s, _: train_steps(module, cfg, s, ds, chunk), state, None,
+    data = prepared(module, cfg, ds)
+    state, metrics = jax.lax.scan(lambda s, _: train_steps(module, cfg, s, data, chunk), state, None,
                                   length=cfg.steps // chunk)
     metrics = jax.tree_util.tree_map(lambda m: m[-1], metrics)
     return state, {**metrics, **diagnostics.diagnose(module, cfg, state.params, probe)}
@@ -212,9 +219,10 @@ def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, 
     which on a GPU costs about what one point costs alone; with a `probe`, diagnose the final
     agent. A sweep over pre-training variants vmaps this over their initial states."""
     chunks = rc.eval_interval // rc.chunk_steps
+    data = prepared(spec.module, spec.config, ds)
 
     def period(s, _):
-        s, metrics = jax.lax.scan(lambda s, _: train_steps(spec.module, spec.config, s, ds, rc.chunk_steps),
+        s, metrics = jax.lax.scan(lambda s, _: train_steps(spec.module, spec.config, s, data, rc.chunk_steps),
                                   s, None, length=chunks)
         return s, (policy_params(s.params), jax.tree_util.tree_map(jnp.mean, metrics))
 
@@ -266,8 +274,10 @@ class Programs(NamedTuple):
 
     eval_keys: Callable  # keys -> per-seed evaluation keys
     pretrain_init: Callable  # keys -> pre-training states (None without pre-training)
-    pretrain_chunk: Callable | None  # (states, ds) -> (states, metrics): one chunk of pre-training updates
+    pretrain_data: Callable | None  # ds -> what the pre-training samples from (None: ds itself)
+    pretrain_chunk: Callable | None  # (states, data) -> (states, metrics): one chunk of pre-training updates
     agent_init: Callable  # (keys, pre-training states) -> agent states
+    train_data: Callable | None  # ds -> what the agent samples from (None: ds itself)
     train_chunk: Callable  # (states, data) -> (states, metrics): one chunk of updates
     evaluate: Callable  # (params, eval keys, point) -> EvalResult with trajectories
     final_extra: Callable | None  # (params, eval keys) -> success (S, X, T, E) of the final policy's extra points
@@ -277,25 +287,33 @@ class Programs(NamedTuple):
     scores: Callable  # (one seed's params, probe) -> {name: (C, C)} score matrices
 
 
+def _data_fn(module, cfg) -> Callable | None:
+    """`prepared` jitted, for a module with `prepare`; None for one without (no copy of the data)."""
+    return None if getattr(module, 'prepare', None) is None else jax.jit(lambda d: prepared(module, cfg, d))
+
+
 @functools.lru_cache(maxsize=8)
 def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, lanes: Callable = jax.vmap) -> Programs:
     """The compiled pieces of a run, built once per (agent, env, schedule, dims, lanes) in a process,
     so that repeated drives (a resumed run, a notebook, the tests) trace and compile nothing again."""
     pre = spec.pretrain
-    pre_chunk = pre_diag = None
+    pre_data = pre_chunk = pre_diag = None
     if pre is not None:
         module, cfg = pre
         chunk = rc.pretrain_chunk(cfg.steps)
         pre_chunk = jax.jit(lanes(lambda s, d: train_steps(module, cfg, s, d, chunk), in_axes=(0, None)),
                             donate_argnums=0)
         pre_diag = jax.jit(lanes(lambda s, pr: diagnostics.diagnose(module, cfg, s.params, pr), in_axes=(0, None)))
+        pre_data = _data_fn(module, cfg)
     score_fn = getattr(spec.module, 'scores', None)
     extra = jnp.asarray(final_points(rc))
     return Programs(
         eval_keys=jax.jit(lanes(lambda k: run_keys(k).eval)),
         pretrain_init=jax.jit(lanes(lambda k: pretrain_init(k, spec, obs_dim))),
+        pretrain_data=pre_data,
         pretrain_chunk=pre_chunk,
         agent_init=jax.jit(lanes(lambda k, p: agent_init(k, spec, obs_dim, act_dim, p))),
+        train_data=_data_fn(spec.module, spec.config),
         train_chunk=jax.jit(lanes(lambda s, d: train_steps(spec.module, spec.config, s, d, rc.chunk_steps),
                                   in_axes=(0, None)), donate_argnums=0),
         evaluate=jax.jit(lanes(lambda p, k, i: evaluate_point(env, spec, p, k, i, rc.eval_episodes, record=True),
@@ -333,8 +351,9 @@ def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
         if pstate is not None:
             chunk = rc.pretrain_chunk(spec.pretrain[1].steps)
             n = spec.pretrain[1].steps // chunk
+            pdata = ds if fns.pretrain_data is None else fns.pretrain_data(ds)
             for i in range(n):
-                pstate, metrics = fns.pretrain_chunk(pstate, ds)
+                pstate, metrics = fns.pretrain_chunk(pstate, pdata)
                 check_finite(metrics, f'after pre-training step {(i + 1) * chunk}')
                 if i == n - 1 and probe is not None:
                     metrics = {**metrics, **fns.pretrain_diagnostic(pstate, probe)}
@@ -342,12 +361,13 @@ def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
         state, step = fns.agent_init(keys, pstate), 0
     else:
         step, state = start
+    data = ds if fns.train_data is None else fns.train_data(ds)
     last = None
     if start is None:
         last = fns.evaluate(state.params, k_eval, 0)
         yield Event('eval', 0, state, result=last)
     while step < rc.steps:
-        state, metrics = fns.train_chunk(state, ds)
+        state, metrics = fns.train_chunk(state, data)
         step += rc.chunk_steps
         check_finite(metrics, f'after training step {step}')
         yield Event('train', step, state, metrics)

@@ -88,7 +88,8 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _k(n: int) -> str:
+def steps_label(n: int) -> str:
+    """A step count as written in labels: 1M, 100k, 40."""
     return f'{n // 1_000_000}M' if n >= 1_000_000 and n % 1_000_000 == 0 else (
         f'{n // 1000}k' if n >= 1000 and n % 1000 == 0 else str(n))
 
@@ -96,6 +97,6 @@ def _k(n: int) -> str:
 def protocol_label(steps: int, seeds: int, report_steps, eval_episodes: int, compute_dtype: str) -> str:
     """What a success number is, e.g. '100k steps, 4 seeds, report at 100k, 50 ep./task, float32'.
     OGBench's protocol is '1M steps, 8 seeds, report at 800k/900k/1M, 50 ep./task, float32'."""
-    report = '/'.join(_k(s) for s in report_steps)
-    return (f'{_k(steps)} steps, {seeds} seed{"s" if seeds != 1 else ""}, report at {report}, '
+    report = '/'.join(steps_label(s) for s in report_steps)
+    return (f'{steps_label(steps)} steps, {seeds} seed{"s" if seeds != 1 else ""}, report at {report}, '
             f'{eval_episodes} ep./task, {compute_dtype}')

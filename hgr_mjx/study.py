@@ -70,18 +70,19 @@ def run_config(task: tasks.Task, args) -> pipeline.RunConfig:
                               final_eval_episodes=args.final_eval_episodes)
 
 
-def load(task_name: str, max_episode_steps: int | None = None, stand_in_if_missing: bool = False
-         ) -> tuple[tasks.Task, object, Dataset, str]:
-    """(task, eval env, dataset, its source). With `stand_in_if_missing`, a dataset not on disk is not
-    generated: zeros of its recipe's shapes stand in (source 'stand-in'), which is all a compile needs."""
+def load(task_name: str, max_episode_steps: int | None = None, stand_in_if_missing: bool = False,
+         path: str | None = None) -> tuple[tasks.Task, object, Dataset, str]:
+    """(task, eval env, dataset, its source): the task's dataset, or the .npz at `path` (e.g. a part
+    of it). With `stand_in_if_missing`, a dataset not on disk is not generated: zeros of its recipe's
+    shapes stand in (source 'stand-in'), which is all a compile needs."""
     task = tasks.get(task_name)
     env = task.make_env(**({} if max_episode_steps is None else dict(max_episode_steps=max_episode_steps)))
     recipe = task.dataset
-    if stand_in_if_missing and store.find(recipe.name)[0] is None:
+    if stand_in_if_missing and path is None and store.find(recipe.name)[0] is None:
         print(f'dataset: {recipe.name} not on disk; compiling for zeros of its recipe\'s shapes', flush=True)
         ds = stand_in(recipe.num_episodes, recipe.episode_length, env.observation_size, env.action_size)
         return task, env, ds, 'stand-in'
-    ds, _, source = store.load(recipe.name, None, env.observation_size, env.action_size)
+    ds, _, source = store.load(recipe.name, path, env.observation_size, env.action_size)
     return task, env, ds, source
 
 

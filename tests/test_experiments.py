@@ -11,7 +11,7 @@ import sys
 import jax
 import numpy as np
 
-from experiments import ablations, paper_runs, report
+from experiments import ablations, paper_runs, report, representations
 from hgr_mjx.data import recipes
 from hgr_mjx.data.dataset import from_npz, stand_in
 
@@ -49,6 +49,39 @@ def test_ablation_sweep_and_report(monkeypatch, tmp_path, generated):
     assert '| base |' in text and '| in-batch negatives |' in text
     assert 'pointmaze-medium-navigate: 40 steps, 2 seeds, report at 40, 2 ep./task, float32' in text
     assert (docs / 'plots' / 'ablations_pointmaze-medium-navigate.png').exists()
+
+
+def test_representations_record_the_diagnostic_joins_and_pictures(monkeypatch, tmp_path, generated):
+    """Two pre-training variants x 2 seeds on a dataset file: each records a rank correlation per
+    seed; the cross-trajectory one its measured join radius and reach; the pictures are drawn and
+    the report tables both rows."""
+    path, _ = generated('navigate')
+    results, pictures = tmp_path / 'results', tmp_path / 'pictures'
+    monkeypatch.setattr(sys, 'argv', ['representations', '--datasets', 'pointmaze-medium-navigate', '--dataset-file',
+                                      path, '--seeds', '2', '--variants', 'rep_dim=10', 'cross-trajectory',
+                                      '--agent=rep_hidden_dims=[16]', '--agent=pretrain_batch_size=32',
+                                      '--agent=pretrain_steps=40', '--tag', 'tiny', '--plots', str(pictures),
+                                      '--out', str(results)])
+    representations.main()
+    (rec_path,) = results.glob('representations_pointmaze-medium-navigate_tiny_*.json')
+    rec = json.loads(rec_path.read_text())
+    plain, cross = rec['rows']
+    for r in (plain, cross):
+        corr = np.asarray(r['rank_corr_code'])
+        assert corr.shape == (2,) and np.all(np.abs(corr) <= 1) and corr[0] != corr[1]
+        assert r['pretrain_config']['steps'] == 40 and r['pretrain_config']['hidden_dims'] == [16]
+    assert 'join_radius' not in plain and cross['pretrain_config']['cross_trajectory']
+    assert cross['join_radius'] > 0 and 0 < cross['cross_available'] <= 1
+    assert {p.name for p in pictures.iterdir()} == {
+        'representation_pointmaze-medium-navigate_rep_dim=10.png',
+        'representation_pointmaze-medium-navigate_cross-trajectory.png'}
+
+    docs = tmp_path / 'docs'
+    monkeypatch.setattr(sys, 'argv', ['report', '--results', str(results), '--docs', str(docs)])
+    report.main()
+    text = (docs / 'results.md').read_text()
+    assert f'| pointmaze-medium-navigate | cross-trajectory | {cross["rank_corr_mean"]:.2f} ± ' in text
+    assert '40 steps, batch 32, hidden [16], 2 seeds' in text
 
 
 def test_paper_runs_compile_only_compiles_and_runs_nothing(monkeypatch, tmp_path, capsys):

@@ -5,6 +5,9 @@ Binary NCE on triples (u, v+, v-) from the same trajectory (`data.sampling.contr
 v+ within H steps after u, v- more than H steps after u. With `negatives = 'in_batch'` (an
 ablation, CRL-style) the negatives of anchor i are the positives of every other anchor j != i,
 each pair weighted so that positives and negatives count equally, as in the same-trajectory loss.
+With `cross_trajectory` (hgr_mjx's extension, `data/joins.py`) some positives lie on other
+trajectories, within H transitions along the dataset's trajectories joined where states coincide;
+`prepare` builds the joins once per run, on device.
 `agents/hiql_contrastive.py` pre-trains with this module and freezes the encoders inside HIQL.
 """
 
@@ -17,7 +20,7 @@ import jax.numpy as jnp
 
 from hgr_mjx.agents import nets
 from hgr_mjx.agents.common import AgentState, apply_gradients, new_state
-from hgr_mjx.data import sampling
+from hgr_mjx.data import joins, sampling
 from hgr_mjx.data.dataset import Dataset
 
 NEGATIVES = ('same_traj', 'in_batch')
@@ -44,11 +47,19 @@ class Config:
     negatives: str = 'same_traj'  # 'same_traj' (the paper) or 'in_batch' (an ablation)
     no_negative: str = 'resample'  # anchor with no state beyond H: 'resample' it, or take v- from 'other' rows
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
+    cross_trajectory: bool = False  # positives across joined trajectories too (data/joins.py; not the paper)
+    p_cross: float = 0.5  # share of the anchors with a join within reach that take a cross positive
+    join_stride: int = 4  # every join_stride-th valid row is a node of the kNN graph
+    join_neighbours: int = 4  # k of the kNN graph
+    join_radius_scale: float = 1.0  # join radius = this x the median one-step displacement
+    join_dims: int = 0  # leading observation dims the join distance uses (0 = all)
 
     def __post_init__(self):
         nets.compute_dtype(self.compute_dtype)
         if self.negatives not in NEGATIVES:
             raise ValueError(f'negatives must be one of {NEGATIVES}, got {self.negatives!r}')
+        if not 0.0 <= self.p_cross <= 1.0:
+            raise ValueError(f'p_cross must lie in [0, 1], got {self.p_cross}')
 
 
 def encoder(cfg: Config) -> nets.Encoder:
@@ -64,10 +75,21 @@ def init(key: jax.Array, obs_dim: int, cfg: Config = Config()) -> AgentState:
     return new_state(k_state, params, dict(lr=cfg.lr, temperature=cfg.temperature))
 
 
-def sample_batch(key: jax.Array, ds: Dataset, hp: dict, cfg: Config = Config()) -> dict:
-    """Triples (anchor, positive <= H ahead, negative > H ahead)."""
+def prepare(ds: Dataset, cfg: Config = Config()) -> Dataset | joins.JoinedData:
+    """What `sample_batch` reads: the dataset, with its joins when `cross_trajectory`."""
+    if not cfg.cross_trajectory:
+        return ds
+    return joins.JoinedData(ds=ds, joins=joins.build(ds, cfg.join_stride, cfg.join_neighbours, cfg.join_radius_scale,
+                                                     cfg.join_dims))
+
+
+def sample_batch(key: jax.Array, data: Dataset | joins.JoinedData, hp: dict, cfg: Config = Config()) -> dict:
+    """Triples (anchor, positive <= H ahead, negative > H ahead) from `prepare`'s data."""
     del hp
-    return sampling.contrastive_triples(key, ds, cfg.batch_size, cfg.horizon, cfg.no_negative)
+    if isinstance(data, joins.JoinedData):
+        return sampling.contrastive_triples(key, data.ds, cfg.batch_size, cfg.horizon, cfg.no_negative,
+                                            joins=data.joins, p_cross=cfg.p_cross)
+    return sampling.contrastive_triples(key, data, cfg.batch_size, cfg.horizon, cfg.no_negative)
 
 
 def binary_nce(pos_logits: jax.Array, neg_logits: jax.Array, neg_weights: jax.Array | None = None) -> jax.Array:
@@ -100,6 +122,10 @@ def nce_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config) -
     metrics = {'rep/loss': loss, 'rep/logit_pos': pos.mean(), 'rep/logit_neg': jnp.sum(w * neg),
                'rep/accuracy': 0.5 * ((pos > 0).mean() + jnp.sum(w * (neg < 0))),
                'rep/neg_same_traj': batch['neg_same_traj'].mean()}
+    if 'join_radius' in batch:  # cross-trajectory positives
+        metrics['rep/pos_cross'] = batch['pos_cross'].mean()
+        metrics.update({'rep/join_radius': batch['join_radius'],
+                        'rep/cross_available': batch['cross_available'].mean()})
     return loss, metrics
 
 

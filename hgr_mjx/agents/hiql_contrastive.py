@@ -41,6 +41,12 @@ class Config(hiql.Config):
     pretrain_lr: float = _PRE.lr  # the pre-training's Adam learning rate
     pretrain_batch_size: int = _PRE.batch_size  # triples per pre-training update
     inputs: str = 'literal'  # 'literal' (the paper's formulas) or 'drop-in' (its text); module docstring
+    cross_trajectory: bool = _PRE.cross_trajectory  # positives across joined trajectories (data/joins.py)
+    p_cross: float = _PRE.p_cross  # see contrastive.Config
+    join_stride: int = _PRE.join_stride  # see contrastive.Config
+    join_neighbours: int = _PRE.join_neighbours  # see contrastive.Config
+    join_radius_scale: float = _PRE.join_radius_scale  # see contrastive.Config
+    join_dims: int = _PRE.join_dims  # see contrastive.Config
 
     def __post_init__(self):
         super().__post_init__()
@@ -60,7 +66,9 @@ def pretraining(cfg: Config) -> tuple[ModuleType, contrastive.Config]:
     return contrastive, contrastive.Config(
         lr=cfg.pretrain_lr, batch_size=cfg.pretrain_batch_size, steps=cfg.pretrain_steps, hidden_dims=cfg.rep_hidden_dims,
         rep_dim=cfg.rep_dim, normalize=cfg.rep_normalize, horizon=cfg.horizon, temperature=cfg.temperature,
-        negatives=cfg.negatives, no_negative=cfg.no_negative, compute_dtype=cfg.compute_dtype)
+        negatives=cfg.negatives, no_negative=cfg.no_negative, compute_dtype=cfg.compute_dtype,
+        cross_trajectory=cfg.cross_trajectory, p_cross=cfg.p_cross, join_stride=cfg.join_stride,
+        join_neighbours=cfg.join_neighbours, join_radius_scale=cfg.join_radius_scale, join_dims=cfg.join_dims)
 
 
 def encoding(cfg: Config) -> hiql.Encoding:

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.data.dataset import Dataset
+from hgr_mjx.data.joins import Joins, cross_positives
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,7 +151,8 @@ def hierarchical_batch(key: jax.Array, ds: Dataset, batch_size: int, value_mix: 
 
 
 def contrastive_triples(key: jax.Array, ds: Dataset, batch_size: int, horizon: int,
-                        no_negative: str = 'resample', max_tries: int = 8) -> dict[str, jax.Array]:
+                        no_negative: str = 'resample', max_tries: int = 8, joins: Joins | None = None,
+                        p_cross: float = 0.5) -> dict[str, jax.Array]:
     """The paper's triples (u, v+, v-): v+ = s_{t+tau}, 1 <= tau <= H; v- = s_{t+tau}, tau > H.
 
     u is uniform over valid rows t, v+ and v- come from u's own trajectory (offsets uniform over
@@ -161,12 +163,14 @@ def contrastive_triples(key: jax.Array, ds: Dataset, batch_size: int, horizon: i
       'other' keeps u and takes v- uniform from the whole dataset (another trajectory in general).
     `neg_same_traj` in the batch marks which negatives came from u's trajectory.
     Positives always exist, since u is a valid row (it has a successor).
+    With `joins` (data/joins.py), a share `p_cross` of the anchors that have a join within reach
+    take a cross-trajectory positive instead (`pos_cross` marks them); the negatives stay.
     """
     if no_negative not in ('resample', 'other'):
         raise ValueError(f"no_negative must be 'resample' or 'other', got {no_negative!r}")
     if horizon < 1:
         raise ValueError(f'horizon H must be >= 1, got {horizon}')
-    k_anchor, k_other, k_pos, k_neg = jax.random.split(key, 4)
+    k_anchor, k_other, k_pos, k_neg, k_cross, k_coin = jax.random.split(key, 6)
     tries = max_tries if no_negative == 'resample' else 1
     cand = random_rows(k_anchor, ds, tries * batch_size).reshape(tries, batch_size)
     has_neg = ds.final_idx[cand] - cand > horizon
@@ -177,10 +181,21 @@ def contrastive_triples(key: jax.Array, ds: Dataset, batch_size: int, horizon: i
     neg_tau = horizon + 1 + jax.random.randint(k_neg, (batch_size,), 0, jnp.maximum(room - horizon, 1))
     same = room > horizon
     neg_idx = jnp.where(same, u_idx + neg_tau, random_rows(k_other, ds, batch_size))
-    chex.assert_shape([u_idx, neg_idx], (batch_size,))
+    pos_idx = u_idx + pos_tau
+    crossed = jnp.zeros(batch_size, bool)
+    extra = {}
+    if joins is not None:
+        cross_idx, can = cross_positives(k_cross, ds, joins, u_idx, horizon)
+        crossed = can & (jax.random.uniform(k_coin, (batch_size,)) < p_cross)
+        pos_idx = jnp.where(crossed, cross_idx, pos_idx)
+        extra = dict(cross_available=can, join_radius=joins.radius)
+    chex.assert_shape([u_idx, neg_idx, pos_idx], (batch_size,))
     return dict(
         anchors=ds.observations[u_idx],
-        positives=ds.observations[u_idx + pos_tau],
+        positives=ds.observations[pos_idx],
+        pos_idx=pos_idx,
+        pos_cross=crossed,
+        **extra,
         negatives=ds.observations[neg_idx],
         anchor_idx=u_idx,
         pos_tau=pos_tau,

@@ -32,6 +32,14 @@ if [[ $stages == *" paper "* ]]; then
 fi
 if [[ $stages == *" ablations "* ]]; then
   python -m experiments.ablations --seeds 4 --steps 50000 --eval-interval 10000 --compute-dtype bfloat16
+  # the inputs question and cross-trajectory positives where the paper claims its gains (100k steps)
+  for d in pointmaze-medium-navigate pointmaze-large-stitch antmaze-medium-explore antmaze-large-explore; do
+    python -m experiments.ablations --dataset $d --tag inputs --seeds 4 --steps 100000 --eval-interval 25000 \
+      --compute-dtype bfloat16 --variants base rep_dim=64 drop-in 'drop-in rep_dim=64' cross-trajectory \
+      'drop-in cross-trajectory'
+  done
+  python -m experiments.representations --datasets pointmaze-medium-navigate pointmaze-large-stitch \
+    antmaze-medium-explore antmaze-large-explore --seeds 4 --compute-dtype bfloat16 --plots docs/plots
 fi
 if [[ $stages == *" report "* ]]; then
   python -m experiments.report

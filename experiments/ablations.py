@@ -28,6 +28,10 @@ import numpy as np
 from hgr_mjx import diagnostics, pipeline, sharding, study
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 
+# cross-trajectory positives joined on the agent's xy (obs[:2] in both mazes): on the ant's full
+# 29-D state the median step (the radius) is set by the joint velocities, 7.5 against 0.08 m in xy,
+# and joins would link far cells (docs/deviations.md)
+CROSS = dict(cross_trajectory=True, join_dims=2)
 # name -> hiql-contrastive overrides
 VARIANTS = {
     'base': {},
@@ -39,8 +43,8 @@ VARIANTS = {
     'rep_dim=64': dict(rep_dim=64),
     'drop-in': dict(inputs='drop-in'),
     'drop-in rep_dim=64': dict(inputs='drop-in', rep_dim=64),
-    'cross-trajectory': dict(cross_trajectory=True),
-    'drop-in cross-trajectory': dict(inputs='drop-in', cross_trajectory=True),
+    'cross-trajectory': CROSS,
+    'drop-in cross-trajectory': dict(inputs='drop-in', **CROSS),
     'in-batch negatives': dict(negatives='in_batch'),
     'pretrain 5k steps': dict(pretrain_steps=5_000),
     'pretrain 100k steps': dict(pretrain_steps=100_000),

@@ -22,6 +22,7 @@ import os
 import jax
 import numpy as np
 
+from experiments.ablations import CROSS
 from hgr_mjx import diagnostics, pipeline, plots, study
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import add_precision_flags
@@ -30,8 +31,8 @@ from hgr_mjx.runtime import add_precision_flags
 VARIANTS = {
     'rep_dim=10': {},
     'rep_dim=64': dict(rep_dim=64),
-    'cross-trajectory': dict(cross_trajectory=True),
-    'cross-trajectory rep_dim=64': dict(cross_trajectory=True, rep_dim=64),
+    'cross-trajectory': CROSS,
+    'cross-trajectory rep_dim=64': dict(rep_dim=64, **CROSS),
 }
 
 

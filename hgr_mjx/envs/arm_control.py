@@ -78,6 +78,13 @@ def _rotate(q: jax.Array, v: jax.Array) -> jax.Array:
     return v + 2.0 * jnp.cross(u, jnp.cross(u, v) + w * v)
 
 
+def attachment_pose(ctl: ArmControl, pinch_pos: jax.Array, yaw: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(position, wxyz) of the attachment site, T_wp T_pa, for the pinch at `pinch_pos` pointing
+    down at `yaw`: what IK is asked to reach."""
+    pinch_quat = arm_ik.quat_mul(_rot_z(yaw), jnp.asarray(DOWN, pinch_pos.dtype))
+    return pinch_pos + _rotate(pinch_quat, ctl.pa_pos), arm_ik.quat_mul(pinch_quat, ctl.pa_quat)
+
+
 def controls(ctl: ArmControl, action: jax.Array, pinch_pos: jax.Array, pinch_xmat: jax.Array,
              arm_qpos: jax.Array, driver_qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(arm position targets (6,), gripper ctrl ()) for `action` (5,) from the current pinch
@@ -88,9 +95,7 @@ def controls(ctl: ArmControl, action: jax.Array, pinch_pos: jax.Array, pinch_xma
     target_pos = jnp.clip(pinch_pos + delta[:3], lo, hi)
     turned = delta[3] + yaw_of(pinch_xmat)
     yaw = jnp.clip(jnp.arctan2(jnp.sin(turned), jnp.cos(turned)), -jnp.pi, jnp.pi)
-    target_quat = arm_ik.quat_mul(_rot_z(yaw), jnp.asarray(DOWN, action.dtype))
-    attach_pos = target_pos + _rotate(target_quat, ctl.pa_pos)
-    attach_quat = arm_ik.quat_mul(target_quat, ctl.pa_quat)
+    attach_pos, attach_quat = attachment_pose(ctl, target_pos, yaw)
     arm = arm_ik.solve(ctl.arm, attach_pos, attach_quat, arm_qpos, ctl.ik)
     gripper = GRIPPER_CTRL * jnp.clip(opening_of(driver_qpos) + delta[4], 0.0, 1.0)
     return arm, gripper

@@ -1,0 +1,256 @@
+"""OGBench's cube-{single,double,triple,quadruple}-v0 in MJX (manipspace/envs/cube_env.py).
+
+A UR5e with a 2F-85 gripper moves 1-4 cubes to their targets. The model is `cube_model`'s; the
+5-D action goes through `arm_control` (IK included) to the arm's position servos and the gripper;
+each env step is 25 MJX substeps of 2 ms, then the contact forces (`rne_postconstraint`), as
+OGBench's `step` runs `mj_step` 25 times and `mj_rnePostConstraint`.
+
+Observation (19 + 9 per cube): arm angles (6), arm velocities (6), (pinch - c) * 10, cos and sin
+of the pinch yaw, 3 * opening, clip(|cfrc_ext(right_pad)| / 50, 0, 1); per cube (pos - c) * 10,
+its quaternion, cos and sin of its yaw; c = (0.425, 0, 0). As in OGBench, the pinch pose and the
+pad force are those MuJoCo leaves after the last substep (kinematics of the state before its
+integration), the angles those after it. Success: every cube within 0.04 m of its target, tested
+after the step; the episode ends there.
+
+Evaluation reset for task k (OGBench's `initialize_episode` in 'task' mode): the cubes' (init,
+goal) pairs of the task, permuted; from the reset state (arm at home), a random arm pose (IK from
+home to a pinch pose uniform in the sampling box, pointing down, uniform yaw), the cubes on their
+goals with identity orientation, two steps of uniform random actions, and the goal observation;
+then the reset state's qpos and qvel again, a new random arm pose, and the cubes at their init
+positions with U(+-0.01) xy noise and a uniform yaw. What the goal steps leave in the rest of the
+physics state (controls, warm start, pad force) stays, as in OGBench.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from hgr_mjx.envs import arm_control, arm_ik, cube_model
+from hgr_mjx.envs.core import EnvState, check_action, freeze_done
+
+XYZ_CENTER = (0.425, 0.0, 0.0)
+XYZ_SCALE = 10.0
+GRIPPER_SCALE = 3.0
+CONTACT_FORCE_SCALE = 50.0
+SUCCESS_RADIUS = 0.04
+HOME_QPOS = (-np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0)
+ARM_SAMPLING = ((0.25, -0.35, 0.20), (0.6, 0.35, 0.35))  # pinch positions of a random arm pose
+INIT_NOISE = 0.01  # U(+-) on each cube's init xy
+GOAL_STEPS = 2  # random steps before the goal observation
+MAX_EPISODE_STEPS = {'single': 200, 'double': 500, 'triple': 1000, 'quadruple': 1000}
+ARM_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint', 'wrist_2_joint',
+              'wrist_3_joint')
+
+# OGBench's five tasks per env (CubeEnv.set_tasks): per task, the cubes' init and goal xyz.
+TASKS = {
+    'single': [
+        ([[0.425, 0.1, 0.02]], [[0.425, -0.1, 0.02]]),
+        ([[0.35, 0.0, 0.02]], [[0.50, 0.0, 0.02]]),
+        ([[0.50, 0.0, 0.02]], [[0.35, 0.0, 0.02]]),
+        ([[0.35, -0.2, 0.02]], [[0.50, 0.2, 0.02]]),
+        ([[0.35, 0.2, 0.02]], [[0.50, -0.2, 0.02]]),
+    ],
+    'double': [
+        ([[0.425, 0.0, 0.02], [0.425, -0.1, 0.02]], [[0.425, 0.0, 0.02], [0.425, 0.1, 0.02]]),
+        ([[0.35, -0.1, 0.02], [0.50, -0.1, 0.02]], [[0.35, 0.1, 0.02], [0.50, 0.1, 0.02]]),
+        ([[0.35, 0.0, 0.02], [0.50, 0.0, 0.02]], [[0.425, -0.2, 0.02], [0.425, 0.2, 0.02]]),
+        ([[0.425, -0.1, 0.02], [0.425, 0.1, 0.02]], [[0.425, 0.1, 0.02], [0.425, -0.1, 0.02]]),
+        ([[0.425, -0.2, 0.02], [0.425, 0.2, 0.02]], [[0.425, 0.0, 0.02], [0.425, 0.0, 0.06]]),
+    ],
+    'triple': [
+        ([[0.35, -0.1, 0.02], [0.35, 0.1, 0.02], [0.50, -0.1, 0.02]],
+         [[0.35, -0.1, 0.02], [0.35, 0.1, 0.02], [0.50, 0.1, 0.02]]),
+        ([[0.35, -0.2, 0.02], [0.35, 0.0, 0.02], [0.35, 0.2, 0.02]],
+         [[0.50, 0.0, 0.02], [0.50, 0.2, 0.02], [0.50, -0.2, 0.02]]),
+        ([[0.425, 0.2, 0.02], [0.425, 0.2, 0.06], [0.425, 0.2, 0.10]],
+         [[0.35, -0.1, 0.02], [0.50, -0.2, 0.02], [0.50, 0.0, 0.02]]),
+        ([[0.35, 0.0, 0.02], [0.50, -0.1, 0.02], [0.50, 0.1, 0.02]],
+         [[0.50, -0.1, 0.02], [0.50, 0.1, 0.02], [0.35, 0.0, 0.02]]),
+        ([[0.35, -0.1, 0.02], [0.50, -0.2, 0.02], [0.50, 0.0, 0.02]],
+         [[0.425, 0.2, 0.02], [0.425, 0.2, 0.06], [0.425, 0.2, 0.10]]),
+    ],
+    'quadruple': [
+        ([[0.35, -0.1, 0.02], [0.35, 0.1, 0.02], [0.50, -0.1, 0.02], [0.50, 0.1, 0.02]],
+         [[0.35, -0.25, 0.02], [0.35, 0.1, 0.02], [0.50, -0.1, 0.02], [0.50, 0.25, 0.02]]),
+        ([[0.325, -0.2, 0.02], [0.325, 0.2, 0.02], [0.525, -0.2, 0.02], [0.525, 0.2, 0.02]],
+         [[0.375, 0.1, 0.02], [0.475, 0.1, 0.02], [0.375, -0.1, 0.02], [0.475, -0.1, 0.02]]),
+        ([[0.425, -0.02, 0.02], [0.425, 0.02, 0.02], [0.425, -0.02, 0.06], [0.425, 0.02, 0.06]],
+         [[0.525, -0.2, 0.02], [0.325, 0.2, 0.02], [0.325, -0.2, 0.02], [0.525, 0.2, 0.02]]),
+        ([[0.525, -0.1, 0.02], [0.525, 0.1, 0.02], [0.325, 0.1, 0.02], [0.325, -0.1, 0.02]],
+         [[0.525, 0.1, 0.02], [0.325, 0.1, 0.02], [0.325, -0.1, 0.02], [0.525, -0.1, 0.02]]),
+        ([[0.50, -0.05, 0.02], [0.50, -0.2, 0.02], [0.35, -0.2, 0.02], [0.35, -0.05, 0.02]],
+         [[0.425, 0.2, 0.02], [0.425, 0.2, 0.06], [0.425, 0.2, 0.10], [0.425, 0.2, 0.14]]),
+    ],
+}
+
+
+def yaw_of_quat(q: jax.Array) -> jax.Array:
+    """OGBench's SO3.compute_yaw_radians of a wxyz quaternion."""
+    return jnp.arctan2(2 * (q[..., 0] * q[..., 3] + q[..., 1] * q[..., 2]), 1 - 2 * (q[..., 2] ** 2 + q[..., 3] ** 2))
+
+
+def z_quat(yaw: jax.Array) -> jax.Array:
+    """OGBench's SO3.from_z_radians(yaw).wxyz."""
+    return jnp.stack([jnp.cos(yaw / 2), jnp.zeros_like(yaw), jnp.zeros_like(yaw), jnp.sin(yaw / 2)], -1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CubeEnv:
+    """cube-<env_type>-v0. Frozen and hashed by identity, so jitted methods compile once per instance.
+
+    Attributes:
+      env_type: 'single', 'double', 'triple' or 'quadruple'.
+      max_episode_steps: time limit (None: OGBench's 200 / 500 / 1000 / 1000).
+      terminate_at_goal: end the episode at the first success (OGBench's default, True).
+      permute_blocks: shuffle which cube takes which (init, goal) pair at a reset (OGBench: True).
+      options: the physics options (cube_model.Options: OGBench's).
+    """
+
+    env_type: str = 'single'
+    max_episode_steps: int | None = None
+    terminate_at_goal: bool = True
+    permute_blocks: bool = True
+    options: cube_model.Options = cube_model.Options()
+
+    def __post_init__(self):
+        mj = cube_model.cube_model(self.env_type, self.options)  # raises on an unknown env type
+        if self.max_episode_steps is None:
+            object.__setattr__(self, 'max_episode_steps', MAX_EPISODE_STEPS[self.env_type])
+        n = cube_model.NUM_CUBES[self.env_type]
+        joint = lambda name: int(mj.jnt_qposadr[mj.joint(name).id])  # noqa: E731
+        object.__setattr__(self, 'mj_model', mj)
+        object.__setattr__(self, 'model', mjx.put_model(mj))
+        object.__setattr__(self, 'control', arm_control.make_control(mj, cube_model.arm_ik_model()))
+        object.__setattr__(self, 'num_cubes', n)
+        object.__setattr__(self, 'arm_qpos', np.asarray([joint(f'ur5e/{j}') for j in ARM_JOINTS]))
+        object.__setattr__(self, 'arm_qvel', np.asarray([int(mj.jnt_dofadr[mj.joint(f'ur5e/{j}').id])
+                                                         for j in ARM_JOINTS]))
+        object.__setattr__(self, 'driver_qpos', joint('ur5e/robotiq/right_driver_joint'))
+        object.__setattr__(self, 'cube_qpos', np.asarray([joint(f'object_joint_{i}') for i in range(n)]))
+        object.__setattr__(self, 'arm_actuators', np.arange(6))
+        object.__setattr__(self, 'gripper_actuator', int(mj.actuator('ur5e/robotiq/fingers_actuator').id))
+        object.__setattr__(self, 'pinch', int(mj.site('ur5e/robotiq/pinch').id))
+        object.__setattr__(self, 'right_pad', int(mj.body('ur5e/robotiq/right_pad').id))
+        object.__setattr__(self, 'mocap', np.asarray([int(mj.body_mocapid[mj.body(f'object_target_{i}').id])
+                                                      for i in range(n)]))
+        init, goal = zip(*TASKS[self.env_type])
+        object.__setattr__(self, 'task_init', np.asarray(init, np.float32))  # (5, n, 3)
+        object.__setattr__(self, 'task_goal', np.asarray(goal, np.float32))
+
+    @property
+    def name(self) -> str:
+        return f'cube-{self.env_type}-v0'
+
+    @property
+    def observation_size(self) -> int:
+        return 19 + 9 * self.num_cubes
+
+    @property
+    def action_size(self) -> int:
+        return 5
+
+    @property
+    def num_tasks(self) -> int:
+        return 5
+
+    # ---- state -----------------------------------------------------------------------------------
+    def cube_pos(self, data: mjx.Data) -> jax.Array:
+        """(n, 3) cube positions."""
+        return data.qpos[self.cube_qpos[:, None] + np.arange(3)]
+
+    def cube_quat(self, data: mjx.Data) -> jax.Array:
+        """(n, 4) cube orientations (wxyz)."""
+        return data.qpos[self.cube_qpos[:, None] + 3 + np.arange(4)]
+
+    def observe(self, data: mjx.Data) -> jax.Array:
+        """OGBench's `compute_observation` (module docstring)."""
+        c = jnp.asarray(XYZ_CENTER)
+        yaw = arm_control.yaw_of(data.site_xmat[self.pinch].reshape(3, 3))
+        opening = arm_control.opening_of(data.qpos[self.driver_qpos])
+        contact = jnp.clip(jnp.linalg.norm(data.cfrc_ext[self.right_pad]) / CONTACT_FORCE_SCALE, 0.0, 1.0)
+        quat = self.cube_quat(data)
+        cube_yaw = yaw_of_quat(quat)
+        cubes = jnp.concatenate([(self.cube_pos(data) - c) * XYZ_SCALE, quat, jnp.cos(cube_yaw)[:, None],
+                                 jnp.sin(cube_yaw)[:, None]], -1)
+        return jnp.concatenate([data.qpos[self.arm_qpos], data.qvel[self.arm_qvel],
+                                (data.site_xpos[self.pinch] - c) * XYZ_SCALE, jnp.cos(yaw)[None], jnp.sin(yaw)[None],
+                                GRIPPER_SCALE * opening[None], contact[None], cubes.reshape(-1)])
+
+    def cube_successes(self, data: mjx.Data) -> jax.Array:
+        """(n,) each cube within 0.04 m of its target (OGBench's `_compute_successes`)."""
+        return jnp.linalg.norm(self.cube_pos(data) - data.mocap_pos[self.mocap], axis=-1) <= SUCCESS_RADIUS
+
+    # ---- dynamics --------------------------------------------------------------------------------
+    def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
+        """set_control, 25 substeps, then the contact forces."""
+        arm, gripper = arm_control.controls(self.control, action.astype(jnp.float32), data.site_xpos[self.pinch],
+                                            data.site_xmat[self.pinch].reshape(3, 3), data.qpos[self.arm_qpos],
+                                            data.qpos[self.driver_qpos])
+        ctrl = data.ctrl.at[self.arm_actuators].set(arm).at[self.gripper_actuator].set(gripper)
+        data = data.replace(ctrl=ctrl)
+        data = jax.lax.fori_loop(0, self.options.substeps, lambda _, d: mjx.step(self.model, d), data)
+        return mjx.rne_postconstraint(self.model, data)
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        """One env step with OGBench's post-step success; a finished episode stays frozen."""
+        check_action(action, self.action_size)
+        data = self.physics_step(state.data, action)
+        success = jnp.all(self.cube_successes(data))
+        t = state.t + 1
+        done = t >= self.max_episode_steps
+        if self.terminate_at_goal:
+            done = done | success
+        new = state.replace(data=data, obs=self.observe(data), t=t, done=done, success=success)
+        return freeze_done(state, new)
+
+    # ---- resets ----------------------------------------------------------------------------------
+    def reset_data(self) -> mjx.Data:
+        """The state after OGBench's mj_resetData with the arm at home, kinematics done."""
+        qpos = jnp.asarray(self.mj_model.qpos0, jnp.float32).at[self.arm_qpos].set(jnp.asarray(HOME_QPOS))
+        return mjx.kinematics(self.model, mjx.make_data(self.model).replace(qpos=qpos))
+
+    def random_arm(self, key: jax.Array) -> jax.Array:
+        """OGBench's `initialize_arm`: arm angles, by IK from home, of a random downward pinch pose."""
+        k_pos, k_yaw = jax.random.split(key)
+        pos = jax.random.uniform(k_pos, (3,), minval=jnp.asarray(ARM_SAMPLING[0]), maxval=jnp.asarray(ARM_SAMPLING[1]))
+        yaw = jax.random.uniform(k_yaw, (), minval=-jnp.pi, maxval=jnp.pi)
+        attach_pos, attach_quat = arm_control.attachment_pose(self.control, pos, yaw)
+        return arm_ik.solve(self.control.arm, attach_pos, attach_quat, jnp.asarray(HOME_QPOS, jnp.float32),
+                            self.control.ik)
+
+    def place(self, data: mjx.Data, arm: jax.Array, cube_pos: jax.Array, cube_quat: jax.Array,
+              goal: jax.Array) -> mjx.Data:
+        """Arm angles, cube poses and targets set, then MuJoCo's forward pass."""
+        qpos = data.qpos.at[self.arm_qpos].set(arm)
+        qpos = qpos.at[self.cube_qpos[:, None] + np.arange(3)].set(cube_pos)
+        qpos = qpos.at[self.cube_qpos[:, None] + 3 + np.arange(4)].set(cube_quat)
+        ident = jnp.broadcast_to(jnp.asarray([1.0, 0.0, 0.0, 0.0]), (self.num_cubes, 4))
+        data = data.replace(qpos=qpos, mocap_pos=data.mocap_pos.at[self.mocap].set(goal),
+                            mocap_quat=data.mocap_quat.at[self.mocap].set(ident))
+        return mjx.forward(self.model, data)
+
+    def reset(self, key: jax.Array, task_id: jax.Array) -> EnvState:
+        """Evaluation reset for task `task_id` in 1..5 (module docstring)."""
+        k_perm, k_arm0, k_act, k_arm, k_xy, k_yaw = jax.random.split(key, 6)
+        n = self.num_cubes
+        perm = jax.random.permutation(k_perm, n) if self.permute_blocks else jnp.arange(n)
+        init = jnp.asarray(self.task_init)[jnp.asarray(task_id) - 1][perm]
+        goal = jnp.asarray(self.task_goal)[jnp.asarray(task_id) - 1][perm]
+        base = self.reset_data()
+        ident = jnp.broadcast_to(jnp.asarray([1.0, 0.0, 0.0, 0.0]), (n, 4))
+        data = self.place(base, self.random_arm(k_arm0), goal, ident, goal)
+        actions = jax.random.uniform(k_act, (GOAL_STEPS, 5), minval=-1.0, maxval=1.0)
+        data = jax.lax.fori_loop(0, GOAL_STEPS, lambda i, d: self.physics_step(d, actions[i]), data)
+        goal_obs = self.observe(data)
+        data = data.replace(qpos=base.qpos, qvel=base.qvel)
+        xy = init[:, :2] + jax.random.uniform(k_xy, (n, 2), minval=-INIT_NOISE, maxval=INIT_NOISE)
+        yaw = jax.random.uniform(k_yaw, (n,), minval=0.0, maxval=2 * jnp.pi)
+        data = self.place(data, self.random_arm(k_arm), jnp.concatenate([xy, init[:, 2:]], -1), z_quat(yaw), goal)
+        return EnvState(data=data, obs=self.observe(data), goal=goal_obs, target=goal.reshape(-1),
+                        t=jnp.zeros((), jnp.int32), done=jnp.zeros((), bool), success=jnp.zeros((), bool),
+                        key=jax.random.fold_in(key, 1))

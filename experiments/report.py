@@ -172,9 +172,15 @@ def representation_table(records: list[dict]) -> str:
             reach = f'{100 * r["cross_available"]:.0f} %' if 'cross_available' in r else '-'
             lines.append(f'| {rec["dataset"]} | {r["variant"]} | {r["rank_corr_mean"]:.2f} ± {r["rank_corr_std"]:.2f} | '
                          f'{r["accuracy"]:.3f} | {radius} | {reach} | {r["wall_s"]:.0f} | {made} | '
-                         f'{rec.get("dataset_source", "?")} | {rec["versions"]["device"]} | '
+                         f'{_data(rec)} | {rec["versions"]["device"]} | '
                          f'{rec.get("git_revision", "?")[:7]} | `{rec["_file"]}` |')
     return '\n'.join(lines)
+
+
+def _data(rec: dict) -> str:
+    """Where a representation record's dataset came from, and its size when recorded."""
+    source = {'user': 'a file given'}.get(rec.get('dataset_source', '?'), rec.get('dataset_source', '?'))
+    return source + (f', {rec["dataset_episodes"]} episodes' if 'dataset_episodes' in rec else '')
 
 
 def _draw_curves(ax, runs: list[tuple[str, dict]]) -> None:

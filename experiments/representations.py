@@ -103,6 +103,8 @@ def main():
             print(rows[-1], flush=True)
         write_result(f'representations_{dataset}' + (f'_{args.tag}' if args.tag else ''), records,
                      extra=dict(dataset=dataset, dataset_source=source, seeds=args.seeds, base_seed=args.seed,
+                                dataset_episodes=int(np.unique(np.asarray(ds.start_idx)).size),
+                                dataset_transitions=int(ds.valid_idx.shape[0]),
                                 agent_overrides=overrides, matmul_precision=args.matmul_precision,
                                 compute_dtype=args.compute_dtype),
                      out_dir=args.out)

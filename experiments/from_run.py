@@ -68,7 +68,7 @@ def record(run_dir: str, variant: str | None = None) -> dict:
         reported_per_seed=ev['reported_per_seed'], reported_mean=ev['reported_mean'], reported_std=ev['reported_std'],
         mean_episode_length=np.asarray([p['mean_length_per_seed'] for p in points]).T.tolist(),
         train_metrics_last_seed_mean={k: v for k, v in last.items() if k not in ('step', 'steps_per_s')},
-        pretrain_metrics=pretrain)
+        pretrain_metrics=pretrain, diagnostic=ev.get('diagnostic', {}))
     if 'final' in ev:
         f = ev['final']
         out.update(final_eval_episodes=f['episodes'], final_task_success=f['task_success'], final_per_seed=f['per_seed'],

@@ -212,10 +212,12 @@ def test_a_finished_run_becomes_a_paper_row(full_run, tmp_path):
     assert rec['reported_mean'] == ev['reported_mean'] and rec['final_mean'] == ev['final']['mean']
     assert rec['final_eval_episodes'] == 6 and len(rec['sittings']) == 1 and rec['wall_s'] > 0
     assert rec['protocol'] == '40 steps, 1 seed, report at 40, 2 ep./task, float32'
+    assert rec['diagnostic'] == ev['diagnostic'] and 'diagnostic/rank_corr_code' in rec['pretrain_metrics']
     rec.update(_file='paper_x.json', versions=dict(rec['versions'], device='cpu'))
     table = report.paper_table([rec])
     assert '| pointmaze-medium-navigate | hiql-contrastive |' in table
     assert '| 40 steps, 1 seed, report at 40, 2 ep./task, float32 |' in table and '| 98 |' in table
+    assert f'| {report.diagnostic(rec)} |' in table and '-' not in report.diagnostic(rec).split(' / ')
 
 
 def test_an_unfinished_run_is_not_a_paper_row(full_run, tmp_path):

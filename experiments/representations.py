@@ -67,6 +67,7 @@ def main():
     rows = []
     for dataset in args.datasets:
         task, env, ds, source = study.load(dataset, path=args.dataset_file)
+        probe = jax.jit(lambda d: diagnostics.maze_probe(env, d))(ds) if args.plots else None
         records = []
         for name in args.variants:
             spec = study.agent_spec(task, 'hiql-contrastive', {**overrides, **VARIANTS[name]})
@@ -79,7 +80,7 @@ def main():
             corr = metrics['diagnostic/rank_corr_code']
             rec = dict(variant=name, overrides=VARIANTS[name], rank_corr_code=corr.tolist(),
                        rank_corr_mean=float(corr.mean()), rank_corr_std=float(corr.std()),
-                       accuracy=float(metrics['rep/accuracy'].mean()), pretrain_steps=pre_cfg.steps,
+                       accuracy=float(metrics['rep/accuracy'].mean()),
                        compile_s=round(c_s, 2), wall_s=round(wall, 2),
                        pretrain_config=dataclasses.asdict(pre_cfg),
                        metrics={k: v.tolist() for k, v in metrics.items()})
@@ -88,7 +89,6 @@ def main():
                            cross_available=float(metrics['rep/cross_available'].mean()))
             records.append(rec)
             if args.plots:
-                probe = jax.jit(lambda d: diagnostics.maze_probe(env, d))(ds)
                 seed0 = jax.tree_util.tree_map(lambda a: a[0], states.params)
                 module, cfg = spec.pretrain
                 mats = jax.jit(lambda q, pr: diagnostics.score_matrices(

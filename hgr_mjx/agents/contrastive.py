@@ -86,10 +86,9 @@ def prepare(ds: Dataset, cfg: Config = Config()) -> Dataset | joins.JoinedData:
 def sample_batch(key: jax.Array, data: Dataset | joins.JoinedData, hp: dict, cfg: Config = Config()) -> dict:
     """Triples (anchor, positive <= H ahead, negative > H ahead) from `prepare`'s data."""
     del hp
-    if isinstance(data, joins.JoinedData):
-        return sampling.contrastive_triples(key, data.ds, cfg.batch_size, cfg.horizon, cfg.no_negative,
-                                            joins=data.joins, p_cross=cfg.p_cross)
-    return sampling.contrastive_triples(key, data, cfg.batch_size, cfg.horizon, cfg.no_negative)
+    ds, js = (data.ds, data.joins) if isinstance(data, joins.JoinedData) else (data, None)
+    return sampling.contrastive_triples(key, ds, cfg.batch_size, cfg.horizon, cfg.no_negative, joins=js,
+                                        p_cross=cfg.p_cross)
 
 
 def binary_nce(pos_logits: jax.Array, neg_logits: jax.Array, neg_weights: jax.Array | None = None) -> jax.Array:
@@ -123,8 +122,7 @@ def nce_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config) -
                'rep/accuracy': 0.5 * ((pos > 0).mean() + jnp.sum(w * (neg < 0))),
                'rep/neg_same_traj': batch['neg_same_traj'].mean()}
     if 'join_radius' in batch:  # cross-trajectory positives
-        metrics['rep/pos_cross'] = batch['pos_cross'].mean()
-        metrics.update({'rep/join_radius': batch['join_radius'],
+        metrics.update({'rep/pos_cross': batch['pos_cross'].mean(), 'rep/join_radius': batch['join_radius'],
                         'rep/cross_available': batch['cross_available'].mean()})
     return loss, metrics
 

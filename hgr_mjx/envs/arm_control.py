@@ -68,8 +68,9 @@ def opening_of(driver_qpos: jax.Array) -> jax.Array:
     return jnp.clip(driver_qpos / DRIVER_RANGE, 0.0, 1.0)
 
 
-def _rot_z(yaw: jax.Array) -> jax.Array:
-    return jnp.stack([jnp.cos(yaw / 2), jnp.zeros_like(yaw), jnp.zeros_like(yaw), jnp.sin(yaw / 2)])
+def z_quat(yaw: jax.Array) -> jax.Array:
+    """The wxyz quaternion of a rotation by `yaw` about z (OGBench's SO3.from_z_radians)."""
+    return jnp.stack([jnp.cos(yaw / 2), jnp.zeros_like(yaw), jnp.zeros_like(yaw), jnp.sin(yaw / 2)], -1)
 
 
 def _rotate(q: jax.Array, v: jax.Array) -> jax.Array:
@@ -81,7 +82,7 @@ def _rotate(q: jax.Array, v: jax.Array) -> jax.Array:
 def attachment_pose(ctl: ArmControl, pinch_pos: jax.Array, yaw: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(position, wxyz) of the attachment site, T_wp T_pa, for the pinch at `pinch_pos` pointing
     down at `yaw`: what IK is asked to reach."""
-    pinch_quat = arm_ik.quat_mul(_rot_z(yaw), jnp.asarray(DOWN, pinch_pos.dtype))
+    pinch_quat = arm_ik.quat_mul(z_quat(yaw), jnp.asarray(DOWN, pinch_pos.dtype))
     return pinch_pos + _rotate(pinch_quat, ctl.pa_pos), arm_ik.quat_mul(pinch_quat, ctl.pa_quat)
 
 

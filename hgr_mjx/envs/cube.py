@@ -94,11 +94,6 @@ def yaw_of_quat(q: jax.Array) -> jax.Array:
     return jnp.arctan2(2 * (q[..., 0] * q[..., 3] + q[..., 1] * q[..., 2]), 1 - 2 * (q[..., 2] ** 2 + q[..., 3] ** 2))
 
 
-def z_quat(yaw: jax.Array) -> jax.Array:
-    """OGBench's SO3.from_z_radians(yaw).wxyz."""
-    return jnp.stack([jnp.cos(yaw / 2), jnp.zeros_like(yaw), jnp.zeros_like(yaw), jnp.sin(yaw / 2)], -1)
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class CubeEnv:
     """cube-<env_type>-v0. Frozen and hashed by identity, so jitted methods compile once per instance.
@@ -250,7 +245,7 @@ class CubeEnv:
         data = data.replace(qpos=base.qpos, qvel=base.qvel)
         xy = init[:, :2] + jax.random.uniform(k_xy, (n, 2), minval=-INIT_NOISE, maxval=INIT_NOISE)
         yaw = jax.random.uniform(k_yaw, (n,), minval=0.0, maxval=2 * jnp.pi)
-        data = self.place(data, self.random_arm(k_arm), jnp.concatenate([xy, init[:, 2:]], -1), z_quat(yaw), goal)
+        data = self.place(data, self.random_arm(k_arm), jnp.concatenate([xy, init[:, 2:]], -1), arm_control.z_quat(yaw), goal)
         return EnvState(data=data, obs=self.observe(data), goal=goal_obs, target=goal.reshape(-1),
                         t=jnp.zeros((), jnp.int32), done=jnp.zeros((), bool), success=jnp.zeros((), bool),
                         key=jax.random.fold_in(key, 1))

@@ -25,7 +25,6 @@ import dataclasses
 import os
 
 import mujoco
-import numpy as np
 
 NUM_CUBES = {'single': 1, 'double': 2, 'triple': 3, 'quadruple': 4}
 
@@ -77,10 +76,13 @@ def _is_visual(geom) -> bool:
     return geom.contype == 0 and geom.conaffinity == 0
 
 
-def _drop_geoms(spec: mujoco.MjSpec, keep) -> None:
+def _strip(spec: mujoco.MjSpec, geom_types) -> None:
+    """Delete the geoms of `geom_types`, every mesh asset and every light."""
     for geom in list(spec.geoms):
-        if not keep(geom):
+        if geom.type in geom_types:
             spec.delete(geom)
+    for element in list(spec.meshes) + list(spec.lights):
+        spec.delete(element)
 
 
 def cube_spec(env_type: str, opts: Options = Options()) -> mujoco.MjSpec:
@@ -94,13 +96,8 @@ def cube_spec(env_type: str, opts: Options = Options()) -> mujoco.MjSpec:
 
     # Before attaching: every mesh geom goes (visual meshes, and the gripper's collision meshes),
     # and so does the arm's only cylinder, the wrist_3 collision geom.
-    _drop_geoms(gripper, lambda g: g.type != mujoco.mjtGeom.mjGEOM_MESH)
-    _drop_geoms(arm, lambda g: g.type not in (mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER))
-    for s in (arm, gripper):
-        for mesh in list(s.meshes):
-            s.delete(mesh)
-        for light in list(s.lights):
-            s.delete(light)
+    _strip(gripper, (mujoco.mjtGeom.mjGEOM_MESH,))
+    _strip(arm, (mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER))
     for s in (arena, arm, gripper):  # the same options everywhere: attaching then has no conflicts
         _set_options(s, opts)
     arm.attach(gripper, prefix='robotiq/', site=arm.site('attachment_site'))
@@ -156,11 +153,5 @@ def cube_model(env_type: str, opts: Options = Options()) -> mujoco.MjModel:
 def arm_ik_model() -> mujoco.MjModel:
     """OGBench's IK model: the bare UR5e arm (its own file, no gripper), as `DiffIKController` uses it."""
     spec = mujoco.MjSpec.from_file(os.path.join(descriptions_dir(), 'universal_robots_ur5e', 'ur5e.xml'))
-    _drop_geoms(spec, lambda g: g.type != mujoco.mjtGeom.mjGEOM_MESH)
-    for mesh in list(spec.meshes):
-        spec.delete(mesh)
+    _strip(spec, (mujoco.mjtGeom.mjGEOM_MESH,))
     return spec.compile()
-
-
-def joint_ids(model: mujoco.MjModel, names) -> np.ndarray:
-    return np.asarray([model.joint(n).id for n in names])

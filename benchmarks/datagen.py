@@ -7,8 +7,8 @@ that follows trains on them; when training would already find the dataset (cache
 directory), it generates nothing.
 
 `--ogbench-episodes K` also times OGBench's own generator loop (its CPU gymnasium env and BFS
-oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it) for K
-episodes and extrapolates to the recipe's N + N // 10; it needs `pip install ogbench`.
+oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs it; for cube,
+`generate_manipspace.py`'s loop with its plan oracle) for K episodes and extrapolates to the recipe's N + N // 10; it needs `pip install ogbench`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,13 @@ from hgr_mjx.envs.mazes import maze_tables
 
 
 def ogbench_loop_seconds(recipe: recipes.DatasetRecipe, episodes: int) -> float:
-    """Seconds for `episodes` episodes of OGBench's generator loop (point mazes, navigate/stitch)."""
+    """Seconds for `episodes` episodes of OGBench's generator loop (point mazes, navigate/stitch; cube play)."""
+    if recipe.dataset_type == 'play':
+        from hgr_mjx.data.oracles.reference import ogbench_play
+
+        start = time.perf_counter()
+        ogbench_play(recipe.env_name.split('-')[1], episodes, recipe.episode_length)
+        return time.perf_counter() - start
     import gymnasium
     import ogbench.locomaze  # noqa: F401  (registers the envs)
 

@@ -21,6 +21,12 @@ MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_m
 `hgr_mjx/envs/antmaze.py`)
 and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
 --batches, the others at --naive-batches.
+
+Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
+step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
+tests/test_cube_env.py (same model, no caps to compare).
+
+  python -m benchmarks.env_throughput --mazes --cube-types single --cube-batches 1024 8192
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from mujoco import mjx
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.envs.antmaze import AntMaze
 from hgr_mjx.envs.core import EnvState
+from hgr_mjx.envs.cube import CubeEnv
 from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
 
 
@@ -63,6 +70,11 @@ def make_rollout(env, batch: int, steps: int):
     return jax.jit(rollout)
 
 
+def substeps(env) -> int:
+    """Physics substeps per env step."""
+    return env.options.substeps if isinstance(env, CubeEnv) else SUBSTEPS
+
+
 def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: list[dict]) -> None:
     """Time every variant at its batches (`fast` ones at --batches, the others at --naive-batches),
     appending rows and writing the record after each; then the max |qpos| difference of each
@@ -77,7 +89,7 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
             best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
             rows.append(dict(maze=maze, variant=name, batch=batch, compile_s=round(c_s, 2),
                              env_steps_per_s=round(batch * args.steps / best, 1),
-                             physics_substeps_per_s=round(batch * args.steps * SUBSTEPS / best, 1)))
+                             physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1)))
             print(rows[-1], flush=True)
             write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
     ref = next(iter(variants))  # parity reference: the first variant (naive by default)
@@ -101,10 +113,15 @@ def main():
                    help="antmaze mazes to time as well: variant 'ant' (the default contact and solver caps) and, at "
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
+    p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
+    p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
+    for env_type in args.cube_types:
+        time_variants(f'cube-{env_type}', {'cube': CubeEnv(env_type, terminate_at_goal=False)}, ('cube',),
+                      argparse.Namespace(**{**vars(args), 'batches': args.cube_batches}), rows)
     for maze in args.ant_mazes:
         variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None,
                                             max_geom_pairs=32, max_contact_points=None),

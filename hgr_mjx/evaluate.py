@@ -23,12 +23,14 @@ from hgr_mjx.sharding import constrain_episodes
 @struct.dataclass
 class EvalResult:
     """success (T, E) bool, length (T, E) int, targets (T, E, k) what success was judged on (the goal
-    point of a maze); trajectories (T, E, L + 1, obs) if recorded, else None."""
+    point of a maze); trajectories (T, E, L + 1, obs) if recorded, else None; frames (T, L + 1, nq)
+    the physics qpos of each task's first episode if recorded (pictures of episodes), else None."""
 
     success: jax.Array
     length: jax.Array
     targets: jax.Array
     trajectories: jax.Array | None = None
+    frames: jax.Array | None = None
 
     @property
     def task_success(self) -> jax.Array:
@@ -40,8 +42,9 @@ class EvalResult:
 
 
 def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: int, record: bool = False,
-            temperature: float = 0.0):
-    """Step a batch of episodes `steps` times with act_fn; returns (final state, obs (steps, B, d) or None)."""
+            temperature: float = 0.0, frames_every: int = 1):
+    """Step a batch of episodes `steps` times with act_fn; returns (final state, record or None), the
+    record being (obs (steps, B, d), qpos (steps, B // frames_every, nq) of every frames_every-th episode)."""
     n = state.obs.shape[0]
     keys = jax.random.split(key, steps)
 
@@ -49,7 +52,7 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
         a = act_fn(params, s.obs, s.goal, k, temperature)
         chex.assert_shape(a, (n, env.action_size))
         s = jax.vmap(env.step)(s, jnp.clip(a, -1.0, 1.0))
-        return s, (s.obs if record else None)
+        return s, ((s.obs, s.data.qpos[::frames_every]) if record else None)
 
     return jax.lax.scan(body, state, keys)
 
@@ -66,11 +69,14 @@ def evaluate(env: Env, act_fn: Callable, params, key: jax.Array, episodes_per_ta
     k_reset, k_act = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(k_reset, n), task_ids)
     state = constrain_episodes(state)  # split over the mesh's episode axis when there is one
-    final, obs = rollout(env, state, act_fn, params, k_act, env.max_episode_steps, record_trajectories, temperature)
+    final, rec = rollout(env, state, act_fn, params, k_act, env.max_episode_steps, record_trajectories, temperature,
+                         frames_every=episodes_per_task)
     shape = (num_tasks, episodes_per_task)
-    traj = None
+    traj = frames = None
     if record_trajectories:
+        obs, qpos = rec
         traj = jnp.concatenate([state.obs[None], obs], axis=0)  # (L + 1, n, d)
         traj = jnp.swapaxes(traj, 0, 1).reshape(shape + traj.shape[:1] + traj.shape[2:])
+        frames = jnp.swapaxes(jnp.concatenate([state.data.qpos[None, ::episodes_per_task], qpos], axis=0), 0, 1)
     return EvalResult(success=final.success.reshape(shape), length=final.t.reshape(shape),
-                      targets=state.target.reshape(shape + state.target.shape[1:]), trajectories=traj)
+                      targets=state.target.reshape(shape + state.target.shape[1:]), trajectories=traj, frames=frames)

@@ -111,3 +111,29 @@ def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals
     _maze_axes(ax, walls)
     ax.set_title(title + '\nsolid: success, dotted: failure; o start, * goal', fontsize=8)
     save_figure(fig, path, dpi=110)
+
+
+def plot_episodes(path: str, render, frames: np.ndarray, targets: np.ndarray, success: np.ndarray,
+                  lengths: np.ndarray, title: str, count: int = 6) -> str | None:
+    """A filmstrip per task: `count` frames evenly over each task's first episode, rendered by
+    `render(qpos (F, nq), target) -> (images, why)`. frames (T, L + 1, nq); targets (T, k);
+    success, lengths (T,). Returns None and prints why where `render` gives no images."""
+    rows = []
+    for t in range(frames.shape[0]):
+        idx = np.linspace(0, int(lengths[t]), count).round().astype(int)
+        images, why = render(frames[t, idx], targets[t])
+        if images is None:
+            print(f'episodes.png: skipped: {why}')
+            return None
+        rows.append((idx, images))
+    fig, axes = figure(len(rows), count, size=(2.2, 1.8))
+    for t, (idx, images) in enumerate(rows):
+        for j in range(count):
+            ax = axes[t, j]
+            ax.imshow(images[j])
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f'step {idx[j]}', fontsize=7)
+        axes[t, 0].set_ylabel(f'task {t + 1}\n{"success" if success[t] else "failure"}', fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    return save_figure(fig, path)

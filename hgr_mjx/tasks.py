@@ -23,12 +23,13 @@ import yaml
 from hgr_mjx.data import recipes
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.antmaze import make_antmaze
+from hgr_mjx.envs.cube import make_cube
 from hgr_mjx.envs.pointmaze import make_pointmaze
 
 CONFIGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'configs')
 
 # env family (the first word of an env name) -> factory(variant, **env kwargs)
-ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze}
+ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze, 'cube': make_cube}
 
 TOP_KEYS = ('dataset', 'agents', 'eval')
 
@@ -81,7 +82,7 @@ def env_names() -> list[str]:
 
 
 def make_env(env_name: str, **kwargs):
-    """An env by OGBench name ('pointmaze-medium-v0', 'antmaze-large-v0'), from its family's factory."""
+    """An env by OGBench name ('pointmaze-medium-v0', 'cube-single-v0'), from its family's factory."""
     if env_name not in env_names():
         raise ValueError(f'Unknown env {env_name!r}. Valid envs: {", ".join(env_names())}')
     family = _env_family(env_name)

@@ -281,6 +281,10 @@ def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> No
         plots.plot_trajectories(run_dir.file('trajectories.png'), env.maze_type, np.asarray(last.trajectories[0]),
                                 np.asarray(last.targets[0]), np.asarray(last.success[0]), np.asarray(last.length[0]),
                                 title + ', seed 0')
+    if hasattr(env, 'render_frames') and last.frames is not None:  # manipulation: a filmstrip per task
+        plots.plot_episodes(run_dir.file('episodes.png'), env.render_frames, np.asarray(last.frames[0]),
+                            np.asarray(last.targets[0][:, 0]), np.asarray(last.success[0][:, 0]),
+                            np.asarray(last.length[0][:, 0]), title + ', seed 0')
     if final.scores:
         corr = {k.rsplit('_', 1)[-1]: float(np.asarray(v)[0]) for k, v in final.metrics.items()}
         plots.plot_representation(run_dir.file('representation.png'), env.maze_type, final.scores,

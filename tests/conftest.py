@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import os
 
-import jax
+# XLA's CPU fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
+# compile on jaxlib 0.10 (docs/benchmarks.md); set before JAX starts.
+_CPU_FLAG = '--xla_cpu_use_fusion_emitters=false'
+if _CPU_FLAG not in os.environ.get('XLA_FLAGS', ''):
+    os.environ['XLA_FLAGS'] = f"{os.environ.get('XLA_FLAGS', '')} {_CPU_FLAG}".strip()
+
+import jax  # noqa: E402
 import pytest
 
 from hgr_mjx import tasks

@@ -74,8 +74,9 @@ def test_success_on_hand_made_episodes():
     goals = jnp.array([[3.0, 0.0], [1.0, 0.0], [0.0, 8.0]])
     states = jax.vmap(lambda g: env.state_at(jax.random.PRNGKey(0), jnp.zeros(2), jnp.zeros(2), g))(goals)
     push = lambda params, obs, goal, key, t: jnp.tile(jnp.array([[1.0, 0.0]]), (obs.shape[0], 1))
-    final, obs = rollout(env, states, push, None, jax.random.PRNGKey(0), 12, record=True)
+    final, (obs, qpos) = rollout(env, states, push, None, jax.random.PRNGKey(0), 12, record=True)
     np.testing.assert_array_equal(final.success, [True, True, False])
     np.testing.assert_array_equal(final.t, [10, 1, 10])  # frozen at the success / the time limit
     np.testing.assert_array_equal(final.done, [True, True, True])
     np.testing.assert_allclose(obs[-1, 0, 0], 2.0, atol=1e-4)  # reached 1.0 from the goal exactly at step 10
+    np.testing.assert_allclose(qpos[:, :, :2], obs[:, :, :2], atol=1e-6)  # the point's qpos is its xy

@@ -20,6 +20,8 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument('--seed', type=int, default=0, help='PRNG seed of the collection (default 0)')
     g.add_argument('--episodes', type=int, default=None,
                    help="training episodes (default: the OGBench recipe's N); validation gets N // 10 more")
+    g.add_argument('--episode-length', type=int, default=None,
+                   help="rows per episode (default: the OGBench recipe's L); shorter ones make smoke-test files")
     g.add_argument('--chunk-steps', type=int, default=100,
                    help='env steps per compiled chunk; only sets how often the progress bar moves')
     g.add_argument('--force', action='store_true', help='overwrite existing files')
@@ -56,11 +58,12 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     enable_compilation_cache()
     n = recipe.num_episodes if args.episodes is None else args.episodes
-    total = (n + max(n // 10, 1)) * recipe.episode_length
+    total = (n + max(n // 10, 1)) * (args.episode_length or recipe.episode_length)
     try:
         with tqdm(total=total, unit='step', unit_scale=True, desc=recipe.name) as bar:
             info = generate_dataset(recipe.name, path, seed=args.seed, num_episodes=args.episodes,
-                                    chunk_steps=args.chunk_steps, progress=bar.update, expert_dir=args.expert)
+                                    chunk_steps=args.chunk_steps, progress=bar.update, expert_dir=args.expert,
+                                    episode_length=args.episode_length)
     except FileNotFoundError as e:
         print(f'error: {e}', file=sys.stderr)
         return 2

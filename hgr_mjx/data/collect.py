@@ -1,4 +1,4 @@
-"""Batched dataset collectors following OGBench's `generate_locomaze.py` recipe.
+"""Batched dataset collectors following OGBench's `generate_locomaze.py` recipe (play: `data/play.py`).
 
 All episodes of a file run side by side (`vmap`), each stepped by one `lax.scan`; the scan is
 cut into chunks only so the host can show progress. Per step, exactly as OGBench:
@@ -126,17 +126,23 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
     return init_fn, chunk_fn
 
 
-def collect(env: MazeEnv, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
+def collect(env, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
             chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
             policy: Policy = follow_direction) -> dict[str, np.ndarray]:
     """Collect `num_episodes` episodes of `recipe.episode_length` rows (stored format + stats).
 
-    Returns the stored-format arrays (episode-major rows), plus per row the oracle 'direction'
-    before noise and the 'goal' it aimed at, and 'goals_reached' per episode.
+    Returns the stored-format arrays (episode-major rows), plus per row the collector's extras (mazes:
+    the oracle 'direction' before noise and the 'goal' it aimed at; play: 'plan_end' and
+    'plan_success'), and 'goals_reached' per episode.
     `progress(n)` is called after each chunk with the number of env steps done in it.
     """
     chex.assert_shape(key, (2,))
-    init_fn, chunk_fn = make_collector(env, recipe, policy)
+    if recipe.dataset_type == 'play':  # the cube's scripted oracle (data/play.py); `policy` does not apply
+        from hgr_mjx.data import play
+
+        init_fn, chunk_fn = play.make_collector(env, recipe)
+    else:
+        init_fn, chunk_fn = make_collector(env, recipe, policy)
     keys = jax.random.split(key, num_episodes)
     state = init_fn(keys)
     length = recipe.episode_length

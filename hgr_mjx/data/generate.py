@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from typing import Callable
@@ -15,13 +16,23 @@ from hgr_mjx.data import collect, recipes, store
 from hgr_mjx.data.dataset import save_stored
 from hgr_mjx.files import write_json
 
+STORED_KEYS = ('observations', 'actions', 'terminals', 'qpos', 'qvel')  # the rows of an OGBench file
+
 
 def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
     """How the training episodes went, beyond the mean goal count: for navigate, the goals reached
     in each half of an episode (a steady rate means equal halves); for the ant, the fraction of
-    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on)."""
+    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on); for play,
+    `play.play_stats`."""
     out = {}
     length = recipe.episode_length
+    if recipe.dataset_type == 'play':
+        from hgr_mjx.data import play
+
+        m = n_train * length
+        num_cubes = (rows['observations'].shape[1] - 19) // 9
+        return play.play_stats(rows['observations'][:m], rows['plan_end'][:m], rows['plan_success'][:m], num_cubes,
+                               length)
     if recipe.dataset_type == 'navigate':
         goal = rows['goal'][: n_train * length].reshape(n_train, length, -1)
         new_goal = np.any(goal[:, 1:] != goal[:, :-1], axis=-1)  # row t + 1 aims at a new goal: t succeeded
@@ -37,15 +48,18 @@ def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray],
 
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
                      chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
-                     expert_dir: str | None = None, compress: bool = True) -> dict:
+                     expert_dir: str | None = None, compress: bool = True, episode_length: int | None = None) -> dict:
     """Collect `name`'s recipe, write `out_path` and its `-val` file plus a JSON sidecar.
 
-    `num_episodes` overrides the recipe's N (for tests and smoke runs; the sidecar records it).
+    `num_episodes` and `episode_length` override the recipe's N and L (for tests and smoke runs; the
+    sidecar's recipe records them).
     `compress` as in `save_stored`.
     Files appear only once complete: each is written to a temporary name and renamed.
     Returns the sidecar dict.
     """
     recipe = recipes.get(name)
+    if episode_length is not None:
+        recipe = dataclasses.replace(recipe, episode_length=int(episode_length))
     policy = collect.follow_direction
     if recipe.needs_expert:  # the ant's locomotion expert (FileNotFoundError, naming the fix, if untrained)
         from hgr_mjx.experts import ant
@@ -59,7 +73,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     seconds = time.time() - start
     goals = rows.pop('goals_reached')
     stats = collection_stats(recipe, rows, n_train)
-    for k in ('direction', 'goal'):
+    for k in set(rows) - set(STORED_KEYS):  # the collectors' extras
         rows.pop(k)
     split = n_train * recipe.episode_length
     train = {k: v[:split] for k, v in rows.items()}
@@ -83,7 +97,8 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
         jax_version=jax.__version__,
         device=str(jax.devices()[0].device_kind),
         generation_seconds=round(seconds, 2),
-        # Steps that ended at the goal; for navigate, each one draws a new goal (= goals reached).
+        # Steps that ended at the goal; for navigate, each one draws a new goal (= goals reached); for
+        # play, plans that ended with their cube on target.
         success_steps_per_episode=float(np.mean(goals[:n_train])),
         **stats,
         files=[os.path.basename(out_path), os.path.basename(vpath)],

@@ -10,7 +10,10 @@ import dataclasses
 
 POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
 ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
-DATASET_TYPES = ('navigate', 'stitch', 'explore')
+CUBE_TYPES = ('single', 'double')
+DATASET_TYPES = ('navigate', 'stitch', 'explore', 'play')
+# OGBench's generate_manipspace.py: each play episode's stacking probability is U(low, high).
+P_STACK = {'single': (0.0, 0.0), 'double': (0.0, 0.25), 'triple': (0.05, 0.35), 'quadruple': (0.1, 0.5)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,19 +23,21 @@ class DatasetRecipe:
     Attributes:
       name: dataset name, e.g. 'pointmaze-medium-navigate-v0'.
       env_name: env it is recorded in, e.g. 'pointmaze-medium-v0'.
-      maze_type: maze of the env.
-      dataset_type: 'navigate', 'stitch' or 'explore'.
+      maze_type: maze of the env (None for cube).
+      dataset_type: 'navigate', 'stitch', 'explore' or 'play' (cube).
       num_episodes: training episodes N; the validation file holds N // 10 more.
       episode_length: rows per episode L (L - 1 transitions); OGBench's `max_episode_steps`.
-      noise: std of the Gaussian action noise added before clipping.
+      noise: std of the Gaussian action noise added before clipping (mazes); play: the plan
+        noise level (cube_plan.NOISE).
       explore_period: steps between new random directions ('explore' only).
       in_ogbench: False for recipes hgr_mjx adds (OGBench ships no pointmaze explore data).
       needs_expert: recorded by a trained locomotion expert (the ant), not by the direction itself.
+      p_stack: play: each episode's stacking probability is U(p_stack[0], p_stack[1]).
     """
 
     name: str
     env_name: str
-    maze_type: str
+    maze_type: str | None
     dataset_type: str
     num_episodes: int
     episode_length: int
@@ -40,6 +45,7 @@ class DatasetRecipe:
     explore_period: int = 10
     in_ogbench: bool = True
     needs_expert: bool = False
+    p_stack: tuple[float, float] = (0.0, 0.0)
 
     @property
     def num_val_episodes(self) -> int:
@@ -76,7 +82,17 @@ def _ant_recipes() -> dict[str, DatasetRecipe]:
     return out
 
 
-DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes()}
+def _cube_recipes() -> dict[str, DatasetRecipe]:
+    """OGBench's cube play recipes: 1000 x 1001 rows, the plan oracle at noise 0.1."""
+    out = {}
+    for n_cubes in CUBE_TYPES:
+        name = f'cube-{n_cubes}-play-v0'
+        out[name] = DatasetRecipe(name=name, env_name=f'cube-{n_cubes}-v0', maze_type=None, dataset_type='play',
+                                  num_episodes=1000, episode_length=1001, noise=0.1, p_stack=P_STACK[n_cubes])
+    return out
+
+
+DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes(), **_cube_recipes()}
 
 
 def canonical_name(name: str) -> str:

@@ -24,6 +24,7 @@ physics state (controls, warm start, pad force) stays, as in OGBench.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -40,6 +41,12 @@ CONTACT_FORCE_SCALE = 50.0
 SUCCESS_RADIUS = 0.04
 HOME_QPOS = (-np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0)
 ARM_SAMPLING = ((0.25, -0.35, 0.20), (0.6, 0.35, 0.35))  # pinch positions of a random arm pose
+OBJECT_SAMPLING = ((0.3, -0.3), (0.55, 0.3))  # cube xy at a data-collection reset
+TARGET_SAMPLING = ((0.3, -0.3), (0.55, 0.3))  # target xy of `new_target`
+STACK_Z = 0.04  # a stacked cube's height above the one below
+TOP_RADIUS = 0.02  # a cube with another within this xy distance above it is not on top
+HIDDEN_TARGET = (0.0, 0.0, -0.3)  # where `new_target` puts the other cubes' targets
+COLLECTION_P_STACK = 0.5  # `new_target`'s p_stack at a data-collection reset (OGBench's default argument)
 INIT_NOISE = 0.01  # U(+-) on each cube's init xy
 GOAL_STEPS = 2  # random steps before the goal observation
 MAX_EPISODE_STEPS = {'single': 200, 'double': 500, 'triple': 1000, 'quadruple': 1000}
@@ -180,6 +187,11 @@ class CubeEnv:
         """(n,) each cube within 0.04 m of its target (OGBench's `_compute_successes`)."""
         return jnp.linalg.norm(self.cube_pos(data) - data.mocap_pos[self.mocap], axis=-1) <= SUCCESS_RADIUS
 
+    def effector(self, data: mjx.Data) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """(pinch xyz, pinch yaw, gripper opening): OGBench's `proprio/effector_pos`, `_yaw`, `gripper_opening`."""
+        return (data.site_xpos[self.pinch], arm_control.yaw_of(data.site_xmat[self.pinch].reshape(3, 3)),
+                arm_control.opening_of(data.qpos[self.driver_qpos]))
+
     # ---- dynamics --------------------------------------------------------------------------------
     def physics_step(self, data: mjx.Data, action: jax.Array) -> mjx.Data:
         """set_control, 25 substeps, then the contact forces."""
@@ -202,6 +214,13 @@ class CubeEnv:
             done = done | success
         new = state.replace(data=data, obs=self.observe(data), t=t, done=done, success=success)
         return freeze_done(state, new)
+
+    def render_frames(self, qpos: np.ndarray, target: np.ndarray):
+        """(images (F, H, W, 3), None) of qpos (F, nq) with the targets (n * 3,) shown, or (None, why)
+        without an OpenGL backend (`cube_render`)."""
+        from hgr_mjx.envs import cube_render
+
+        return cube_render.render(self.env_type, qpos, np.asarray(target).reshape(-1, 3))
 
     # ---- resets ----------------------------------------------------------------------------------
     def reset_data(self) -> mjx.Data:
@@ -229,6 +248,53 @@ class CubeEnv:
                             mocap_quat=data.mocap_quat.at[self.mocap].set(ident))
         return mjx.forward(self.model, data)
 
+    def top_cubes(self, data: mjx.Data) -> jax.Array:
+        """(n,) bool: no other cube higher up within TOP_RADIUS in xy (OGBench's `set_new_target`)."""
+        pos = self.cube_pos(data)
+        near = jnp.linalg.norm(pos[:, None, :2] - pos[None, :, :2], axis=-1) < TOP_RADIUS
+        above = (pos[None, :, 2] > pos[:, None, 2]) & near & ~jnp.eye(self.num_cubes, dtype=bool)
+        return ~jnp.any(above, axis=1)
+
+    def new_target(self, key: jax.Array, data: mjx.Data, p_stack: jax.Array) -> tuple[mjx.Data, jax.Array]:
+        """OGBench's `set_new_target` (data collection): (data with the targets set, target cube).
+
+        A uniform top cube gets the target; with probability p_stack, if there are >= 2 top cubes, on
+        top of another uniform top cube (+0.04 z), else at a uniform xy on the table; its yaw is
+        U(0, 2 pi). The other cubes' targets go to (0, 0, -0.3). Kinematics are not recomputed (the
+        targets are mocap bodies that touch nothing), as in OGBench.
+        """
+        k_cube, k_stack, k_other, k_xy, k_yaw = jax.random.split(key, 5)
+        top = self.top_cubes(data)
+        target = jax.random.categorical(k_cube, jnp.where(top, 0.0, -jnp.inf))
+        others = top & (jnp.arange(self.num_cubes) != target)
+        stack = (jnp.sum(top) >= 2) & (jax.random.uniform(k_stack) < p_stack)
+        below = jax.random.categorical(k_other, jnp.where(others, 0.0, -jnp.inf))
+        xy = jax.random.uniform(k_xy, (2,), minval=jnp.asarray(TARGET_SAMPLING[0]), maxval=jnp.asarray(TARGET_SAMPLING[1]))
+        pos = jnp.where(stack, self.cube_pos(data)[below] + jnp.asarray([0.0, 0.0, STACK_Z]),
+                        jnp.concatenate([xy, jnp.asarray([cube_model.CUBE_Z])]))
+        quat = arm_control.z_quat(jax.random.uniform(k_yaw, (), maxval=2 * jnp.pi))
+        mine = (jnp.arange(self.num_cubes) == target)[:, None]
+        goal_pos = jnp.where(mine, pos, jnp.asarray(HIDDEN_TARGET))
+        goal_quat = jnp.where(mine, quat, jnp.asarray([1.0, 0.0, 0.0, 0.0]))
+        data = data.replace(mocap_pos=data.mocap_pos.at[self.mocap].set(goal_pos),
+                            mocap_quat=data.mocap_quat.at[self.mocap].set(goal_quat))
+        return data, target
+
+    def collection_reset(self, key: jax.Array) -> tuple[mjx.Data, jax.Array]:
+        """OGBench's reset in 'data_collection' mode: (data, target cube). A random arm pose, the
+        cubes at uniform xy on the table with uniform yaw, then `new_target` with p_stack 0.5."""
+        k_arm, k_xy, k_yaw, k_target = jax.random.split(key, 4)
+        n = self.num_cubes
+        xy = jax.random.uniform(k_xy, (n, 2), minval=jnp.asarray(OBJECT_SAMPLING[0]), maxval=jnp.asarray(OBJECT_SAMPLING[1]))
+        pos = jnp.concatenate([xy, jnp.full((n, 1), cube_model.CUBE_Z)], -1)
+        quat = arm_control.z_quat(jax.random.uniform(k_yaw, (n,), maxval=2 * jnp.pi))
+        base = self.reset_data()
+        qpos = base.qpos.at[self.arm_qpos].set(self.random_arm(k_arm))
+        qpos = qpos.at[self.cube_qpos[:, None] + np.arange(3)].set(pos)
+        qpos = qpos.at[self.cube_qpos[:, None] + 3 + np.arange(4)].set(quat)
+        data, target = self.new_target(k_target, base.replace(qpos=qpos), COLLECTION_P_STACK)
+        return mjx.forward(self.model, data), target
+
     def reset(self, key: jax.Array, task_id: jax.Array) -> EnvState:
         """Evaluation reset for task `task_id` in 1..5 (module docstring)."""
         k_perm, k_arm0, k_act, k_arm, k_xy, k_yaw = jax.random.split(key, 6)
@@ -249,3 +315,9 @@ class CubeEnv:
         return EnvState(data=data, obs=self.observe(data), goal=goal_obs, target=goal.reshape(-1),
                         t=jnp.zeros((), jnp.int32), done=jnp.zeros((), bool), success=jnp.zeros((), bool),
                         key=jax.random.fold_in(key, 1))
+
+
+@functools.lru_cache(maxsize=None)
+def make_cube(env_type: str, **kwargs) -> CubeEnv:
+    """Cached constructor, so every caller shares one instance (and its compiled functions)."""
+    return CubeEnv(env_type=env_type, **kwargs)

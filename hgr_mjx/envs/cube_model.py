@@ -22,6 +22,7 @@ The arm gains are OGBench's effective ones (kp set by `post_compilation`, kd lef
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
 
 import mujoco
@@ -61,12 +62,11 @@ class Options:
 
 def descriptions_dir() -> str:
     """Where the installed `ogbench` package keeps its manipulation assets."""
-    try:
-        import ogbench
-    except ImportError as e:  # pragma: no cover - ogbench is a dependency
+    spec = importlib.util.find_spec('ogbench')  # found, not imported: importing it would load dm_control
+    if spec is None or not spec.submodule_search_locations:  # pragma: no cover - ogbench is a dependency
         raise ImportError("cube tasks read OGBench's arm, gripper and cube assets from the `ogbench` package: "
-                          "pip install ogbench==1.2.2") from e
-    path = os.path.join(os.path.dirname(ogbench.__file__), 'manipspace', 'descriptions')
+                          "pip install ogbench==1.2.2")
+    path = os.path.join(spec.submodule_search_locations[0], 'manipspace', 'descriptions')
     if not os.path.isdir(path):
         raise FileNotFoundError(f"the ogbench package has no manipulation assets at {path}")
     return path
@@ -85,8 +85,12 @@ def _strip(spec: mujoco.MjSpec, geom_types) -> None:
         spec.delete(element)
 
 
-def cube_spec(env_type: str, opts: Options = Options()) -> mujoco.MjSpec:
-    """The MjSpec of cube-<env_type> (single, double, triple, quadruple), ready to compile."""
+def cube_spec(env_type: str, opts: Options = Options(), visual: bool = False) -> mujoco.MjSpec:
+    """The MjSpec of cube-<env_type> (single, double, triple, quadruple), ready to compile.
+
+    visual=True keeps OGBench's meshes and the arena's lights, for pictures only (`cube_render`):
+    the same bodies and joints, so its qpos is the physics model's.
+    """
     if env_type not in NUM_CUBES:
         raise ValueError(f'unknown cube env type {env_type!r}; expected one of {sorted(NUM_CUBES)}')
     d = descriptions_dir()
@@ -96,14 +100,18 @@ def cube_spec(env_type: str, opts: Options = Options()) -> mujoco.MjSpec:
 
     # Before attaching: every mesh geom goes (visual meshes, and the gripper's collision meshes),
     # and so does the arm's only cylinder, the wrist_3 collision geom.
-    _strip(gripper, (mujoco.mjtGeom.mjGEOM_MESH,))
-    _strip(arm, (mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER))
+    if not visual:
+        _strip(gripper, (mujoco.mjtGeom.mjGEOM_MESH,))
+        _strip(arm, (mujoco.mjtGeom.mjGEOM_MESH, mujoco.mjtGeom.mjGEOM_CYLINDER))
+    for light in list(arm.lights):  # OGBench removes the arm's lights
+        arm.delete(light)
     for s in (arena, arm, gripper):  # the same options everywhere: attaching then has no conflicts
         _set_options(s, opts)
     arm.attach(gripper, prefix='robotiq/', site=arm.site('attachment_site'))
     arena.attach(arm, prefix='ur5e/', frame=arena.worldbody.add_frame())
-    for light in list(arena.lights):
-        arena.delete(light)
+    if not visual:
+        for light in list(arena.lights):
+            arena.delete(light)
 
     for name, (mass, ipos, iquat, inertia) in _MESH_INERTIALS.items():
         body = arena.body('ur5e/' + name)

@@ -1,0 +1,1 @@
+"""Scripted data-collection oracles (OGBench's manipspace oracles), as pure JAX functions."""

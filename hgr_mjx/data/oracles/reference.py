@@ -1,0 +1,92 @@
+"""OGBench's own cube play generator and oracle on C MuJoCo (the `ogbench` package), as the reference
+that the MJX collector's statistics and the task oracle's success are compared with.
+
+`ogbench_play` runs OGBench's data-collection env and `CubePlanOracle` in the loop of its
+`generate_manipspace.py` (play): act, step, and on a finished plan a new target and plan.
+`ogbench_task_oracle` runs the same oracle on the evaluation tasks with `task_oracle`'s choice of
+cube (`data/play.py`), so both sides of a comparison use one rule.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hgr_mjx.data.recipes import P_STACK
+
+
+def _env(env_type: str, **kwargs):
+    import gymnasium
+    import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
+
+    return gymnasium.make(f'cube-{env_type}-v0', **kwargs)
+
+
+def _oracle(env):
+    from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
+
+    return CubePlanOracle(env=env, noise=0.1, noise_smoothing=0.5)
+
+
+def ogbench_play(env_type: str, num_episodes: int, episode_length: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Episode-major rows of OGBench's play generator: observations, actions, qpos, plus per row
+    plan_end and plan_success as `play.make_collector` records them."""
+    env = _env(env_type, terminate_at_goal=False, mode='data_collection', max_episode_steps=episode_length)
+    oracle = _oracle(env)
+    np.random.seed(seed)  # the oracle and p_stack draw from numpy's global generator, as in OGBench
+    rows = {k: [] for k in ('observations', 'actions', 'qpos', 'plan_end', 'plan_success')}
+    for e in range(num_episodes):
+        ob, info = env.reset(seed=seed * 100_003 + e)
+        p_stack = np.random.uniform(*P_STACK[env_type])
+        oracle.reset(ob, info)
+        for _ in range(episode_length):
+            action = np.clip(np.asarray(oracle.select_action(ob, info)), -1, 1)
+            next_ob, _, _, _, info = env.step(action)
+            rows['observations'].append(ob)
+            rows['actions'].append(action)
+            rows['qpos'].append(info['prev_qpos'])
+            rows['plan_end'].append(oracle.done)
+            rows['plan_success'].append(oracle.done and bool(info['success']))
+            if oracle.done:
+                agent_ob, agent_info = env.unwrapped.set_new_target(p_stack=p_stack)
+                oracle.reset(agent_ob, agent_info)
+            ob = next_ob
+    return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def ogbench_task_oracle(env_type: str, task_id: int, num_episodes: int, seed: int = 0) -> np.ndarray:
+    """(num_episodes,) success of OGBench's plan oracle on evaluation task `task_id` of OGBench's env,
+    the cube and its target chosen as `play.task_target` does."""
+    from hgr_mjx.data.play import choose_task_cube
+
+    env = _env(env_type)
+    u = env.unwrapped
+    oracle = _oracle(env)
+    np.random.seed(seed)
+    out = []
+    for e in range(num_episodes):
+        ob, info = env.reset(seed=seed * 100_003 + e, options=dict(task_id=task_id))
+        goals = np.asarray([u._data.mocap_pos[m] for m in u._cube_target_mocap_ids])
+        rng = np.random.default_rng(seed * 100_003 + e)
+
+        def replan(info):
+            cubes = np.asarray([info[f'privileged/block_{i}_pos'] for i in range(u._num_cubes)])
+            i, target = choose_task_cube(cubes, goals, rng.uniform(*np.asarray(_park_box()), size=2))
+            info = dict(info, **{'privileged/target_block': int(i), 'privileged/target_block_pos': np.asarray(target),
+                                 'privileged/target_block_yaw': np.zeros(1)})
+            oracle.reset(ob, info)
+
+        replan(info)
+        success, done = False, False
+        while not done:
+            ob, _, terminated, truncated, info = env.step(np.clip(np.asarray(oracle.select_action(ob, info)), -1, 1))
+            success, done = bool(info['success']), terminated or truncated
+            if oracle.done and not done:
+                replan(info)
+        out.append(success)
+    return np.asarray(out)
+
+
+def _park_box():
+    from hgr_mjx.envs import cube
+
+    return cube.TARGET_SAMPLING

@@ -1,0 +1,196 @@
+"""The batched cube play collector: OGBench's `generate_manipspace.py --dataset_type=play`.
+
+Each episode starts from the env's data-collection reset (`CubeEnv.collection_reset`) with its own
+stacking probability p_stack ~ U(recipe.p_stack) and a plan (`oracles.cube_plan`) for the reset's
+target. Per step, exactly as OGBench: the plan's action, the env step (no termination), and, once
+the plan is done, a new target (`CubeEnv.new_target`, p_stack) and a new plan from the state after
+that step. A row stores ob_t (before the step), a_t, terminal = (t == L - 1), and the physics
+state before the step as qpos/qvel. Besides the rows, per step: `plan_end` (a plan finished at this
+step) and `plan_success` (its cube was within 0.04 m of its target after the step).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from hgr_mjx.data.oracles import cube_plan
+from hgr_mjx.data.recipes import DatasetRecipe
+from hgr_mjx.envs import cube
+
+
+@struct.dataclass
+class PlayState:
+    """Per-episode carry of the play scan."""
+
+    data: object  # mjx.Data
+    obs: jax.Array
+    target: jax.Array  # () the cube the current plan moves
+    plan: cube_plan.Plan
+    p_stack: jax.Array
+    key: jax.Array
+    goals_reached: jax.Array  # plans that ended with their cube on target
+
+
+def new_plan(env: cube.CubeEnv, key: jax.Array, data, target: jax.Array, noise: float) -> cube_plan.Plan:
+    """The oracle's plan for moving cube `target` to its target from `data` (OGBench's `reset(ob, info)`)."""
+    pos, yaw, _ = env.effector(data)
+    mocap = jnp.asarray(env.mocap)[target]
+    return cube_plan.make_plan(pos, yaw, env.cube_pos(data)[target], cube.yaw_of_quat(env.cube_quat(data)[target]),
+                               data.mocap_pos[mocap], cube.yaw_of_quat(data.mocap_quat[mocap]),
+                               cube_plan.draw(key, cube.ARM_SAMPLING), noise)
+
+
+def oracle_step(env: cube.CubeEnv, data, plan: cube_plan.Plan) -> tuple[jax.Array, object, jax.Array]:
+    """(action, data after the step, plan done) of one oracle-driven env step."""
+    pos, yaw, opening = env.effector(data)
+    action, done = cube_plan.act(plan, pos, yaw, opening)
+    return action, env.physics_step(data, action), done
+
+
+@functools.lru_cache(maxsize=None)
+def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe) -> tuple[Callable, Callable]:
+    """(init_fn, chunk_fn) with `collect.make_collector`'s contract, for a play recipe."""
+    length = recipe.episode_length
+
+    def init_one(key):
+        k_reset, k_stack, k_plan, k_run = jax.random.split(key, 4)
+        data, target = env.collection_reset(k_reset)
+        p_stack = jax.random.uniform(k_stack, minval=recipe.p_stack[0], maxval=recipe.p_stack[1])
+        return PlayState(data=data, obs=env.observe(data), target=target,
+                         plan=new_plan(env, k_plan, data, target, recipe.noise), p_stack=p_stack, key=k_run,
+                         goals_reached=jnp.zeros((), jnp.int32))
+
+    def step_one(c: PlayState, t):
+        key, k_target, k_plan = jax.random.split(c.key, 3)
+        action, data, done = oracle_step(env, c.data, c.plan)
+        success = env.cube_successes(data)[c.target]
+        next_data, next_target = env.new_target(k_target, data, c.p_stack)
+        fresh = new_plan(env, k_plan, next_data, next_target, recipe.noise)
+        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)  # noqa: E731
+        plan = pick(fresh, c.plan.replace(step=c.plan.step + 1))
+        data = data.replace(mocap_pos=jnp.where(done, next_data.mocap_pos, data.mocap_pos),
+                            mocap_quat=jnp.where(done, next_data.mocap_quat, data.mocap_quat))
+        row = dict(observations=c.obs, actions=action, terminals=t == length - 1, qpos=c.data.qpos,
+                   qvel=c.data.qvel, plan_end=done, plan_success=done & success)
+        new = PlayState(data=data, obs=env.observe(data), target=jnp.where(done, next_target, c.target), plan=plan,
+                        p_stack=c.p_stack, key=key, goals_reached=c.goals_reached + (done & success).astype(jnp.int32))
+        return new, row
+
+    init_fn = jax.jit(jax.vmap(init_one))
+
+    def chunk(state, t0, num_steps):
+        def body(s, t):
+            return jax.vmap(step_one, in_axes=(0, None))(s, t)
+
+        return jax.lax.scan(body, state, t0 + jnp.arange(num_steps))
+
+    return init_fn, jax.jit(chunk, static_argnums=2, donate_argnums=0)
+
+
+COVERAGE_CELL = 0.05  # m: the table grid of `play_stats`' coverage
+GRIPPER_OBS = 17  # observation entry of 3 * opening
+
+
+def play_stats(observations: np.ndarray, plan_end: np.ndarray, plan_success: np.ndarray, num_cubes: int,
+               length: int) -> dict:
+    """How play episodes went, from episode-major rows of `length`: pick-place cycles (finished plans)
+    per episode, the oracle's success (finished plans whose cube ended within 0.04 m of its target),
+    the fraction of rows with the gripper more than half closed, and cube coverage: per episode, the
+    fraction of the table's 5 cm cells (the cube sampling box) that some cube's centre visits."""
+    n = observations.shape[0] // length
+    obs = observations[: n * length].reshape(n, length, -1)
+    ends = plan_end[: n * length].reshape(n, length)
+    lo, hi = np.asarray(cube.OBJECT_SAMPLING[0]), np.asarray(cube.OBJECT_SAMPLING[1])
+    shape = np.ceil((hi - lo) / COVERAGE_CELL - 1e-9).astype(int)
+    coverage = []
+    for e in range(n):
+        seen = np.zeros(shape, bool)
+        for i in range(num_cubes):
+            xy = obs[e, :, 19 + 9 * i: 21 + 9 * i] / cube.XYZ_SCALE + np.asarray(cube.XYZ_CENTER[:2])
+            inside = np.all((xy >= lo) & (xy < hi), axis=-1)
+            cell = np.floor((xy[inside] - lo) / COVERAGE_CELL).astype(int)
+            seen[cell[:, 0], cell[:, 1]] = True
+        coverage.append(seen.mean())
+    return dict(pick_place_cycles_per_episode=round(float(ends.sum(1).mean()), 3),
+                oracle_success=round(float(plan_success[: n * length].sum() / max(ends.sum(), 1)), 4),
+                gripper_closed_fraction=round(float(np.mean(obs[..., GRIPPER_OBS] / cube.GRIPPER_SCALE > 0.5)), 4),
+                cube_coverage=round(float(np.mean(coverage)), 4))
+
+
+def choose_task_cube(cubes: jax.Array, goals: jax.Array, park_xy: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The task oracle's next move on an evaluation task: (cube index, its target xyz).
+
+    hgr_mjx's rule (OGBench ships the plan oracle but no evaluation-task driver): of the cubes not
+    yet within 0.04 m of their goals, that are on top (nothing on them) and whose goal spot is free
+    (no other cube within 0.04 m in xy at or above the goal's level less 0.02 m), the one with the
+    lowest goal (then the lowest index) goes to its goal. If none is free (a swap), the first such
+    cube not on its goal is parked at `park_xy` on the table. Works on numpy or jax arrays.
+    """
+    n = cubes.shape[0]
+    other = ~jnp.eye(n, dtype=bool)
+    at_goal = jnp.linalg.norm(cubes - goals, axis=-1) <= cube.SUCCESS_RADIUS
+    near_goal = jnp.linalg.norm(cubes[None, :, :2] - goals[:, None, :2], axis=-1) < cube.SUCCESS_RADIUS  # [i, j]
+    blocked = jnp.any(near_goal & (cubes[None, :, 2] >= goals[:, None, 2] - cube.STACK_Z / 2) & other, axis=1)
+    near = jnp.linalg.norm(cubes[:, None, :2] - cubes[None, :, :2], axis=-1) < cube.TOP_RADIUS
+    top = ~jnp.any(near & (cubes[None, :, 2] > cubes[:, None, 2]) & other, axis=1)
+    movable = ~at_goal & top
+    free = movable & ~blocked
+    order = jnp.where(free, goals[:, 2], jnp.inf)
+    best = jnp.argmin(order)
+    park = jnp.argmax(movable)
+    parked = jnp.concatenate([jnp.asarray(park_xy), jnp.asarray([cube.cube_model.CUBE_Z])])
+    use_goal = jnp.any(free)
+    index = jnp.where(use_goal, best, park)
+    return index, jnp.where(use_goal, goals[best], parked)
+
+
+@struct.dataclass
+class TaskOracleState:
+    """Per-episode carry of `task_oracle_rollout`."""
+
+    env: object  # core.EnvState
+    plan: cube_plan.Plan
+    key: jax.Array
+
+
+def _task_plan(env: cube.CubeEnv, key: jax.Array, data, goals: jax.Array) -> cube_plan.Plan:
+    k_park, k_plan = jax.random.split(key)
+    park = jax.random.uniform(k_park, (2,), minval=jnp.asarray(cube.TARGET_SAMPLING[0]),
+                              maxval=jnp.asarray(cube.TARGET_SAMPLING[1]))
+    index, target = choose_task_cube(env.cube_pos(data), goals, park)
+    pos, yaw, _ = env.effector(data)
+    return cube_plan.make_plan(pos, yaw, env.cube_pos(data)[index], cube.yaw_of_quat(env.cube_quat(data)[index]),
+                               target, jnp.zeros(()), cube_plan.draw(k_plan, cube.ARM_SAMPLING))
+
+
+def task_oracle_rollout(env: cube.CubeEnv, key: jax.Array, task_ids: jax.Array, steps: int | None = None):
+    """The plan oracle on a batch of evaluation episodes (task ids in 1..5): the env's evaluation reset
+    and step, `choose_task_cube` at every new plan, targets with yaw 0 (the goals' orientation).
+    Returns the (initial, final) EnvState batches (the final `success` is the episode's). Jittable;
+    `steps` (static) defaults to the time limit."""
+    steps = env.max_episode_steps if steps is None else steps
+
+    def init(k, task):
+        k_reset, k_plan, k_run = jax.random.split(k, 3)
+        state = env.reset(k_reset, task)
+        goals = state.target.reshape(env.num_cubes, 3)
+        return TaskOracleState(env=state, plan=_task_plan(env, k_plan, state.data, goals), key=k_run)
+
+    def step(c: TaskOracleState, _):
+        key, k_plan = jax.random.split(c.key)
+        pos, yaw, opening = env.effector(c.env.data)
+        action, done = cube_plan.act(c.plan, pos, yaw, opening)
+        state = env.step(c.env, action)
+        fresh = _task_plan(env, k_plan, state.data, state.target.reshape(env.num_cubes, 3))
+        plan = jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, c.plan.replace(step=c.plan.step + 1))
+        return TaskOracleState(env=state, plan=plan, key=key), None
+
+    state = jax.vmap(init)(jax.random.split(key, task_ids.shape[0]), task_ids)
+    final, _ = jax.lax.scan(lambda s, x: (jax.vmap(step)(s, None)[0], None), state, None, length=steps)
+    return state.env, final.env

@@ -1,0 +1,72 @@
+"""The batched cube play collector (data/play.py) against OGBench's own generator on C MuJoCo: a short
+run of each (3 episodes of 200 steps: two plans each), its file and its statistics. The collector's
+chunk compiles once, in the module fixture; a long comparison is `benchmarks/cube_play.py`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hgr_mjx.data import play
+from hgr_mjx.data.dataset import from_npz, load_stored
+from hgr_mjx.data.generate import generate_dataset
+from hgr_mjx.data.oracles.reference import ogbench_play
+from hgr_mjx.envs import cube
+
+LENGTH = 200  # two plans of 87-90 steps, never three
+EPISODES = 2  # training episodes; the validation file holds one more
+
+
+@pytest.fixture(scope='module')
+def generated(tmp_path_factory):
+    path = str(tmp_path_factory.mktemp('cube') / 'cube-single-play-v0.npz')
+    info = generate_dataset('cube-single-play-v0', path, seed=0, num_episodes=EPISODES, episode_length=LENGTH,
+                            chunk_steps=LENGTH)
+    return path, info
+
+
+@pytest.fixture(scope='module')
+def reference():
+    rows = ogbench_play('single', EPISODES + 1, LENGTH, seed=0)
+    return rows, play.play_stats(rows['observations'], rows['plan_end'], rows['plan_success'], 1, LENGTH)
+
+
+def test_play_file_is_in_ogbenchs_format(generated):
+    path, info = generated
+    rows = load_stored(path)
+    assert sorted(rows) == ['actions', 'observations', 'qpos', 'qvel', 'terminals']
+    assert rows['observations'].shape == (EPISODES * LENGTH, 28) and rows['actions'].shape == (EPISODES * LENGTH, 5)
+    env = cube.CubeEnv('single')
+    assert rows['qpos'].shape[1] == env.mj_model.nq and rows['qvel'].shape[1] == env.mj_model.nv
+    assert np.flatnonzero(rows['terminals']).tolist() == [LENGTH - 1, 2 * LENGTH - 1]
+    assert np.all(np.abs(rows['actions']) <= 1.0)
+    # The stored physics state is the one the observation was made from.
+    q = rows['qpos'][:, env.cube_qpos[0]: env.cube_qpos[0] + 3]
+    np.testing.assert_allclose((q - np.asarray(cube.XYZ_CENTER)) * cube.XYZ_SCALE, rows['observations'][:, 19:22],
+                               atol=1e-5)
+    np.testing.assert_allclose(rows['qpos'][:, env.arm_qpos], rows['observations'][:, :6], atol=1e-6)
+    assert from_npz(path, obs_dim=28, action_dim=5).observations.shape[0] == EPISODES * LENGTH
+    assert info['recipe']['episode_length'] == LENGTH and info['num_train_episodes'] == EPISODES
+
+
+def test_play_statistics_match_ogbenchs_generator(generated, reference):
+    """Two pick-place cycles per episode on both; the oracle's cube on target at most plan ends; the
+    gripper closed for a similar share of rows; the cubes visit a similar share of the table. The
+    bounds allow for 2-3 episodes a side; `benchmarks/cube_play.py` compares long runs."""
+    _, ours = generated
+    _, ref = reference
+    assert ours['pick_place_cycles_per_episode'] == ref['pick_place_cycles_per_episode'] == 2.0
+    assert ours['oracle_success'] >= 0.75 and ref['oracle_success'] >= 0.75, (ours, ref)
+    assert abs(ours['gripper_closed_fraction'] - ref['gripper_closed_fraction']) < 0.1, (ours, ref)
+    assert 0.2 < ours['gripper_closed_fraction'] < 0.6
+    assert ours['cube_coverage'] > 0.0 and abs(ours['cube_coverage'] - ref['cube_coverage']) < 0.1, (ours, ref)
+
+
+def test_play_actions_follow_ogbenchs_action_statistics(generated, reference):
+    """Per action dimension, the mean |a| and the saturated share of the two generators agree."""
+    rows = load_stored(generated[0])
+    ref = reference[0]['actions']
+    for d in range(5):
+        a, b = np.abs(rows['actions'][:, d]), np.abs(ref[:, d])
+        assert abs(a.mean() - b.mean()) < 0.12, (d, a.mean(), b.mean())
+        assert abs(np.mean(a > 0.999) - np.mean(b > 0.999)) < 0.12, d

@@ -14,6 +14,7 @@ oracle, one episode at a time, as `data_gen_scripts/generate_locomaze.py` runs i
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import tempfile
 import time
@@ -64,6 +65,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', default='pointmaze-medium-navigate-v0', help='dataset name (hgr_mjx/data/recipes.py)')
     p.add_argument('--episodes', type=int, default=None, help="training episodes (default: the recipe's N)")
+    p.add_argument('--episode-length', type=int, default=None,
+                   help="rows per episode (default: the recipe's L; a shorter one times a slow device briefly)")
     p.add_argument('--chunk-steps', type=int, default=1001, help='env steps per compiled collection chunk')
     p.add_argument('--ogbench-episodes', type=int, default=0,
                    help="also time OGBench's sequential generator for this many episodes (needs ogbench; 0 = skip)")
@@ -78,8 +81,9 @@ def main():
 
     recipe = recipes.get(args.dataset)
     n = recipe.num_episodes if args.episodes is None else args.episodes
-    if args.keep and n != recipe.num_episodes:  # the cache must hold the recipe's dataset, not a part
-        p.error(f'--keep needs the recipe\'s {recipe.num_episodes} episodes, not --episodes {n}')
+    if args.keep and (n != recipe.num_episodes or args.episode_length):  # the cache holds whole datasets only
+        p.error(f'--keep needs the recipe\'s {recipe.num_episodes} episodes of {recipe.episode_length} rows')
+    length = args.episode_length or recipe.episode_length
     if args.keep:  # training would load a file found here (store's order), so there is nothing to add
         found, source = store.find(recipe.name)
         if found is not None:
@@ -90,23 +94,25 @@ def main():
         os.makedirs(os.path.dirname(path), exist_ok=True)
         start = time.perf_counter()
         info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps,
-                                expert_dir=args.expert, compress=not args.no_compress)
+                                expert_dir=args.expert, compress=not args.no_compress, episode_length=length)
         total = time.perf_counter() - start
         size_mb = (os.path.getsize(path) + os.path.getsize(path[:-4] + '-val.npz')) / 2**20
-    steps = (n + max(n // 10, 1)) * recipe.episode_length
-    rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, env_steps=steps,
+    steps = (n + max(n // 10, 1)) * length
+    rows = [dict(generator='hgr_mjx (MJX, batched)', dataset=recipe.name, episodes=n, episode_length=length,
+                 env_steps=steps,
                  seconds_total=round(total, 2), seconds_collect=info['generation_seconds'],
                  env_steps_per_s=round(steps / total, 1), files_mb=round(size_mb, 1),
                  compressed=info['compressed'],
                  success_steps_per_episode=info['success_steps_per_episode'],
-                 **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction') if k in info})]
+                 **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction',
+                                         'pick_place_cycles_per_episode', 'oracle_success') if k in info})]
     if args.ogbench_episodes:
-        s = ogbench_loop_seconds(recipe, args.ogbench_episodes)
+        s = ogbench_loop_seconds(dataclasses.replace(recipe, episode_length=length), args.ogbench_episodes)
         per_ep = s / args.ogbench_episodes
         rows.append(dict(generator='OGBench loop (CPU, sequential), extrapolated', dataset=recipe.name,
-                         episodes=n, env_steps=steps, seconds_total=round(per_ep * (n + n // 10), 1),
-                         measured_episodes=args.ogbench_episodes,
-                         env_steps_per_s=round(recipe.episode_length / per_ep, 1)))
+                         episodes=n, episode_length=length, env_steps=steps,
+                         seconds_total=round(per_ep * (n + n // 10), 1), measured_episodes=args.ogbench_episodes,
+                         env_steps_per_s=round(length / per_ep, 1)))
     out = write_result(f"datagen_{recipe.name.removesuffix('-v0')}", rows, out_dir=args.out)
     print(f'\nwrote {out}\n')
     print_table(rows, ['generator', 'dataset', 'episodes', 'seconds_total', 'env_steps_per_s'])

@@ -12,6 +12,7 @@ interval=$(( steps >= 1000000 ? 100000 : 10000 ))
 if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.env_throughput --mazes medium giant --variants naive scan scan+pairs scan+pairs+ls \
     --batches 1024 8192 65536 --naive-batches 1024 8192 --ant-mazes medium
+  python -m benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
   python -m benchmarks.eval_throughput --agent hiql --episodes 200 2000 --sequential-episodes 0
@@ -22,11 +23,17 @@ if [[ $stages == *" data "* ]]; then
   for d in pointmaze-large-stitch antmaze-medium-explore antmaze-large-explore antmaze-large-navigate; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
+  for t in single double; do  # the play files into the cache, and the oracle on 1000 evaluation episodes
+    python -m benchmarks.cube_play --env-type $t --keep --ogbench-episodes 0 --ogbench-task-episodes 0
+  done
 fi
 if [[ $stages == *" paper "* ]]; then
   python -m experiments.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval
   python -m experiments.paper_runs --datasets antmaze-medium-explore antmaze-large-explore antmaze-large-navigate \
+    --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
+    --final-eval-episodes 200 --compute-dtype bfloat16
+  python -m experiments.paper_runs --datasets cube-single-play cube-double-play \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
     --final-eval-episodes 200 --compute-dtype bfloat16
 fi

@@ -37,6 +37,8 @@ PUBLISHED = {
     'antmaze-large-explore': dict(gcbc='0 ± 0', gcivl='10 ± 3', hiql='4 ± 5', method='22'),
     'antmaze-large-navigate': dict(gcbc='24 ± 2', gcivl='16 ± 5', hiql='91 ± 2'),
     'antmaze-giant-navigate': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='65 ± 5'),
+    'cube-single-play': dict(gcbc='6 ± 2', gcivl='53 ± 4', hiql='15 ± 3', method='23'),
+    'cube-double-play': dict(gcbc='1 ± 1', gcivl='36 ± 3', hiql='6 ± 2', method='6'),
 }
 AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',

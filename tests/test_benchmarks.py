@@ -12,13 +12,14 @@ from benchmarks import datagen, train_throughput
 
 def test_datagen_keeps_only_whole_recipes(monkeypatch, tmp_path, capsys):
     """--keep writes into the dataset cache that training reads, so a partial dataset
-    (--episodes below the recipe's N) is refused before anything is collected."""
+    (--episodes below the recipe's N, or --episode-length below its L) is refused before anything is
+    collected."""
     monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'cache'))
     monkeypatch.setattr(sys, 'argv', ['datagen', '--dataset', 'pointmaze-medium-navigate-v0', '--keep',
                                       '--episodes', '2', '--out', str(tmp_path / 'results')])
     with pytest.raises(SystemExit):
         datagen.main()
-    assert "--keep needs the recipe's 1000 episodes, not --episodes 2" in capsys.readouterr().err
+    assert "--keep needs the recipe's 1000 episodes of 1001 rows" in capsys.readouterr().err
     assert not (tmp_path / 'cache').exists()
 
 

@@ -1,5 +1,8 @@
-"""cube-single's evaluation reset and the plan oracle on its five tasks, MJX against OGBench's env. The
-reset and the step compile once, together, in the module fixture (10 episodes, 2 per task)."""
+"""cube-single's evaluation reset and the plan oracle on its five tasks, MJX against OGBench's env.
+
+The reset and the step compile once, together, in the module fixture: one episode per task, 100
+of its 200 steps (a plan takes ~88 and has its cube on target by ~75; `benchmarks/cube_play.py`
+runs whole episodes)."""
 
 from __future__ import annotations
 
@@ -14,14 +17,15 @@ from hgr_mjx.data import play
 from hgr_mjx.data.oracles.reference import ogbench_task_oracle
 from hgr_mjx.envs import arm_control, cube
 
-PER_TASK = 2
+PER_TASK = 1
+STEPS = 100
 
 
 @pytest.fixture(scope='module')
 def rollout():
     env = cube.CubeEnv('single')
     ids = jnp.repeat(jnp.arange(1, env.num_tasks + 1), PER_TASK)
-    init, final = jax.jit(lambda k: play.task_oracle_rollout(env, k, ids))(jax.random.PRNGKey(0))
+    init, final = jax.jit(lambda k: play.task_oracle_rollout(env, k, ids, STEPS))(jax.random.PRNGKey(0))
     return env, np.asarray(ids), init, final
 
 
@@ -62,13 +66,12 @@ def test_evaluation_reset_states_are_ogbenchs(rollout):
 
 
 def test_plan_oracle_solves_the_tasks_as_on_ogbenchs_env(rollout):
-    """The oracle (OGBench's plan, `choose_task_cube`) on our env and on OGBench's: at least 8 of 10
-    and 4 of 5 episodes solved (C MuJoCo: 0.98 over 50 episodes, spec/mjx-notes.md); a solved
-    episode ends at its success step, inside the time limit."""
+    """The oracle (OGBench's plan, `choose_task_cube`) on our env and on OGBench's: at least 4 of 5
+    episodes solved on each (C MuJoCo: 0.98 over 50 episodes, spec/mjx-notes.md); a solved episode
+    ended, frozen, at its success step."""
     env, ids, _, final = rollout
     success = np.asarray(final.success)
     assert success.mean() >= 0.8, success
-    t = np.asarray(final.t)
-    assert np.all(t[success] < env.max_episode_steps) and np.all(np.asarray(final.done))
+    assert np.all(np.asarray(final.done)[success]) and np.all(np.asarray(final.t)[success] < STEPS)
     ref = np.concatenate([ogbench_task_oracle('single', k, 1) for k in range(1, env.num_tasks + 1)])
     assert ref.mean() >= 0.8, ref

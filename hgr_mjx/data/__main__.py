@@ -67,8 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
-    print(f'wrote {path} and {store.val_path(path)} in {info["generation_seconds"]:.1f} s '
-          f'({info["success_steps_per_episode"]:.2f} success steps per episode)')
+    if 'pick_place_cycles_per_episode' in info:  # play
+        what = (f'{info["pick_place_cycles_per_episode"]:.2f} pick-place cycles per episode, '
+                f'{100 * info["oracle_success"]:.1f} % of them on target')
+    else:
+        what = f'{info["success_steps_per_episode"]:.2f} success steps per episode'
+    print(f'wrote {path} and {store.val_path(path)} in {info["generation_seconds"]:.1f} s ({what})')
     return 0
 
 

@@ -8,6 +8,7 @@ there is none, `render` returns None and the reason instead of images.
 from __future__ import annotations
 
 import functools
+import warnings
 
 import mujoco
 import numpy as np
@@ -42,7 +43,9 @@ def render(env_type: str, qpos: np.ndarray, targets: np.ndarray, width: int = 32
     if qpos.shape[-1] != model.nq:
         raise ValueError(f'qpos has {qpos.shape[-1]} entries per frame; cube-{env_type} has nq = {model.nq}')
     try:
-        renderer = mujoco.Renderer(model, height, width)
+        with warnings.catch_warnings():  # glfw warns before it fails where there is no display
+            warnings.simplefilter('ignore')
+            renderer = mujoco.Renderer(model, height, width)
     except Exception as e:  # noqa: BLE001 - each GL backend fails its own way
         return None, f'no OpenGL backend for mujoco.Renderer ({type(e).__name__}); set MUJOCO_GL=egl or osmesa'
     data = mujoco.MjData(model)

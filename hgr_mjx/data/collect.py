@@ -114,6 +114,12 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
                              goals_reached=c.goals_reached + (success & (t < length)).astype(jnp.int32))
         return new, row
 
+    return batched(init_one, step_one)
+
+
+def batched(init_one: Callable, step_one: Callable) -> tuple[Callable, Callable]:
+    """(init_fn, chunk_fn) of a collector from its per-episode functions: init_one(key) -> carry,
+    step_one(carry, t) -> (carry, row). chunk_fn(state, t0, num_steps) scans the vmapped step."""
     init_fn = jax.jit(jax.vmap(init_one))
 
     def chunk(state, t0, num_steps):
@@ -122,8 +128,7 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
 
         return jax.lax.scan(body, state, t0 + jnp.arange(num_steps))
 
-    chunk_fn = jax.jit(chunk, static_argnums=2, donate_argnums=0)
-    return init_fn, chunk_fn
+    return init_fn, jax.jit(chunk, static_argnums=2, donate_argnums=0)
 
 
 def collect(env, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from hgr_mjx.data import collect
 from hgr_mjx.data.oracles import cube_plan
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs import cube
@@ -82,15 +83,7 @@ def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe) -> tuple[Callable, 
                         p_stack=c.p_stack, key=key, goals_reached=c.goals_reached + (done & success).astype(jnp.int32))
         return new, row
 
-    init_fn = jax.jit(jax.vmap(init_one))
-
-    def chunk(state, t0, num_steps):
-        def body(s, t):
-            return jax.vmap(step_one, in_axes=(0, None))(s, t)
-
-        return jax.lax.scan(body, state, t0 + jnp.arange(num_steps))
-
-    return init_fn, jax.jit(chunk, static_argnums=2, donate_argnums=0)
+    return collect.batched(init_one, step_one)
 
 
 COVERAGE_CELL = 0.05  # m: the table grid of `play_stats`' coverage

@@ -44,6 +44,7 @@ def main():
     args = p.parse_args()
 
     recipe = recipes.get(f'cube-{args.env_type}-play')
+    env = cube.CubeEnv(args.env_type)
     if args.keep and args.episodes != recipe.num_episodes:
         p.error(f"--keep needs the recipe's {recipe.num_episodes} episodes")
     rows = []
@@ -64,13 +65,12 @@ def main():
         start = time.perf_counter()
         ref = reference.ogbench_play(args.env_type, args.ogbench_episodes, recipe.episode_length, seed=0)
         total = time.perf_counter() - start
-        stats = play.play_stats(ref['observations'], ref['plan_end'], ref['plan_success'],
-                                cube.CubeEnv(args.env_type).num_cubes, recipe.episode_length)
+        stats = play.play_stats(ref['observations'], ref['plan_end'], ref['plan_success'], env.num_cubes,
+                                recipe.episode_length)
         rows.append(dict(part='play', generator='OGBench (C MuJoCo, sequential)', episodes=args.ogbench_episodes,
                          seconds_total=round(total, 1),
                          env_steps_per_s=round(args.ogbench_episodes * recipe.episode_length / total, 1), **stats))
         write_result(name, rows, out_dir=args.out)
-    env = cube.CubeEnv(args.env_type)
     if args.task_episodes:
         ids = jnp.repeat(jnp.arange(1, env.num_tasks + 1), args.task_episodes)
         start = time.perf_counter()

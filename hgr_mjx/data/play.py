@@ -38,20 +38,19 @@ class PlayState:
     goals_reached: jax.Array  # plans that ended with their cube on target
 
 
-def new_plan(env: cube.CubeEnv, key: jax.Array, data, target: jax.Array, noise: float) -> cube_plan.Plan:
-    """The oracle's plan for moving cube `target` to its target from `data` (OGBench's `reset(ob, info)`)."""
+def plan_move(env: cube.CubeEnv, key: jax.Array, data, index: jax.Array, target_pos: jax.Array,
+              target_yaw: jax.Array, noise: float = cube_plan.NOISE) -> cube_plan.Plan:
+    """The oracle's plan for moving cube `index` to (target_pos, target_yaw) from `data` (OGBench's
+    `reset(ob, info)`)."""
     pos, yaw, _ = env.effector(data)
+    return cube_plan.make_plan(pos, yaw, env.cube_pos(data)[index], cube.yaw_of_quat(env.cube_quat(data)[index]),
+                               target_pos, target_yaw, cube_plan.draw(key, cube.ARM_SAMPLING), noise)
+
+
+def new_plan(env: cube.CubeEnv, key: jax.Array, data, target: jax.Array, noise: float) -> cube_plan.Plan:
+    """The plan for moving cube `target` to its mocap target (set by `CubeEnv.new_target`)."""
     mocap = jnp.asarray(env.mocap)[target]
-    return cube_plan.make_plan(pos, yaw, env.cube_pos(data)[target], cube.yaw_of_quat(env.cube_quat(data)[target]),
-                               data.mocap_pos[mocap], cube.yaw_of_quat(data.mocap_quat[mocap]),
-                               cube_plan.draw(key, cube.ARM_SAMPLING), noise)
-
-
-def oracle_step(env: cube.CubeEnv, data, plan: cube_plan.Plan) -> tuple[jax.Array, object, jax.Array]:
-    """(action, data after the step, plan done) of one oracle-driven env step."""
-    pos, yaw, opening = env.effector(data)
-    action, done = cube_plan.act(plan, pos, yaw, opening)
-    return action, env.physics_step(data, action), done
+    return plan_move(env, key, data, target, data.mocap_pos[mocap], cube.yaw_of_quat(data.mocap_quat[mocap]), noise)
 
 
 @functools.lru_cache(maxsize=None)
@@ -69,12 +68,11 @@ def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe) -> tuple[Callable, 
 
     def step_one(c: PlayState, t):
         key, k_target, k_plan = jax.random.split(c.key, 3)
-        action, data, done = oracle_step(env, c.data, c.plan)
+        action, done = cube_plan.act(c.plan, *env.effector(c.data))
+        data = env.physics_step(c.data, action)
         success = env.cube_successes(data)[c.target]
         next_data, next_target = env.new_target(k_target, data, c.p_stack)
-        fresh = new_plan(env, k_plan, next_data, next_target, recipe.noise)
-        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)  # noqa: E731
-        plan = pick(fresh, c.plan.replace(step=c.plan.step + 1))
+        plan = cube_plan.next_plan(c.plan, new_plan(env, k_plan, next_data, next_target, recipe.noise), done)
         data = data.replace(mocap_pos=jnp.where(done, next_data.mocap_pos, data.mocap_pos),
                             mocap_quat=jnp.where(done, next_data.mocap_quat, data.mocap_quat))
         row = dict(observations=c.obs, actions=action, terminals=t == length - 1, qpos=c.data.qpos,
@@ -157,9 +155,7 @@ def _task_plan(env: cube.CubeEnv, key: jax.Array, data, goals: jax.Array) -> cub
     park = jax.random.uniform(k_park, (2,), minval=jnp.asarray(cube.TARGET_SAMPLING[0]),
                               maxval=jnp.asarray(cube.TARGET_SAMPLING[1]))
     index, target = choose_task_cube(env.cube_pos(data), goals, park)
-    pos, yaw, _ = env.effector(data)
-    return cube_plan.make_plan(pos, yaw, env.cube_pos(data)[index], cube.yaw_of_quat(env.cube_quat(data)[index]),
-                               target, jnp.zeros(()), cube_plan.draw(k_plan, cube.ARM_SAMPLING))
+    return plan_move(env, k_plan, data, index, target, jnp.zeros(()))
 
 
 def task_oracle_rollout(env: cube.CubeEnv, key: jax.Array, task_ids: jax.Array, steps: int | None = None):
@@ -177,12 +173,10 @@ def task_oracle_rollout(env: cube.CubeEnv, key: jax.Array, task_ids: jax.Array, 
 
     def step(c: TaskOracleState, _):
         key, k_plan = jax.random.split(c.key)
-        pos, yaw, opening = env.effector(c.env.data)
-        action, done = cube_plan.act(c.plan, pos, yaw, opening)
+        action, done = cube_plan.act(c.plan, *env.effector(c.env.data))
         state = env.step(c.env, action)
         fresh = _task_plan(env, k_plan, state.data, state.target.reshape(env.num_cubes, 3))
-        plan = jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, c.plan.replace(step=c.plan.step + 1))
-        return TaskOracleState(env=state, plan=plan, key=key), None
+        return TaskOracleState(env=state, plan=cube_plan.next_plan(c.plan, fresh, done), key=key), None
 
     state = jax.vmap(init)(jax.random.split(key, task_ids.shape[0]), task_ids)
     final, _ = jax.lax.scan(lambda s, x: (jax.vmap(step)(s, None)[0], None), state, None, length=steps)

@@ -72,17 +72,13 @@ def descriptions_dir() -> str:
     return path
 
 
-def _is_visual(geom) -> bool:
-    return geom.contype == 0 and geom.conaffinity == 0
-
-
 def _strip(spec: mujoco.MjSpec, geom_types) -> None:
-    """Delete the geoms of `geom_types`, every mesh asset and every light."""
+    """Delete the geoms of `geom_types` and every mesh asset."""
     for geom in list(spec.geoms):
         if geom.type in geom_types:
             spec.delete(geom)
-    for element in list(spec.meshes) + list(spec.lights):
-        spec.delete(element)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
 
 
 def cube_spec(env_type: str, opts: Options = Options(), visual: bool = False) -> mujoco.MjSpec:
@@ -109,7 +105,7 @@ def cube_spec(env_type: str, opts: Options = Options(), visual: bool = False) ->
         _set_options(s, opts)
     arm.attach(gripper, prefix='robotiq/', site=arm.site('attachment_site'))
     arena.attach(arm, prefix='ur5e/', frame=arena.worldbody.add_frame())
-    if not visual:
+    if not visual:  # the arena's and the gripper's lights (pictures only)
         for light in list(arena.lights):
             arena.delete(light)
 

@@ -174,3 +174,8 @@ def act(plan: Plan, effector_pos: jax.Array, effector_yaw: jax.Array, opening: j
     done = plan.step >= plan.length - 1
     current = jnp.concatenate([effector_pos, effector_yaw[None], opening[None]])
     return jnp.clip((plan.points[idx] - current) / jnp.asarray(ACTION_SCALE), -1.0, 1.0), done
+
+
+def next_plan(plan: Plan, fresh: Plan, done: jax.Array) -> Plan:
+    """The plan after a step: `fresh` where the plan was done, else the same plan one step on."""
+    return jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, plan.replace(step=plan.step + 1))

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hgr_mjx.data.play import choose_task_cube
 from hgr_mjx.data.recipes import P_STACK
+from hgr_mjx.envs import cube
 
 
 def _env(env_type: str, **kwargs):
@@ -56,8 +58,6 @@ def ogbench_play(env_type: str, num_episodes: int, episode_length: int, seed: in
 def ogbench_task_oracle(env_type: str, task_id: int, num_episodes: int, seed: int = 0) -> np.ndarray:
     """(num_episodes,) success of OGBench's plan oracle on evaluation task `task_id` of OGBench's env,
     the cube and its target chosen as `play.task_target` does."""
-    from hgr_mjx.data.play import choose_task_cube
-
     env = _env(env_type)
     u = env.unwrapped
     oracle = _oracle(env)
@@ -70,7 +70,7 @@ def ogbench_task_oracle(env_type: str, task_id: int, num_episodes: int, seed: in
 
         def replan(info):
             cubes = np.asarray([info[f'privileged/block_{i}_pos'] for i in range(u._num_cubes)])
-            i, target = choose_task_cube(cubes, goals, rng.uniform(*np.asarray(_park_box()), size=2))
+            i, target = choose_task_cube(cubes, goals, rng.uniform(*np.asarray(cube.TARGET_SAMPLING), size=2))
             info = dict(info, **{'privileged/target_block': int(i), 'privileged/target_block_pos': np.asarray(target),
                                  'privileged/target_block_yaw': np.zeros(1)})
             oracle.reset(ob, info)
@@ -84,9 +84,3 @@ def ogbench_task_oracle(env_type: str, task_id: int, num_episodes: int, seed: in
                 replan(info)
         out.append(success)
     return np.asarray(out)
-
-
-def _park_box():
-    from hgr_mjx.envs import cube
-
-    return cube.TARGET_SAMPLING

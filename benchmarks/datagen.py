@@ -71,6 +71,8 @@ def main():
     p.add_argument('--ogbench-episodes', type=int, default=0,
                    help="also time OGBench's sequential generator for this many episodes (needs ogbench; 0 = skip)")
     p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
+    p.add_argument('--ball-expert', default=None,
+                   help='antsoccer datasets: the dribbling expert directory (default: the package one)')
     p.add_argument('--keep', action='store_true',
                    help="keep the files in the dataset cache ($HGR_MJX_CACHE), where training finds them; "
                         "generate nothing when training already finds the dataset")
@@ -94,7 +96,8 @@ def main():
         os.makedirs(os.path.dirname(path), exist_ok=True)
         start = time.perf_counter()
         info = generate_dataset(recipe.name, path, seed=0, num_episodes=n, chunk_steps=args.chunk_steps,
-                                expert_dir=args.expert, compress=not args.no_compress, episode_length=length)
+                                expert_dir=args.expert, compress=not args.no_compress, episode_length=length,
+                                ball_expert_dir=args.ball_expert)
         total = time.perf_counter() - start
         size_mb = (os.path.getsize(path) + os.path.getsize(path[:-4] + '-val.npz')) / 2**20
     steps = (n + max(n // 10, 1)) * length
@@ -105,7 +108,8 @@ def main():
                  compressed=info['compressed'],
                  success_steps_per_episode=info['success_steps_per_episode'],
                  **{k: info[k] for k in ('goals_reached_per_episode_half', 'upright_fraction',
-                                         'pick_place_cycles_per_episode', 'oracle_success') if k in info})]
+                                         'pick_place_cycles_per_episode', 'oracle_success', 'dribble_fraction',
+                                         'unstick_fraction', 'stuck_events_per_episode') if k in info})]
     if args.ogbench_episodes:
         s = ogbench_loop_seconds(dataclasses.replace(recipe, episode_length=length), args.ogbench_episodes)
         per_ep = s / args.ogbench_episodes

@@ -23,13 +23,15 @@ import yaml
 from hgr_mjx.data import recipes
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.antmaze import make_antmaze
+from hgr_mjx.envs.antsoccer import make_antsoccer
 from hgr_mjx.envs.cube import make_cube
 from hgr_mjx.envs.pointmaze import make_pointmaze
 
 CONFIGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'configs')
 
 # env family (the first word of an env name) -> factory(variant, **env kwargs)
-ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze, 'cube': make_cube}
+ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze,
+                                               'antsoccer': make_antsoccer, 'cube': make_cube}
 
 TOP_KEYS = ('dataset', 'agents', 'eval')
 

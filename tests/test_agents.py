@@ -386,12 +386,13 @@ def test_task_configs_merge_and_validate(tmp_path):
 
 
 def test_a_task_without_its_env_is_neither_listed_nor_loaded(tmp_path):
-    """A config whose env family does not exist yet (soccer, humanoid) gets the unknown-task error."""
-    (tmp_path / 'antsoccer-arena-stitch.yaml').write_text('dataset: antsoccer-arena-stitch-v0\nagents:\n  hiql: {}\n')
+    """A config whose env family does not exist yet (the humanoid) gets the unknown-task error."""
+    (tmp_path / 'humanoidmaze-medium-navigate.yaml').write_text(
+        'dataset: humanoidmaze-medium-navigate-v0\nagents:\n  hiql: {}\n')
     (tmp_path / 'pointmaze-medium-navigate.yaml').write_text('dataset: pointmaze-medium-navigate-v0\n')
     assert tasks.names(str(tmp_path)) == ['pointmaze-medium-navigate']
-    with pytest.raises(ValueError, match="Unknown task 'antsoccer-arena-stitch'. Valid tasks: pointmaze-medium-navigate"):
-        tasks.get('antsoccer-arena-stitch', str(tmp_path))
+    with pytest.raises(ValueError, match="Unknown task 'humanoidmaze-medium-navigate'. Valid tasks: pointmaze-medium"):
+        tasks.get('humanoidmaze-medium-navigate', str(tmp_path))
 
 
 def test_hiql_contrastive_inputs_literal_and_drop_in():

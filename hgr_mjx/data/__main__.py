@@ -28,6 +28,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument('--expert', default=None,
                    help='ant datasets: directory of the trained ant expert (default: the one inside the package, '
                         'written by `python -m hgr_mjx.experts.ant`)')
+    g.add_argument('--ball-expert', default=None,
+                   help='antsoccer datasets: directory of the trained dribbling expert (default: the one inside the '
+                        'package, written by `python -m hgr_mjx.experts.antball`)')
     sub.add_parser('list', help='list the dataset names and their recipes')
     return p
 
@@ -63,13 +66,17 @@ def main(argv: list[str] | None = None) -> int:
         with tqdm(total=total, unit='step', unit_scale=True, desc=recipe.name) as bar:
             info = generate_dataset(recipe.name, path, seed=args.seed, num_episodes=args.episodes,
                                     chunk_steps=args.chunk_steps, progress=bar.update, expert_dir=args.expert,
-                                    episode_length=args.episode_length)
+                                    episode_length=args.episode_length, ball_expert_dir=args.ball_expert)
     except FileNotFoundError as e:
         print(f'error: {e}', file=sys.stderr)
         return 2
     if 'pick_place_cycles_per_episode' in info:  # play
         what = (f'{info["pick_place_cycles_per_episode"]:.2f} pick-place cycles per episode, '
                 f'{100 * info["oracle_success"]:.1f} % of them on target')
+    elif 'dribble_fraction' in info:  # soccer
+        what = (f'{info["success_steps_per_episode"]:.2f} goals per episode, dribbling in '
+                f'{100 * info["dribble_fraction"]:.0f} % of the rows, {info["stuck_events_per_episode"]:.2f} stuck '
+                f'events per episode')
     else:
         what = f'{info["success_steps_per_episode"]:.2f} success steps per episode'
     print(f'wrote {path} and {store.val_path(path)} in {info["generation_seconds"]:.1f} s ({what})')

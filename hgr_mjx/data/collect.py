@@ -138,14 +138,20 @@ def collect(env, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
 
     Returns the stored-format arrays (episode-major rows), plus per row the collector's extras (mazes:
     the oracle 'direction' before noise and the 'goal' it aimed at; play: 'plan_end' and
-    'plan_success'), and 'goals_reached' per episode.
+    'plan_success'; soccer: 'mode', 'stuck' and 'goal'), and 'goals_reached' per episode.
+    `policy`: the mazes' (observation, direction) -> action; soccer: the pair (walk, dribble) of
+    `data/soccer.py`.
     `progress(n)` is called after each chunk with the number of env steps done in it.
     """
     chex.assert_shape(key, (2,))
-    if recipe.dataset_type == 'play':  # the cube's scripted oracle (data/play.py); `policy` does not apply
+    if recipe.collector == 'play':  # the cube's scripted oracle (data/play.py); `policy` does not apply
         from hgr_mjx.data import play
 
         init_fn, chunk_fn = play.make_collector(env, recipe)
+    elif recipe.collector == 'soccer':  # data/soccer.py; `policy` is the pair (walk, dribble)
+        from hgr_mjx.data import soccer
+
+        init_fn, chunk_fn = soccer.make_collector(env, recipe, *policy)
     else:
         init_fn, chunk_fn = make_collector(env, recipe, policy)
     keys = jax.random.split(key, num_episodes)

@@ -22,11 +22,15 @@ STORED_KEYS = ('observations', 'actions', 'terminals', 'qpos', 'qvel')  # the ro
 def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
     """How the training episodes went, beyond the mean goal count: for navigate, the goals reached
     in each half of an episode (a steady rate means equal halves); for the ant, the fraction of
-    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on); for play,
-    `play.play_stats`."""
+    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on); for soccer,
+    also `soccer.soccer_stats`; for play, `play.play_stats`."""
     out = {}
     length = recipe.episode_length
-    if recipe.dataset_type == 'play':
+    if recipe.collector == 'soccer':
+        from hgr_mjx.data import soccer
+
+        out.update(soccer.soccer_stats(rows, n_train, length))
+    if recipe.collector == 'play':
         from hgr_mjx.data import play
 
         m = n_train * length
@@ -46,13 +50,30 @@ def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray],
     return out
 
 
+def load_experts(recipe: recipes.DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None):
+    """The policy argument of `collect.collect` for a recipe: the point's direction, the ant expert,
+    or the soccer pair (walk, dribble). FileNotFoundError, naming the command, for an untrained expert."""
+    if not recipe.experts:
+        return collect.follow_direction
+    from hgr_mjx.experts import ant
+
+    walk = ant.load_policy(expert_dir or ant.PACKAGE_DIR)
+    if 'antball' not in recipe.experts:
+        return walk
+    from hgr_mjx.experts import antball
+
+    return walk, antball.load_policy(ball_expert_dir or antball.PACKAGE_DIR)
+
+
 def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int | None = None,
                      chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
-                     expert_dir: str | None = None, compress: bool = True, episode_length: int | None = None) -> dict:
+                     expert_dir: str | None = None, compress: bool = True, episode_length: int | None = None,
+                     ball_expert_dir: str | None = None) -> dict:
     """Collect `name`'s recipe, write `out_path` and its `-val` file plus a JSON sidecar.
 
     `num_episodes` and `episode_length` override the recipe's N and L (for tests and smoke runs; the
     sidecar's recipe records them).
+    `expert_dir` / `ball_expert_dir`: the ant and dribbling experts (default: the package's).
     `compress` as in `save_stored`.
     Files appear only once complete: each is written to a temporary name and renamed.
     Returns the sidecar dict.
@@ -60,11 +81,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     recipe = recipes.get(name)
     if episode_length is not None:
         recipe = dataclasses.replace(recipe, episode_length=int(episode_length))
-    policy = collect.follow_direction
-    if recipe.needs_expert:  # the ant's locomotion expert (FileNotFoundError, naming the fix, if untrained)
-        from hgr_mjx.experts import ant
-
-        policy = ant.load_policy(expert_dir or ant.PACKAGE_DIR)
+    policy = load_experts(recipe, expert_dir, ball_expert_dir)
     n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
     n_val = max(n_train // 10, 1)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)

@@ -10,6 +10,7 @@ import dataclasses
 
 POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
 ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
+SOCCER_MAZES = ('arena', 'medium')
 CUBE_TYPES = ('single', 'double')
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'play')
 # OGBench's generate_manipspace.py: each play episode's stacking probability is U(low, high).
@@ -31,8 +32,11 @@ class DatasetRecipe:
         noise level (cube_plan.NOISE).
       explore_period: steps between new random directions ('explore' only).
       in_ogbench: False for recipes hgr_mjx adds (OGBench ships no pointmaze explore data).
-      needs_expert: recorded by a trained locomotion expert (the ant), not by the direction itself.
+      experts: the trained experts that record it ('ant': the locomotion expert, `experts.ant`;
+        'antball': the dribbling expert, `experts.antball`); none for the point and the cube.
       p_stack: play: each episode's stacking probability is U(p_stack[0], p_stack[1]).
+      collector: which collector records it: 'maze' (`data/collect.py`), 'play' (`data/play.py`)
+        or 'soccer' (`data/soccer.py`).
     """
 
     name: str
@@ -44,8 +48,13 @@ class DatasetRecipe:
     noise: float
     explore_period: int = 10
     in_ogbench: bool = True
-    needs_expert: bool = False
+    experts: tuple[str, ...] = ()
     p_stack: tuple[float, float] = (0.0, 0.0)
+    collector: str = 'maze'
+
+    @property
+    def needs_expert(self) -> bool:
+        return bool(self.experts)
 
     @property
     def num_val_episodes(self) -> int:
@@ -78,7 +87,7 @@ def _ant_recipes() -> dict[str, DatasetRecipe]:
         for dtype, ((n, length), noise) in sizes.items():
             name = f'antmaze-{maze}-{dtype}-v0'
             out[name] = DatasetRecipe(name=name, env_name=f'antmaze-{maze}-v0', maze_type=maze, dataset_type=dtype,
-                                      num_episodes=n, episode_length=length, noise=noise, needs_expert=True)
+                                      num_episodes=n, episode_length=length, noise=noise, experts=('ant',))
     return out
 
 
@@ -88,11 +97,25 @@ def _cube_recipes() -> dict[str, DatasetRecipe]:
     for n_cubes in CUBE_TYPES:
         name = f'cube-{n_cubes}-play-v0'
         out[name] = DatasetRecipe(name=name, env_name=f'cube-{n_cubes}-v0', maze_type=None, dataset_type='play',
-                                  num_episodes=1000, episode_length=1001, noise=0.1, p_stack=P_STACK[n_cubes])
+                                  num_episodes=1000, episode_length=1001, noise=0.1, p_stack=P_STACK[n_cubes],
+                                  collector='play')
     return out
 
 
-DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes(), **_cube_recipes()}
+def _soccer_recipes() -> dict[str, DatasetRecipe]:
+    """OGBench's antsoccer recipes (generate_antsoccer.py): both experts, action noise 0.2."""
+    sizes = {('arena', 'navigate'): (1000, 1001), ('medium', 'navigate'): (4000, 1001),
+             ('arena', 'stitch'): (5000, 201), ('medium', 'stitch'): (8000, 501)}
+    out = {}
+    for (maze, dtype), (n, length) in sizes.items():
+        name = f'antsoccer-{maze}-{dtype}-v0'
+        out[name] = DatasetRecipe(name=name, env_name=f'antsoccer-{maze}-v0', maze_type=maze, dataset_type=dtype,
+                                  num_episodes=n, episode_length=length, noise=0.2, experts=('ant', 'antball'),
+                                  collector='soccer')
+    return out
+
+
+DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes(), **_cube_recipes(), **_soccer_recipes()}
 
 
 def canonical_name(name: str) -> str:

@@ -26,7 +26,6 @@ from hgr_mjx.envs.maze_env import MazeEnv
 SUBSTEPS = 5
 ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS = 4, 4  # solver caps, see `AntMaze`
 RESET_NOISE = 0.1
-GOAL_RANDOM_STEPS = 5
 
 
 def ant_physics_step(model: mjx.Model, data: mjx.Data, action: jax.Array) -> mjx.Data:
@@ -61,6 +60,7 @@ class AntMaze(MazeEnv):
 
     LOCO = 'antmaze'
     GOAL_TOLERANCE = 0.5
+    GOAL_RANDOM_STEPS = 5  # random actions before the goal observation is taken
 
     def build_model(self) -> mujoco.MjModel:
         return mjcf.antmaze_model(self.maze_type, self.max_geom_pairs, self.ls_iterations, self.solver_iterations,
@@ -80,13 +80,17 @@ class AntMaze(MazeEnv):
         """OGBench's AntEnv.reset_model: noisy qpos0, small random velocities."""
         return ant_reset_data(self.model, self.mj_model, key)
 
-    def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
-        """OGBench's goal observation: a reset ant after 5 random actions, moved to the goal xy."""
+    def goal_pose(self, key: jax.Array) -> mjx.Data:
+        """A reset state after GOAL_RANDOM_STEPS uniformly random actions (OGBench's goal pose)."""
         k_reset, k_act = jax.random.split(key)
         data = self.reset_model(k_reset)
-        actions = jax.random.uniform(k_act, (GOAL_RANDOM_STEPS, self.action_size), minval=-1.0, maxval=1.0)
+        actions = jax.random.uniform(k_act, (self.GOAL_RANDOM_STEPS, self.action_size), minval=-1.0, maxval=1.0)
         data, _ = jax.lax.scan(lambda d, a: (self.physics_step(d, a), None), data, actions)
-        return self.observe(self.set_xy(data, goal_xy))
+        return data
+
+    def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
+        """OGBench's goal observation: a reset ant after 5 random actions, moved to the goal xy."""
+        return self.observe(self.set_xy(self.goal_pose(key), goal_xy))
 
     def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
         """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""

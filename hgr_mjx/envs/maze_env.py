@@ -47,6 +47,7 @@ class MazeEnv:
 
     LOCO = 'maze'  # name prefix, set by subclasses
     GOAL_TOLERANCE = 0.5
+    OBJECT_XY = None  # (start, stop) observation slice of a moved object's xy (AntSoccer: the ball)
 
     def __post_init__(self):
         tables = mazes.maze_tables(self.maze_type)  # raises on an unknown maze type
@@ -99,6 +100,10 @@ class MazeEnv:
     def xy(self, data: mjx.Data) -> jax.Array:
         return data.qpos[:2]
 
+    def success_xy(self, data: mjx.Data) -> jax.Array:
+        """The xy that success is judged on: the agent's (AntSoccer: the ball's)."""
+        return self.xy(data)
+
     def set_xy(self, data: mjx.Data, xy: jax.Array) -> mjx.Data:
         """OGBench's `set_xy`: move the root in the plane, keep everything else."""
         return data.replace(qpos=data.qpos.at[:2].set(xy))
@@ -146,7 +151,7 @@ class MazeEnv:
         key, k_tele = jax.random.split(state.key)
         data = self.physics_step(state.data, action)
         obs = self.observe(data)
-        success = self.is_success(self.xy(data), state.target)
+        success = self.is_success(self.success_xy(data), state.target)
         data = self.teleport(k_tele, data)
         t = state.t + 1
         done = t >= self.max_episode_steps

@@ -87,6 +87,14 @@ _TASKS: dict[str, tuple[tuple[tuple[int, int], tuple[int, int]], ...]] = {
     'teleport': (((1, 10), (7, 1)), ((1, 1), (7, 10)), ((5, 6), (7, 10)), ((7, 1), (7, 10)), ((5, 6), (7, 1))),
 }
 
+# (agent cell, ball cell, goal cell) of AntSoccer's five evaluation tasks per map (BallEnv.set_tasks).
+SOCCER_TASKS: dict[str, tuple[tuple[tuple[int, int], tuple[int, int], tuple[int, int]], ...]] = {
+    'arena': (((1, 6), (2, 3), (5, 2)), ((2, 2), (5, 5), (2, 2)), ((6, 1), (2, 3), (6, 6)), ((6, 6), (1, 1), (6, 1)),
+              ((4, 6), (6, 2), (1, 6))),
+    'medium': (((1, 1), (3, 4), (6, 6)), ((6, 1), (6, 5), (1, 1)), ((5, 3), (4, 2), (6, 5)), ((6, 5), (1, 1), (5, 3)),
+               ((1, 6), (6, 1), (1, 6))),
+}
+
 # Teleport maze: in-cells, out-cells, radius (the trigger distance is 1.5 x radius).
 TELEPORT_IN = ((4, 6), (5, 1))
 TELEPORT_OUT = ((1, 7), (6, 1), (6, 10))

@@ -1,4 +1,4 @@
-"""Builds the MuJoCo models of OGBench's maze tasks (point and ant).
+"""Builds the MuJoCo models of OGBench's maze tasks (point, ant, and the ant with the soccer ball).
 
 The point agent is written here as MJCF with the same physics as OGBench's `point.xml`
 (`tests/test_pointmaze_parity.py` proves the compiled models equal field by field). Walls are
@@ -137,7 +137,7 @@ _ANT_AGENT = """
       <joint name="root" type="free" limited="false" pos="0 0 0" axis="0 0 1" margin="0.01" armature="0" damping="0"/>
       {legs}
     </body>
-    {walls}
+    {walls}{ball}
   </worldbody>
   <actuator>
     {motors}
@@ -162,8 +162,19 @@ def _limits(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points
     return custom, solver
 
 
+# AntSoccer's ball (OGBench's BallEnv and online AntBallEnv): a free sphere of radius 0.25 that takes the
+# ant's geom defaults (density 5, margin 0.01, friction, solref, solimp) with condim 6 and priority 1.
+# Its light (mode trackcom) is left out with the other visuals.
+_BALL = """
+    <body name="ball" pos="0 0 {z}">
+      <freejoint name="ball_root"/>
+      <geom name="ball" type="sphere" size="0.25" priority="1" conaffinity="1" condim="6" rgba=".9 .9 .9 1"/>
+    </body>"""
+BALL_MAZE_Z, BALL_FLOOR_Z = 0.5, 3.0  # the ball's starting height: in the mazes, and dropped in online-antball
+
+
 def _ant_xml(walls: str, floor_pos: str, floor_size: str, max_geom_pairs, ls_iterations, solver_iterations,
-             max_contact_points=None) -> str:
+             max_contact_points=None, ball_z: float | None = None) -> str:
     legs = ''.join(_ANT_LEG.format(k=k, leg=leg, thigh=thigh, shin=shin, x=0.2 * dx, y=0.2 * dy, x2=0.4 * dx,
                                    y2=0.4 * dy, axis=axis, ankle=ankle)
                    for k, leg, thigh, shin, (dx, dy), axis, ankle in _ANT_LEGS)
@@ -171,7 +182,7 @@ def _ant_xml(walls: str, floor_pos: str, floor_size: str, max_geom_pairs, ls_ite
                             for j in ANT_ACTUATED_JOINTS)
     custom, solver = _limits(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points)
     return _ANT_AGENT.format(custom=custom, solver=solver, floor_pos=floor_pos, floor_size=floor_size, legs=legs,
-                             walls=walls, motors=motors)
+                             walls=walls, motors=motors, ball='' if ball_z is None else _BALL.format(z=ball_z))
 
 
 def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
@@ -186,10 +197,23 @@ def antmaze_xml(maze_type: str, max_geom_pairs: int | None = None, ls_iterations
 
 
 def ant_floor_model(max_geom_pairs: int | None = None, ls_iterations: int | None = None,
-                    solver_iterations: int | None = None) -> mujoco.MjModel:
-    """OGBench's ant on its open 100 x 100 floor (the `online-ant` training env's model)."""
-    return mujoco.MjModel.from_xml_string(_ant_xml('', '0 0 0', '100 100 .2', max_geom_pairs, ls_iterations,
-                                                   solver_iterations))
+                    solver_iterations: int | None = None, max_contact_points: int | None = None,
+                    ball: bool = False) -> mujoco.MjModel:
+    """OGBench's ant on the open floor of its online envs (a 40 x 40 plane; planes collide as
+    infinite ones) (the `online-ant` training env's model); with ball, the ball dropped from 3 m
+    (`online-antball`)."""
+    return mujoco.MjModel.from_xml_string(_ant_xml('', '0 0 0', '40 40 40', max_geom_pairs, ls_iterations,
+                                                   solver_iterations, max_contact_points,
+                                                   BALL_FLOOR_Z if ball else None))
+
+
+def antsoccer_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,
+                    solver_iterations: int | None = None, max_contact_points: int | None = None) -> mujoco.MjModel:
+    """Compiled C MuJoCo model of an AntSoccer map: the ant maze plus OGBench's ball at z 0.5."""
+    rows, cols = maze_map(maze_type).shape
+    return mujoco.MjModel.from_xml_string(_ant_xml(
+        wall_geoms_xml(maze_type), f'{2 * (cols - 3)} {2 * (rows - 3)} 0', f'{2 * cols} {2 * rows} 0.2',
+        max_geom_pairs, ls_iterations, solver_iterations, max_contact_points, BALL_MAZE_Z))
 
 
 def antmaze_model(maze_type: str, max_geom_pairs: int | None = None, ls_iterations: int | None = None,

@@ -3,7 +3,8 @@
 Brax 0.14.2's own trainers (PPO, SAC, APG) call `jax.device_put_replicated`, which jax 0.10 and
 0.11 removed, so hgr_mjx trains its experts with this one. One `iteration` is a single jitted
 function: `num_envs` environments step `unroll_length` times (auto-reset at termination and at
-`episode_length`; time-outs bootstrap from the value of the last state), GAE(lambda) advantages,
+`episode_length`; time-outs bootstrap from the value of the last state unless
+`bootstrap_timeouts` is off), GAE(lambda) advantages,
 then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
 gradient clipping. Observations are normalised by running statistics kept in the state. The
 policy is a Gaussian with a learned state-independent log-std; the environment receives the
@@ -40,6 +41,7 @@ class Config:
     reward_scale: float = 10.0
     policy_hidden: tuple[int, ...] = (256, 256)
     value_hidden: tuple[int, ...] = (256, 256, 256)
+    bootstrap_timeouts: bool = True  # False: a time-out is terminal (OGBench's online-antball recipe)
 
     def __post_init__(self):
         if (self.num_envs * self.unroll_length) % self.num_minibatches:
@@ -150,9 +152,9 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
         t = t + 1
         terminated = nxt.done > 0
         truncated = (t >= cfg.episode_length) & ~terminated
-        # time-outs bootstrap from the value of the state reached before the reset
+        # time-outs bootstrap from the value of the state reached before the reset (unless they are terminal)
         v_last = value.apply(state.params['value'], state.obs_norm(nxt.obs))[..., 0]
-        reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * truncated
+        reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * (truncated & cfg.bootstrap_timeouts)
         ended = terminated | truncated
         fresh = jax.vmap(env.reset)(jax.random.split(k_reset, cfg.num_envs))
         after = jax.tree_util.tree_map(

@@ -1,0 +1,18 @@
+# antsoccer-medium-navigate: OGBench's per-dataset overrides (impls/hyperparameters.sh) over each agent's defaults, and its
+# evaluation protocol. GCBC runs with its defaults; hiql-contrastive takes HIQL's overrides (it is HIQL on
+# frozen codes). Keys are validated on load: an unknown key or goal probabilities that do not sum to 1 are errors.
+dataset: antsoccer-medium-navigate-v0
+agents:
+  gcbc: {}
+  gcivl:
+    alpha: 10.0
+  hiql:
+    low_alpha: 3.0
+    high_alpha: 3.0
+  hiql-contrastive:
+    low_alpha: 3.0
+    high_alpha: 3.0
+eval:
+  episodes_per_task: 50
+  eval_interval: 100000
+  report_steps: [800000, 900000, 1000000]

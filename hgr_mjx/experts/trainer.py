@@ -1,0 +1,159 @@
+"""What every PPO expert shares: its command line, its training sittings, and its files.
+
+An expert directory holds the policy (orbax, `policy/`), `expert.json` (the PPO config, the
+training curve, the wall time, the measured quality, the command and revision) and, with
+`--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
+`--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
+`--env-steps` or `--max-minutes`, measures the deterministic policy with the expert's own
+`measure`, and saves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.experts import ppo
+from hgr_mjx.files import write_json
+
+
+def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: ppo.TrainState | None = None) -> None:
+    """The policy (orbax) and `expert.json` into out_dir; with train_state, also what `--resume`
+    needs under train_state/."""
+    import orbax.checkpoint as ocp
+
+    os.makedirs(out_dir, exist_ok=True)
+    root = os.path.abspath(out_dir)
+    ckpt = ocp.StandardCheckpointer()
+    ckpt.save(os.path.join(root, 'policy'), dict(policy=params['policy'], obs_norm=obs_norm), force=True)
+    if train_state is not None:
+        ckpt.save(os.path.join(root, 'train_state'), _resumable(train_state), force=True)
+    ckpt.wait_until_finished()
+    write_json(os.path.join(out_dir, 'expert.json'), meta)
+
+
+def _resumable(state: ppo.TrainState) -> dict:
+    return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
+
+
+def restore_train_state(path: str, fresh: ppo.TrainState, prog: str) -> ppo.TrainState:
+    """`fresh` (new environments and key) with the networks, optimiser and statistics saved in path."""
+    import orbax.checkpoint as ocp
+
+    where = os.path.join(os.path.abspath(path), 'train_state')
+    if not os.path.isdir(where):
+        raise FileNotFoundError(f'no train state to resume at {where} (saved by `{prog} --keep-train-state`; '
+                                f'the package ships the policy only)')
+    saved = ocp.StandardCheckpointer().restore(where, _resumable(fresh))
+    return fresh.replace(**saved)
+
+
+def load_config(path: str, prog: str) -> tuple[ppo.Config, dict]:
+    """(PPO config, expert.json) of a saved expert; FileNotFoundError naming the command that trains one."""
+    meta_path = os.path.join(path, 'expert.json')
+    if not os.path.exists(meta_path):
+        raise FileNotFoundError(f'no expert at {path}: train one with `{prog}`')
+    with open(meta_path) as f:
+        meta = json.load(f)
+    return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
+
+
+def load_policy(path: str, obs_size: int, action_size: int, prog: str) -> Callable[[jax.Array], jax.Array]:
+    """act(expert input) -> action in [-1, 1] (the clipped mean) of a saved expert."""
+    import orbax.checkpoint as ocp
+
+    cfg, _ = load_config(path, prog)
+    policy = ppo.Policy(cfg.policy_hidden, action_size)
+    like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, obs_size))), obs_norm=ppo.ObsNorm.init(obs_size))
+    saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)
+    return lambda x: ppo.deterministic_action(dict(policy=saved['policy']), saved['obs_norm'], x, cfg, action_size)
+
+
+def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Config,
+                 env_steps: int) -> argparse.ArgumentParser:
+    """The expert command line: the PPO fields (with this expert's defaults) and the sitting's flags."""
+    p = argparse.ArgumentParser(prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--env-steps', type=int, default=env_steps, help='environment steps to train for (default %(default)s)')
+    for f in dataclasses.fields(ppo.Config):
+        flag, default = f'--{f.name.replace("_", "-")}', getattr(defaults, f.name)
+        if isinstance(default, bool):
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default,
+                           help=f'PPO {f.name} (default %(default)s)')
+        elif isinstance(default, (int, float)):
+            p.add_argument(flag, type=type(default), default=default, help=f'PPO {f.name} (default %(default)s)')
+    p.add_argument('--max-minutes', type=float, default=None,
+                   help='end training after this much wall time (compile excluded), then measure and save')
+    p.add_argument('--resume', default=None,
+                   help='a saved expert directory to continue training from; its PPO config replaces the flags')
+    p.add_argument('--log-every', type=int, default=20, help='iterations between progress lines')
+    p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--out', default=package_dir, help='where the expert is saved (default: inside the package)')
+    p.add_argument('--keep-train-state', action='store_true',
+                   help='also save the train state (both networks, the optimiser) under OUT/train_state, for --resume')
+    return p
+
+
+def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None) -> int:
+    """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict."""
+    from hgr_mjx.records import git_revision
+    from hgr_mjx.runtime import enable_compilation_cache, versions
+
+    args = parser.parse_args(argv)
+    enable_compilation_cache()
+    key, curve = jax.random.PRNGKey(args.seed), []
+    if args.resume:
+        cfg, prior = load_config(args.resume, parser.prog)
+        curve = list(prior.get('curve', []))
+        key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))  # new envs and noise, not a replay
+        state = restore_train_state(args.resume, ppo.init(key, env, cfg), parser.prog)
+    else:
+        cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
+                            if hasattr(args, f.name)})
+        state = ppo.init(key, env, cfg)
+    t0 = time.time()
+    step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
+    compile_seconds = time.time() - t0
+    iters = max(1, args.env_steps // (cfg.num_envs * cfg.unroll_length))
+    steps_before, start = int(state.env_steps), time.time()
+    budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
+    for i in range(iters):
+        state, m = step(state)
+        env_steps = int(state.env_steps)  # waits for the iteration
+        seconds = time.time() - start
+        out_of_time = seconds >= budget
+        if (i + 1) % args.log_every == 0 or i + 1 == iters or out_of_time:
+            row = dict(iteration=i + 1, env_steps=env_steps, seconds=round(seconds, 1),
+                       env_steps_per_second=round((env_steps - steps_before) / seconds),
+                       **{k: round(float(v), 4) for k, v in m.items()})
+            curve.append(row)
+            print(row, flush=True)
+        if out_of_time:
+            print(f'stopping at the {args.max_minutes} min budget after {i + 1} of {iters} iterations', flush=True)
+            break
+    seconds = time.time() - start
+    act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
+    quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
+                      steps=cfg.episode_length)
+    run_steps = int(state.env_steps) - steps_before
+    rate = run_steps / max(seconds, 1e-9)
+    save(args.out, state.params, state.obs_norm,
+         dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
+              compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
+              env_steps_per_second=round(rate), quality=quality,
+              env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
+              git_revision=git_revision(), versions=versions(),
+              command=' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))),
+         train_state=state if args.keep_train_state else None)
+    print(json.dumps(quality))
+    print(f'saved the expert to {args.out} after {seconds / 60:.1f} min of training '
+          f'({rate:,.0f} env steps/s, compile {compile_seconds:.0f} s)')
+    return 0

@@ -22,6 +22,10 @@ MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_m
 and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
 --batches, the others at --naive-batches.
 
+AntSoccer (`--soccer-mazes arena medium`): `soccer` (hgr_mjx's default, the ant's caps; the ball's
+condim-6 contacts get their own 8 points) at --batches and `soccer-uncapped` (as `ant-uncapped`)
+at --naive-batches, with the parity line between them.
+
 Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
 step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
 tests/test_cube_env.py (same model, no caps to compare).
@@ -39,6 +43,7 @@ from mujoco import mjx
 
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.envs.antmaze import AntMaze
+from hgr_mjx.envs.antsoccer import AntSoccer
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.cube import CubeEnv
 from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
@@ -113,6 +118,7 @@ def main():
                    help="antmaze mazes to time as well: variant 'ant' (the default contact and solver caps) and, at "
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
+    p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
@@ -128,6 +134,11 @@ def main():
                     'ant': AntMaze(maze, terminate_at_goal=False),
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
+    for maze in args.soccer_mazes:
+        variants = {'soccer-uncapped': AntSoccer(maze, terminate_at_goal=False, ls_iterations=None,
+                                                 solver_iterations=None, max_geom_pairs=32, max_contact_points=None),
+                    'soccer': AntSoccer(maze, terminate_at_goal=False)}
+        time_variants(f'antsoccer-{maze}', variants, ('soccer',), args, rows)
     for maze in args.mazes:
         exact = dict(terminate_at_goal=False, solver_iterations=None)
         variants = {

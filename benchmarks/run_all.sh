@@ -13,6 +13,7 @@ if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.env_throughput --mazes medium giant --variants naive scan scan+pairs scan+pairs+ls \
     --batches 1024 8192 65536 --naive-batches 1024 8192 --ant-mazes medium
   python -m benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192
+  python -m benchmarks.env_throughput --mazes --soccer-mazes arena medium --batches 1024 8192 --naive-batches 1024
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
   python -m benchmarks.eval_throughput --agent hiql --episodes 200 2000 --sequential-episodes 0
@@ -20,6 +21,12 @@ if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.end_to_end --preset ogbench --seeds 1 4 --extra='--steps 100000 --eval-interval 10000'
 fi
 if [[ $stages == *" data "* ]]; then
+  # the dribbling expert first (package dir), unless it is shipped; then the antsoccer datasets
+  [[ -f hgr_mjx/experts/antball/expert.json ]] || python -m hgr_mjx.experts.antball --max-minutes 20 --keep-train-state
+  for d in antsoccer-arena-stitch antsoccer-medium-navigate; do
+    python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
+  done
+  python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data "${HGR_MJX_CACHE:-$HOME/.cache/hgr_mjx/datasets}/antsoccer-medium-navigate-v0.npz"
   for d in pointmaze-large-stitch antmaze-medium-explore antmaze-large-explore antmaze-large-navigate; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
@@ -31,6 +38,9 @@ if [[ $stages == *" paper "* ]]; then
   python -m experiments.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval
   python -m experiments.paper_runs --datasets antmaze-medium-explore antmaze-large-explore antmaze-large-navigate \
+    --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
+    --final-eval-episodes 200 --compute-dtype bfloat16
+  python -m experiments.paper_runs --datasets antsoccer-arena-stitch antsoccer-medium-navigate \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
     --final-eval-episodes 200 --compute-dtype bfloat16
   python -m experiments.paper_runs --datasets cube-single-play cube-double-play \

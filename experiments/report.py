@@ -39,6 +39,8 @@ PUBLISHED = {
     'antmaze-giant-navigate': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='65 ± 5'),
     'cube-single-play': dict(gcbc='6 ± 2', gcivl='53 ± 4', hiql='15 ± 3', method='23'),
     'cube-double-play': dict(gcbc='1 ± 1', gcivl='36 ± 3', hiql='6 ± 2', method='6'),
+    'antsoccer-arena-stitch': dict(gcbc='24 ± 8', gcivl='21 ± 3', hiql='15 ± 1', method='1'),
+    'antsoccer-medium-navigate': dict(gcbc='2 ± 0', gcivl='4 ± 1', hiql='13 ± 2', method='0'),
 }
 AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',

@@ -91,8 +91,11 @@ def plot_representation(path: str, maze_type: str, matrices: dict, goals: np.nda
 
 
 def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals: np.ndarray,
-                      success: np.ndarray, lengths: np.ndarray, title: str, per_task: int = 3) -> None:
-    """Rollouts drawn on the maze: trajectories (T, E, L + 1, >= 2; xy first), goals (T, E, 2)."""
+                      success: np.ndarray, lengths: np.ndarray, title: str, per_task: int = 3,
+                      objects: np.ndarray | None = None) -> None:
+    """Rollouts drawn on the maze: trajectories (T, E, L + 1, >= 2; xy first), goals (T, E, 2);
+    objects (T, E, L + 1, 2), if given, the path of what the agent moves (AntSoccer's ball), drawn
+    thin and dashed in the task's colour from a square."""
     import matplotlib.pyplot as plt
 
     walls = mazes.maze_map(maze_type)
@@ -107,9 +110,38 @@ def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals
             xy = trajectories[t, e, :n, :2]
             ax.plot(xy[:, 0], xy[:, 1], color=colors[t], lw=1.2, alpha=0.9, ls='-' if success[t, e] else ':')
             ax.plot(*xy[0], 'o', color=colors[t], ms=4)
+            if objects is not None:
+                obj = objects[t, e, :n]
+                ax.plot(obj[:, 0], obj[:, 1], color=colors[t], lw=0.8, alpha=0.9, ls='--')
+                ax.plot(*obj[0], 's', color=colors[t], ms=4, mec='k', mew=0.4)
             ax.plot(*goals[t, e], '*', color=colors[t], ms=11, mec='k', mew=0.5)
     _maze_axes(ax, walls)
-    ax.set_title(title + '\nsolid: success, dotted: failure; o start, * goal', fontsize=8)
+    legend = 'solid: success, dotted: failure; o start, * goal'
+    if objects is not None:
+        legend += '; dashed from a square: the ball'
+    ax.set_title(f'{title}\n{legend}', fontsize=8)
+    save_figure(fig, path, dpi=110)
+
+
+def plot_dribbles(path: str, agent_xy: np.ndarray, ball_xy: np.ndarray, goals: np.ndarray, title: str) -> None:
+    """Episodes on an open floor: agent_xy, ball_xy (L + 1, E, 2) and goals (E, 2). Per episode one
+    colour: the ant solid from a circle, the ball dashed from a square, its goal a star with the
+    0.5 m success circle."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = figure(size=(6.0, 6.0))
+    ax = axes[0, 0]
+    colors = plt.cm.tab10(np.arange(goals.shape[0]) % 10)
+    for e in range(goals.shape[0]):
+        ax.plot(agent_xy[:, e, 0], agent_xy[:, e, 1], color=colors[e], lw=1.0)
+        ax.plot(*agent_xy[0, e], 'o', color=colors[e], ms=4)
+        ax.plot(ball_xy[:, e, 0], ball_xy[:, e, 1], color=colors[e], lw=1.6, ls='--')
+        ax.plot(*ball_xy[0, e], 's', color=colors[e], ms=5, mec='k', mew=0.4)
+        ax.plot(*goals[e], '*', color=colors[e], ms=12, mec='k', mew=0.5)
+        ax.add_patch(plt.Circle(goals[e], 0.5, color=colors[e], fill=False, lw=0.8))
+    ax.set_aspect('equal')
+    ax.grid(alpha=0.3)
+    ax.set_title(f'{title}\nant solid from o, ball dashed from a square, * goal (0.5 m circle)', fontsize=8)
     save_figure(fig, path, dpi=110)
 
 

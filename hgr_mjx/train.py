@@ -278,9 +278,11 @@ def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> No
     title = f'{task.name}, {args.agent}, {label}'
     plots.plot_success(run_dir.file('success.png'), steps, overall, title)
     if hasattr(env, 'maze_type'):
-        plots.plot_trajectories(run_dir.file('trajectories.png'), env.maze_type, np.asarray(last.trajectories[0]),
-                                np.asarray(last.targets[0]), np.asarray(last.success[0]), np.asarray(last.length[0]),
-                                title + ', seed 0')
+        traj = np.asarray(last.trajectories[0])
+        moved = getattr(env, 'OBJECT_XY', None)  # AntSoccer: the ball's path too
+        plots.plot_trajectories(run_dir.file('trajectories.png'), env.maze_type, traj, np.asarray(last.targets[0]),
+                                np.asarray(last.success[0]), np.asarray(last.length[0]), title + ', seed 0',
+                                objects=None if moved is None else traj[..., moved[0]:moved[1]])
     if hasattr(env, 'render_frames') and last.frames is not None:  # manipulation: a filmstrip per task
         plots.plot_episodes(run_dir.file('episodes.png'), env.render_frames, np.asarray(last.frames[0]),
                             np.asarray(last.targets[0][:, 0]), np.asarray(last.success[0][:, 0]),

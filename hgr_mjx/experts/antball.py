@@ -11,7 +11,8 @@ Contract (OGBench's antball expert): input = [ob[2:15], ob[17:42], ball - agent 
 (42) of an AntSoccer observation, output = 8 actions in [-1, 1], deterministic. `load_policy()`
 returns act(obs_42, goal_xy) for AntSoccer observations (qpos || qvel), batched over leading axes.
 Quality (`measure`): the fraction of 200-step deterministic episodes that bring the ball within
-0.5 m of the goal, the ball's mean speed toward the goal, and the healthy fraction.
+0.5 m of the goal, the ball's mean speed toward the goal, and the healthy fraction; `rollouts.png`
+beside the policy draws a few of those episodes.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ import sys
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hgr_mjx.envs.ant_ball import EPISODE_LENGTH, AntBall, expert_observation
+from hgr_mjx.envs.antsoccer import BALL_QPOS
 from hgr_mjx.experts import ppo, trainer
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'antball')
@@ -64,12 +67,32 @@ def measure(env: AntBall, act_fn, key: jax.Array, num_envs: int = 128, steps: in
                 episodes=num_envs, steps=steps)
 
 
+def picture(env: AntBall, act_fn, key: jax.Array, path: str, num_envs: int = 6) -> None:
+    """`rollouts.png`: the ant's and the ball's paths in deterministic episodes, and their goals."""
+    from hgr_mjx import plots
+
+    @jax.jit
+    def rollout(k):
+        state = jax.vmap(env.reset)(jax.random.split(k, num_envs))
+
+        def body(s, _):
+            s = jax.vmap(env.step)(s, act_fn(s.obs))
+            return s, s.pipeline_state.qpos
+
+        _, qpos = jax.lax.scan(body, state, None, length=EPISODE_LENGTH)
+        return jnp.concatenate([state.pipeline_state.qpos[None], qpos]), state.info['goal']
+
+    qpos, goals = (np.asarray(x) for x in rollout(key))
+    plots.plot_dribbles(path, qpos[..., :2], qpos[..., BALL_QPOS:BALL_QPOS + 2], goals,
+                        f'dribbling expert, {num_envs} deterministic episodes of {EPISODE_LENGTH} steps')
+
+
 def build_parser():
     return trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=200_000_000)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return trainer.main(build_parser(), AntBall(), measure, argv)
+    return trainer.main(build_parser(), AntBall(), measure, argv, picture=picture)
 
 
 if __name__ == '__main__':

@@ -102,8 +102,10 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
     return p
 
 
-def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None) -> int:
-    """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict."""
+def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None,
+         picture: Callable | None = None) -> int:
+    """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict;
+    `picture(env, act, key, path)`, if given, draws rollouts of the policy into OUT/rollouts.png."""
     from hgr_mjx.records import git_revision
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
@@ -153,6 +155,8 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
               git_revision=git_revision(), versions=versions(),
               command=' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))),
          train_state=state if args.keep_train_state else None)
+    if picture is not None:
+        picture(env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
     print(json.dumps(quality))
     print(f'saved the expert to {args.out} after {seconds / 60:.1f} min of training '
           f'({rate:,.0f} env steps/s, compile {compile_seconds:.0f} s)')

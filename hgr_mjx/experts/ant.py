@@ -33,7 +33,7 @@ save = trainer.save
 
 def load_policy(path: str = PACKAGE_DIR):
     """act(obs_29, direction) -> action of a saved expert; FileNotFoundError if none is saved there."""
-    act = trainer.load_policy(path, OBS_SIZE, ACTION_SIZE, PROG)
+    act = trainer.load_policy(path, OBS_SIZE, ACTION_SIZE, PROG, 'ant')
     return lambda obs29, direction: act(expert_observation(obs29, direction))
 
 

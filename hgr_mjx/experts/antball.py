@@ -38,7 +38,7 @@ save = trainer.save
 
 def load_policy(path: str = PACKAGE_DIR):
     """act(obs_42, goal_xy) -> action of a saved expert; FileNotFoundError if none is saved there."""
-    act = trainer.load_policy(path, OBS_SIZE, ACTION_SIZE, PROG)
+    act = trainer.load_policy(path, OBS_SIZE, ACTION_SIZE, PROG, 'dribbling')
     return lambda obs42, goal_xy: act(expert_observation(obs42, goal_xy))
 
 

@@ -56,21 +56,23 @@ def restore_train_state(path: str, fresh: ppo.TrainState, prog: str) -> ppo.Trai
     return fresh.replace(**saved)
 
 
-def load_config(path: str, prog: str) -> tuple[ppo.Config, dict]:
-    """(PPO config, expert.json) of a saved expert; FileNotFoundError naming the command that trains one."""
+def load_config(path: str, prog: str, what: str = 'an') -> tuple[ppo.Config, dict]:
+    """(PPO config, expert.json) of a saved expert; FileNotFoundError naming the expert (`what`, e.g.
+    'ant') and the command that trains one."""
     meta_path = os.path.join(path, 'expert.json')
     if not os.path.exists(meta_path):
-        raise FileNotFoundError(f'no expert at {path}: train one with `{prog}`')
+        raise FileNotFoundError(f'no {what} expert at {path}: train one with `{prog}`')
     with open(meta_path) as f:
         meta = json.load(f)
     return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
 
 
-def load_policy(path: str, obs_size: int, action_size: int, prog: str) -> Callable[[jax.Array], jax.Array]:
+def load_policy(path: str, obs_size: int, action_size: int, prog: str,
+                what: str = 'an') -> Callable[[jax.Array], jax.Array]:
     """act(expert input) -> action in [-1, 1] (the clipped mean) of a saved expert."""
     import orbax.checkpoint as ocp
 
-    cfg, _ = load_config(path, prog)
+    cfg, _ = load_config(path, prog, what)
     policy = ppo.Policy(cfg.policy_hidden, action_size)
     like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, obs_size))), obs_norm=ppo.ObsNorm.init(obs_size))
     saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)

@@ -26,6 +26,9 @@ AntSoccer (`--soccer-mazes arena medium`): `soccer` (hgr_mjx's default, the ant'
 condim-6 contacts get their own 8 points) at --batches and `soccer-uncapped` (as `ant-uncapped`)
 at --naive-batches, with the parity line between them.
 
+HumanoidMaze (`--humanoid-mazes medium giant`): `humanoid`, hgr_mjx's HumanoidMaze (MuJoCo's
+solver limits and every candidate pair: no caps yet), at --batches.
+
 Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
 step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
 tests/test_cube_env.py (same model, no caps to compare).
@@ -46,6 +49,7 @@ from hgr_mjx.envs.antmaze import AntMaze
 from hgr_mjx.envs.antsoccer import AntSoccer
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.cube import CubeEnv
+from hgr_mjx.envs.humanoidmaze import HumanoidMaze
 from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
 
 
@@ -118,6 +122,7 @@ def main():
                    help="antmaze mazes to time as well: variant 'ant' (the default contact and solver caps) and, at "
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
+    p.add_argument('--humanoid-mazes', nargs='*', default=[], help="humanoid mazes to time ('medium', 'giant')")
     p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
@@ -134,6 +139,9 @@ def main():
                     'ant': AntMaze(maze, terminate_at_goal=False),
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
+    for maze in args.humanoid_mazes:
+        time_variants(f'humanoidmaze-{maze}', {'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}, ('humanoid',),
+                      args, rows)
     for maze in args.soccer_mazes:
         variants = {'soccer-uncapped': AntSoccer(maze, terminate_at_goal=False, ls_iterations=None,
                                                  solver_iterations=None, max_geom_pairs=32, max_contact_points=None),

@@ -14,6 +14,7 @@ if [[ $stages == *" speed "* ]]; then
     --batches 1024 8192 65536 --naive-batches 1024 8192 --ant-mazes medium
   python -m benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192
   python -m benchmarks.env_throughput --mazes --soccer-mazes arena medium --batches 1024 8192 --naive-batches 1024
+  python -m benchmarks.env_throughput --mazes --humanoid-mazes medium giant --batches 1024 8192
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
   python -m benchmarks.eval_throughput --agent hiql --episodes 200 2000 --sequential-episodes 0
@@ -24,6 +25,11 @@ if [[ $stages == *" data "* ]]; then
   # the dribbling expert first (package dir), unless it is shipped; then the antsoccer datasets
   [[ -f hgr_mjx/experts/antball/expert.json ]] || python -m hgr_mjx.experts.antball --max-minutes 20 --keep-train-state
   for d in antsoccer-arena-stitch antsoccer-medium-navigate; do
+    python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
+  done
+  # the humanoid expert in sittings (package dir), unless it is shipped; then its datasets
+  [[ -f hgr_mjx/experts/humanoid/expert.json ]] || python -m hgr_mjx.experts.humanoid --max-minutes 60 --keep-train-state
+  for d in humanoidmaze-medium-navigate humanoidmaze-giant-stitch; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data "${HGR_MJX_CACHE:-$HOME/.cache/hgr_mjx/datasets}/antsoccer-medium-navigate-v0.npz"
@@ -41,6 +47,9 @@ if [[ $stages == *" paper "* ]]; then
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
     --final-eval-episodes 200 --compute-dtype bfloat16
   python -m experiments.paper_runs --datasets antsoccer-arena-stitch antsoccer-medium-navigate \
+    --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
+    --final-eval-episodes 200 --compute-dtype bfloat16
+  python -m experiments.paper_runs --datasets humanoidmaze-medium-navigate humanoidmaze-giant-stitch \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
     --final-eval-episodes 200 --compute-dtype bfloat16
   python -m experiments.paper_runs --datasets cube-single-play cube-double-play \

@@ -41,6 +41,8 @@ PUBLISHED = {
     'cube-double-play': dict(gcbc='1 ± 1', gcivl='36 ± 3', hiql='6 ± 2', method='6'),
     'antsoccer-arena-stitch': dict(gcbc='24 ± 8', gcivl='21 ± 3', hiql='15 ± 1', method='1'),
     'antsoccer-medium-navigate': dict(gcbc='2 ± 0', gcivl='4 ± 1', hiql='13 ± 2', method='0'),
+    'humanoidmaze-medium-navigate': dict(gcbc='8 ± 2', gcivl='24 ± 2', hiql='89 ± 2'),
+    'humanoidmaze-giant-stitch': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='3 ± 2', method='2'),
 }
 AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',

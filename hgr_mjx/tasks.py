@@ -24,6 +24,7 @@ from hgr_mjx.data import recipes
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.antmaze import make_antmaze
 from hgr_mjx.envs.antsoccer import make_antsoccer
+from hgr_mjx.envs.humanoidmaze import make_humanoidmaze
 from hgr_mjx.envs.cube import make_cube
 from hgr_mjx.envs.pointmaze import make_pointmaze
 
@@ -31,7 +32,8 @@ CONFIGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fil
 
 # env family (the first word of an env name) -> factory(variant, **env kwargs)
 ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze,
-                                               'antsoccer': make_antsoccer, 'cube': make_cube}
+                                               'antsoccer': make_antsoccer, 'humanoidmaze': make_humanoidmaze,
+                                               'cube': make_cube}
 
 TOP_KEYS = ('dataset', 'agents', 'eval')
 

@@ -386,13 +386,12 @@ def test_task_configs_merge_and_validate(tmp_path):
 
 
 def test_a_task_without_its_env_is_neither_listed_nor_loaded(tmp_path):
-    """A config whose env family does not exist yet (the humanoid) gets the unknown-task error."""
-    (tmp_path / 'humanoidmaze-medium-navigate.yaml').write_text(
-        'dataset: humanoidmaze-medium-navigate-v0\nagents:\n  hiql: {}\n')
+    """A config whose env family does not exist (OGBench's puzzle, outside the paper) gets the unknown-task error."""
+    (tmp_path / 'puzzle-3x3-play.yaml').write_text('dataset: puzzle-3x3-play-v0\nagents:\n  hiql: {}\n')
     (tmp_path / 'pointmaze-medium-navigate.yaml').write_text('dataset: pointmaze-medium-navigate-v0\n')
     assert tasks.names(str(tmp_path)) == ['pointmaze-medium-navigate']
-    with pytest.raises(ValueError, match="Unknown task 'humanoidmaze-medium-navigate'. Valid tasks: pointmaze-medium"):
-        tasks.get('humanoidmaze-medium-navigate', str(tmp_path))
+    with pytest.raises(ValueError, match="Unknown task 'puzzle-3x3-play'. Valid tasks: pointmaze-medium"):
+        tasks.get('puzzle-3x3-play', str(tmp_path))
 
 
 def test_hiql_contrastive_inputs_literal_and_drop_in():

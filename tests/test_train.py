@@ -148,7 +148,7 @@ def test_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(datase
 
 @pytest.mark.parametrize('argv, message', [
     (['--task', 'pointmaze-tiny-navigate'], 'Valid tasks: antmaze'),
-    (['--task', 'humanoidmaze-medium-navigate'], 'Unknown task .humanoidmaze-medium-navigate.'),
+    (['--task', 'puzzle-3x3-play'], 'Unknown task .puzzle-3x3-play.'),
     (['--agent.high_alpah=3'], 'unknown hiql-contrastive config keys .*high_alpah'),
     (['--bogus'], 'unrecognised argument'),
     (['--agent', 'hiql', '--agent.horizon=5'], 'unknown hiql config keys .*horizon'),

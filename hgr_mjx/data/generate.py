@@ -51,10 +51,14 @@ def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray],
 
 
 def load_experts(recipe: recipes.DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None):
-    """The policy argument of `collect.collect` for a recipe: the point's direction, the ant expert,
-    or the soccer pair (walk, dribble). FileNotFoundError, naming the command, for an untrained expert."""
+    """The policy argument of `collect.collect` for a recipe: the point's direction, the ant or the
+    humanoid expert (`expert_dir`), or the soccer pair (walk, dribble). FileNotFoundError, naming the command, for an untrained expert."""
     if not recipe.experts:
         return collect.follow_direction
+    if recipe.experts == ('humanoid',):
+        from hgr_mjx.experts import humanoid
+
+        return humanoid.load_policy(expert_dir or humanoid.PACKAGE_DIR)
     from hgr_mjx.experts import ant
 
     walk = ant.load_policy(expert_dir or ant.PACKAGE_DIR)

@@ -11,6 +11,7 @@ import dataclasses
 POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
 ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
 SOCCER_MAZES = ('arena', 'medium')
+HUMANOID_MAZES = ('medium', 'large', 'giant')
 CUBE_TYPES = ('single', 'double')
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'play')
 # OGBench's generate_manipspace.py: each play episode's stacking probability is U(low, high).
@@ -33,7 +34,8 @@ class DatasetRecipe:
       explore_period: steps between new random directions ('explore' only).
       in_ogbench: False for recipes hgr_mjx adds (OGBench ships no pointmaze explore data).
       experts: the trained experts that record it ('ant': the locomotion expert, `experts.ant`;
-        'antball': the dribbling expert, `experts.antball`); none for the point and the cube.
+        'antball': the dribbling expert, `experts.antball`; 'humanoid': `experts.humanoid`); none
+        for the point and the cube.
       p_stack: play: each episode's stacking probability is U(p_stack[0], p_stack[1]).
       collector: which collector records it: 'maze' (`data/collect.py`), 'play' (`data/play.py`)
         or 'soccer' (`data/soccer.py`).
@@ -102,6 +104,20 @@ def _cube_recipes() -> dict[str, DatasetRecipe]:
     return out
 
 
+def _humanoid_recipes() -> dict[str, DatasetRecipe]:
+    """OGBench's humanoidmaze recipes: the humanoid expert, action noise 0.2."""
+    out = {}
+    for maze in HUMANOID_MAZES:
+        sizes = {'navigate': (1000, 4001 if maze == 'giant' else 2001),
+                 'stitch': (10000 if maze == 'giant' else 5000, 401)}
+        for dtype, (n, length) in sizes.items():
+            name = f'humanoidmaze-{maze}-{dtype}-v0'
+            out[name] = DatasetRecipe(name=name, env_name=f'humanoidmaze-{maze}-v0', maze_type=maze,
+                                      dataset_type=dtype, num_episodes=n, episode_length=length, noise=0.2,
+                                      experts=('humanoid',))
+    return out
+
+
 def _soccer_recipes() -> dict[str, DatasetRecipe]:
     """OGBench's antsoccer recipes (generate_antsoccer.py): both experts, action noise 0.2."""
     sizes = {('arena', 'navigate'): (1000, 1001), ('medium', 'navigate'): (4000, 1001),
@@ -115,7 +131,8 @@ def _soccer_recipes() -> dict[str, DatasetRecipe]:
     return out
 
 
-DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes(), **_cube_recipes(), **_soccer_recipes()}
+DATASETS: dict[str, DatasetRecipe] = {**_point_recipes(), **_ant_recipes(), **_cube_recipes(), **_soccer_recipes(),
+                                     **_humanoid_recipes()}
 
 
 def canonical_name(name: str) -> str:

@@ -1,0 +1,94 @@
+"""The direction-following humanoid that OGBench's humanoid expert is trained on, as a Brax `Env`.
+
+OGBench's `online-humanoid-xy-v0` (`online_locomotion/humanoid.py` with `DMCHumanoidXYWrapper`):
+  * the maze humanoid on an open floor (the same physics; its XML differs in visuals only);
+  * reset: a random fallen pose without contacts and qvel = 0 (its `reset_model` draws no
+    velocities), so the expert learns to get up;
+  * a unit direction z ~ normalised N(0, I), redrawn every `resample_interval` (200) steps;
+  * observation = the humanoid observation without xy (67) || z = 69-D, the input contract of the
+    expert that records the HumanoidMaze datasets;
+  * reward = stand * (1 + 100 (xy_{t+1} - xy_t) . z), stand = DMC's
+    tolerance(head z >= 1.4, margin 0.35) * tolerance(torso zz >= 0.9, margin 1.9, linear);
+  * no termination (a non-finite state ends the episode); Brax-style training adds the 1000-step limit.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from hgr_mjx.envs import humanoid
+from hgr_mjx.envs.core import random_unit_direction
+
+STAND_HEIGHT, UPRIGHT = 1.4, 0.9
+GAUSSIAN_AT_MARGIN = 0.1  # DMC's default value_at_margin
+
+
+def expert_observation(obs69: jax.Array, direction: jax.Array) -> jax.Array:
+    """The expert's input from a HumanoidMaze observation and a unit direction."""
+    return jnp.concatenate([obs69[..., 2:], direction], axis=-1)
+
+
+def stand_reward(head_z: jax.Array, torso_zz: jax.Array) -> jax.Array:
+    """DMC's stand term: a Gaussian tolerance on the head height times a linear one on the torso's uprightness."""
+    d_head = jnp.maximum(STAND_HEIGHT - head_z, 0.0) / (STAND_HEIGHT / 4)
+    standing = jnp.exp(-0.5 * (d_head * jnp.sqrt(-2.0 * jnp.log(GAUSSIAN_AT_MARGIN))) ** 2)
+    d_up = jnp.maximum(UPRIGHT - torso_zz, 0.0) / 1.9
+    upright = jnp.where(d_up < 1.0, 1.0 - d_up, 0.0)
+    return standing * upright
+
+
+class HumanoidDirection(Env):
+    """Open-floor humanoid rewarded for standing and moving along a direction redrawn every 200 steps."""
+
+    def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
+                 max_contact_points: int | None = None, ls_iterations: int | None = None,
+                 solver_iterations: int | None = None):
+        self.resample_interval = resample_interval
+        self.mj_model = humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
+                                                solver_iterations)
+        self.model = mjx.put_model(self.mj_model)
+
+    @property
+    def observation_size(self) -> int:
+        return humanoid.OBS_SIZE
+
+    @property
+    def action_size(self) -> int:
+        return int(self.mj_model.nu)
+
+    @property
+    def backend(self) -> str:
+        return 'mjx'
+
+    def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
+        return expert_observation(humanoid.observe(data), z)
+
+    def reset(self, rng: jax.Array) -> State:
+        k_reset, k_dir, k_next = jax.random.split(rng, 3)
+        data = humanoid.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
+        z = random_unit_direction(k_dir)
+        zero = jnp.zeros(())
+        return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
+                     metrics=dict(speed_along_direction=zero, stand=zero, upright=zero),
+                     info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        data0 = state.pipeline_state
+        data = humanoid.physics_step(self.model, data0, action)
+        z = state.info['direction']
+        moved = jnp.dot(data.qpos[:2] - data0.qpos[:2], z)
+        stand = stand_reward(data.xpos[humanoid.HEAD, 2], data.xmat[humanoid.TORSO, 2, 2])
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        steps = state.info['direction_steps'] + 1
+        key, k_dir = jax.random.split(state.info['key'])
+        z_next = jnp.where(steps % self.resample_interval == 0, random_unit_direction(k_dir), z)
+        info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
+        dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
+        metrics = dict(speed_along_direction=moved / dt, stand=stand,
+                       upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32))
+        reward = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
+        return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,
+                             done=1.0 - finite.astype(jnp.float32), metrics=metrics, info=info)

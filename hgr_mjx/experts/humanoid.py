@@ -1,0 +1,78 @@
+"""The humanoid locomotion expert: train (`python -m hgr_mjx.experts.humanoid`), save, load, measure.
+
+OGBench records its HumanoidMaze datasets with a direction-following humanoid whose SAC checkpoint
+(40M steps) cannot be downloaded here, so hgr_mjx trains its own with `experts.ppo` on
+`envs.humanoid_direction.HumanoidDirection` (OGBench's online-humanoid-xy recipe: random fallen
+starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps).
+Humanoid walking is slow to learn: train in sittings (`--max-minutes`, `--keep-train-state`,
+`--resume DIR`). Files, sittings and flags are `experts.trainer`'s; the policy goes into `--out`
+(default: `hgr_mjx/experts/humanoid/` inside the package).
+
+Contract (OGBench's humanoid expert): input = the HumanoidMaze observation without xy (67) || a
+unit direction (2), output = 21 actions in [-1, 1], deterministic. `load_policy()` returns
+act(obs_69, direction) for HumanoidMaze observations, batched over leading axes.
+Quality (`measure`, deterministic 1000-step episodes): the mean speed along the commanded
+direction once up, the upright fraction (torso z axis within 26 degrees of vertical), and the time
+to get up (the first step whose stand term exceeds 0.9), with the fraction of episodes that do.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+
+from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation
+from hgr_mjx.experts import ppo, trainer
+
+PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
+OBS_SIZE, ACTION_SIZE = 69, 21
+PROG = 'python -m hgr_mjx.experts.humanoid'
+# 1000-step episodes at 40 Hz and a stand reward of ~1 per step: a longer horizon and no reward scale.
+DEFAULTS = ppo.Config(unroll_length=20, discount=0.99, reward_scale=1.0, entropy_coef=1e-3, num_minibatches=32)
+GOT_UP = 0.9
+save = trainer.save
+
+
+def load_policy(path: str = PACKAGE_DIR):
+    """act(obs_69, direction) -> action of a saved expert; FileNotFoundError if none is saved there."""
+    act = trainer.load_policy(path, OBS_SIZE, ACTION_SIZE, PROG, 'humanoid')
+    return lambda obs69, direction: act(expert_observation(obs69, direction))
+
+
+def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128, steps: int = 1000) -> dict:
+    """Deterministic episodes on the training env (see the module docstring)."""
+    dt = 5 * float(env.mj_model.opt.timestep)
+
+    @jax.jit
+    def rollout(k):
+        state = jax.vmap(env.reset)(jax.random.split(k, num_envs))
+
+        def body(carry, _):
+            s, up_at, t = carry
+            s = jax.vmap(env.step)(s, act_fn(s.obs))
+            up_at = jnp.where((up_at < 0) & (s.metrics['stand'] > GOT_UP), t, up_at)
+            return (s, up_at, t + 1), (s.metrics['speed_along_direction'], s.metrics['upright'], up_at >= 0)
+
+        (_, up_at, _), (speed, upright, up) = jax.lax.scan(
+            body, (state, -jnp.ones(num_envs, jnp.int32), jnp.int32(1)), None, length=steps)
+        return (jnp.sum(speed * up) / jnp.maximum(up.sum(), 1), upright.mean(), (up_at >= 0).mean(),
+                jnp.sum(jnp.where(up_at >= 0, up_at, 0)) / jnp.maximum((up_at >= 0).sum(), 1))
+
+    speed, upright, got_up, up_steps = (float(x) for x in rollout(key))
+    return dict(mean_speed_along_direction=speed, upright_fraction=upright, got_up_fraction=got_up,
+                seconds_to_get_up=up_steps * dt, episodes=num_envs, steps=steps)
+
+
+def build_parser():
+    return trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return trainer.main(build_parser(), HumanoidDirection(), measure, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

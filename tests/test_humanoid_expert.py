@@ -1,0 +1,62 @@
+"""The humanoid expert's training env against OGBench's online-humanoid-xy recipe, and its contract."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation, stand_reward
+from hgr_mjx.experts import humanoid, ppo
+
+
+def test_stand_reward_equals_dmc_tolerance():
+    from ogbench.online_locomotion.humanoid import tolerance
+
+    rng = np.random.default_rng(0)
+    for head, zz in zip(rng.uniform(0.0, 2.0, 50), rng.uniform(-1.0, 1.0, 50)):
+        want = tolerance(head, bounds=(1.4, float('inf')), margin=1.4 / 4) * tolerance(
+            zz, bounds=(0.9, float('inf')), margin=1.9, sigmoid='linear', value_at_margin=0)
+        np.testing.assert_allclose(float(stand_reward(jnp.float32(head), jnp.float32(zz))), want, rtol=1e-5, atol=1e-7)
+
+
+def test_direction_env_follows_ogbench_online_humanoid():
+    env = HumanoidDirection(resample_interval=2)
+    reset, step = jax.jit(env.reset), jax.jit(env.step)
+    s0 = reset(jax.random.PRNGKey(0))
+    assert env.observation_size == 69 == s0.obs.shape[-1] and env.action_size == 21
+    np.testing.assert_array_equal(s0.pipeline_state.qvel, 0.0)  # the online reset draws no velocities
+    z0 = np.asarray(s0.info['direction'])
+    a = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, 21), jnp.float32)
+    s1 = step(s0, a)
+    d1 = s1.pipeline_state
+    moved = float(np.asarray(d1.qpos[:2] - s0.pipeline_state.qpos[:2]) @ z0)
+    stand = float(stand_reward(d1.xpos[2, 2], d1.xmat[1, 2, 2]))
+    np.testing.assert_allclose(float(s1.reward), stand * (1 + 100 * moved), rtol=1e-4, atol=1e-6)
+    np.testing.assert_array_equal(s1.info['direction'], z0)
+    s2 = step(s1, a)
+    assert not np.allclose(s2.info['direction'], z0)  # redrawn after 2 steps
+    obs69 = np.asarray(s2.obs[:-2])
+    assert obs69.shape == (67,) and float(s1.done) == 0.0
+
+
+def test_humanoid_expert_contract(tmp_path):
+    """A saved humanoid expert loads as act(obs_69, direction) -> 21 actions that ignore xy (the maze
+    collectors call it as they call the ant expert)."""
+    cfg = dataclasses.replace(humanoid.DEFAULTS, num_envs=8, unroll_length=2, num_minibatches=2,
+                              policy_hidden=(16,), value_hidden=(16,))
+    params = {'policy': ppo.Policy(cfg.policy_hidden, 21).init(jax.random.PRNGKey(0), jnp.zeros((1, 69)))}
+    norm = ppo.ObsNorm.init(69).update(jax.random.normal(jax.random.PRNGKey(1), (64, 69)))
+    humanoid.save(str(tmp_path), params, norm, dict(config=dataclasses.asdict(cfg)))
+    act = humanoid.load_policy(str(tmp_path))
+    obs = jax.random.normal(jax.random.PRNGKey(2), (4, 69))
+    z = jnp.tile(jnp.array([0.6, 0.8]), (4, 1))
+    a = np.asarray(act(obs, z))
+    assert a.shape == (4, 21) and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_allclose(a, ppo.deterministic_action(params, norm, expert_observation(obs, z), cfg, 21), rtol=1e-6)
+    np.testing.assert_array_equal(act(obs.at[:, :2].add(30.0), z), a)
+    with pytest.raises(FileNotFoundError, match='no humanoid expert'):
+        humanoid.load_policy(str(tmp_path / 'missing'))

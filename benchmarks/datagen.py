@@ -70,7 +70,8 @@ def main():
     p.add_argument('--chunk-steps', type=int, default=1001, help='env steps per compiled collection chunk')
     p.add_argument('--ogbench-episodes', type=int, default=0,
                    help="also time OGBench's sequential generator for this many episodes (needs ogbench; 0 = skip)")
-    p.add_argument('--expert', default=None, help='ant datasets: the ant expert directory (default: the package one)')
+    p.add_argument('--expert', default=None,
+                   help='ant, antsoccer, humanoid datasets: the ant (humanoid) expert directory (default: the package one)')
     p.add_argument('--ball-expert', default=None,
                    help='antsoccer datasets: the dribbling expert directory (default: the package one)')
     p.add_argument('--keep', action='store_true',

@@ -26,8 +26,9 @@ def _parser() -> argparse.ArgumentParser:
                    help='env steps per compiled chunk; only sets how often the progress bar moves')
     g.add_argument('--force', action='store_true', help='overwrite existing files')
     g.add_argument('--expert', default=None,
-                   help='ant datasets: directory of the trained ant expert (default: the one inside the package, '
-                        'written by `python -m hgr_mjx.experts.ant`)')
+                   help='ant, antsoccer and humanoid datasets: directory of the trained ant (humanoid) expert '
+                        '(default: the one inside the package, written by `python -m hgr_mjx.experts.ant` '
+                        '(`.humanoid`))')
     g.add_argument('--ball-expert', default=None,
                    help='antsoccer datasets: directory of the trained dribbling expert (default: the one inside the '
                         'package, written by `python -m hgr_mjx.experts.antball`)')

@@ -52,7 +52,8 @@ def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray],
 
 def load_experts(recipe: recipes.DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None):
     """The policy argument of `collect.collect` for a recipe: the point's direction, the ant or the
-    humanoid expert (`expert_dir`), or the soccer pair (walk, dribble). FileNotFoundError, naming the command, for an untrained expert."""
+    humanoid expert (`expert_dir`), or the soccer pair (walk, dribble). FileNotFoundError, naming
+    the command that trains it, for an expert that is not there."""
     if not recipe.experts:
         return collect.follow_direction
     if recipe.experts == ('humanoid',):
@@ -77,7 +78,8 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
 
     `num_episodes` and `episode_length` override the recipe's N and L (for tests and smoke runs; the
     sidecar's recipe records them).
-    `expert_dir` / `ball_expert_dir`: the ant and dribbling experts (default: the package's).
+    `expert_dir` / `ball_expert_dir`: the locomotion (ant or humanoid) and the dribbling expert
+    (default: the package's).
     `compress` as in `save_stored`.
     Files appear only once complete: each is written to a temporary name and renamed.
     Returns the sidecar dict.

@@ -89,7 +89,7 @@ class AntMaze(MazeEnv):
         return data
 
     def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
-        """OGBench's goal observation: a reset ant after 5 random actions, moved to the goal xy."""
+        """OGBench's goal observation: a reset state after GOAL_RANDOM_STEPS random actions, moved to the goal xy."""
         return self.observe(self.set_xy(self.goal_pose(key), goal_xy))
 
     def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:

@@ -20,13 +20,7 @@ import pytest
 
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import AntMaze
-
-FIELDS = ('body_mass', 'body_inertia', 'body_pos', 'body_ipos', 'jnt_type', 'jnt_axis', 'jnt_range', 'jnt_limited',
-          'jnt_margin', 'dof_armature', 'dof_damping', 'actuator_gear', 'actuator_ctrlrange', 'actuator_trnid', 'qpos0',
-          'opt.gravity', 'opt.timestep', 'opt.integrator', 'opt.cone', 'opt.solver')
-GEOM_FIELDS = ('type', 'size', 'pos', 'quat', 'contype', 'conaffinity', 'condim', 'friction', 'margin', 'gap',
-               'solref', 'solimp', 'priority')
-
+from tests.model_parity import assert_models_equal
 
 @pytest.fixture(scope='module')
 def ant():
@@ -67,20 +61,7 @@ def wall_rollout(steps: int = 150, seed: int = 0) -> tuple[np.ndarray, ...]:
 
 
 def test_model_equals_ogbench():
-    ref = _ogbench().model
-    ours = mjcf.antmaze_model('medium')
-    for f in ('nq', 'nv', 'nu', 'nbody', 'njnt'):
-        assert getattr(ours, f) == getattr(ref, f), f
-    for f in FIELDS:
-        a, b = (np.asarray(eval(f'm.{f}', {'m': m})) for m in (ours, ref))
-        np.testing.assert_array_equal(a, b, err_msg=f)
-    for g in range(ref.ngeom):
-        ref_g = ref.geom(g)
-        if ref_g.name == 'target':
-            assert ref_g.contype == 0 and ref_g.conaffinity == 0  # visual only; omitted here
-            continue
-        for f in GEOM_FIELDS:
-            np.testing.assert_allclose(getattr(ours.geom(ref_g.name), f), getattr(ref_g, f), err_msg=f'{ref_g.name}.{f}')
+    assert_models_equal(mjcf.antmaze_model('medium'), _ogbench().model)
 
 
 def test_step_without_contacts_equals_ogbench(ant):

@@ -18,13 +18,7 @@ import pytest
 
 from hgr_mjx.envs import mazes, mjcf
 from hgr_mjx.envs.antsoccer import BALL_QPOS, AntSoccer
-
-FIELDS = ('body_mass', 'body_inertia', 'body_pos', 'body_ipos', 'jnt_type', 'jnt_axis', 'jnt_range', 'jnt_limited',
-          'jnt_margin', 'dof_armature', 'dof_damping', 'actuator_gear', 'actuator_ctrlrange', 'actuator_trnid', 'qpos0',
-          'opt.gravity', 'opt.timestep', 'opt.integrator', 'opt.cone', 'opt.solver')
-GEOM_FIELDS = ('type', 'size', 'pos', 'quat', 'contype', 'conaffinity', 'condim', 'friction', 'margin', 'gap',
-               'solref', 'solimp', 'priority')
-
+from tests.model_parity import assert_models_equal
 
 @pytest.fixture(scope='module')
 def soccer():
@@ -89,21 +83,7 @@ def rollout():
 
 @pytest.mark.parametrize('maze', ['arena', 'medium'])
 def test_model_equals_ogbench(maze):
-    ref = _ogbench(maze).model
-    ours = mjcf.antsoccer_model(maze)
-    for f in ('nq', 'nv', 'nu', 'nbody', 'njnt'):
-        assert getattr(ours, f) == getattr(ref, f), f
-    assert ours.ngeom == ref.ngeom - 1  # OGBench's visual `target` cylinder is omitted
-    for f in FIELDS:
-        a, b = (np.asarray(eval(f'm.{f}', {'m': m})) for m in (ours, ref))
-        np.testing.assert_array_equal(a, b, err_msg=f)
-    for g in range(ref.ngeom):
-        ref_g = ref.geom(g)
-        if ref_g.name == 'target':
-            assert ref_g.contype == 0 and ref_g.conaffinity == 0
-            continue
-        for f in GEOM_FIELDS:
-            np.testing.assert_allclose(getattr(ours.geom(ref_g.name), f), getattr(ref_g, f), err_msg=f'{ref_g.name}.{f}')
+    assert_models_equal(mjcf.antsoccer_model(maze), _ogbench(maze).model)
 
 
 def test_observation_and_success_follow_ogbench(soccer):

@@ -20,13 +20,13 @@ import pytest
 
 from hgr_mjx.envs import humanoid, mazes, mjcf
 from hgr_mjx.envs.humanoidmaze import HumanoidMaze
+from tests.model_parity import assert_models_equal
 
 FIELDS = ('body_mass', 'body_inertia', 'body_pos', 'body_quat', 'body_ipos', 'jnt_type', 'jnt_axis', 'jnt_range',
           'jnt_stiffness', 'dof_armature', 'dof_damping', 'actuator_gear', 'actuator_ctrlrange', 'actuator_trnid',
           'qpos0', 'opt.gravity', 'opt.timestep', 'opt.integrator', 'opt.cone', 'opt.solver', 'opt.iterations',
           'opt.ls_iterations')
-GEOM_FIELDS = ('type', 'size', 'pos', 'quat', 'contype', 'conaffinity', 'condim', 'friction', 'margin', 'solref',
-               'solimp', 'priority')
+
 
 
 @pytest.fixture(scope='module')
@@ -68,22 +68,9 @@ def wall_rollout(steps: int = 60, seed: int = 0):
 
 @pytest.mark.parametrize('maze_type', ['medium', 'giant'])
 def test_model_equals_ogbench(maze_type):
-    ref = _ogbench(maze_type).model
-    ours = humanoid.humanoid_model(maze_type)
-    for f in ('nq', 'nv', 'nu', 'nbody', 'njnt'):
-        assert getattr(ours, f) == getattr(ref, f), f
+    ours, ref = humanoid.humanoid_model(maze_type), _ogbench(maze_type).model
     assert (ours.nq, ours.nv, ours.nu) == (28, 27, 21) and ours.nsensor == 0 and ref.nsensor == 34
-    assert ours.ngeom == ref.ngeom - 1  # OGBench's visual `target` cylinder is omitted
-    for f in FIELDS:
-        a, b = (np.asarray(eval(f'm.{f}', {'m': m})) for m in (ours, ref))
-        np.testing.assert_array_equal(a, b, err_msg=f)
-    for g in range(ref.ngeom):
-        ref_g = ref.geom(g)
-        if ref_g.name == 'target':
-            assert ref_g.contype == 0 and ref_g.conaffinity == 0
-            continue
-        for f in GEOM_FIELDS:
-            np.testing.assert_allclose(getattr(ours.geom(ref_g.name), f), getattr(ref_g, f), err_msg=f'{ref_g.name}.{f}')
+    assert_models_equal(ours, ref, fields=FIELDS)
 
 
 def test_observation_equals_ogbench(maze):

@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.ant_direction import HEALTHY_Z
 from hgr_mjx.envs.antmaze import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
 from hgr_mjx.envs.antsoccer import BALL_QPOS
+from hgr_mjx.envs.online import OnlineEnv
 
 AGENT_RANGE, BALL_RANGE, GOAL_RANGE = 1.0, 2.0, 12.0
 SUCCESS_RADIUS = 0.5
@@ -38,26 +39,17 @@ def expert_observation(obs42: jax.Array, goal_xy: jax.Array) -> jax.Array:
     return jnp.concatenate([obs42[..., 2:BALL_QPOS], obs42[..., BALL_QPOS + 2:], ball - agent, goal_xy - ball], axis=-1)
 
 
-class AntBall(Env):
+class AntBall(OnlineEnv):
     """Open-floor ant rewarded for dribbling the ball to a random goal."""
 
     def __init__(self, max_geom_pairs: int | None = 16, max_contact_points: int | None = 8,
                  ls_iterations: int | None = ANT_LS_ITERATIONS, solver_iterations: int | None = ANT_SOLVER_ITERATIONS):
-        self.mj_model = mjcf.ant_floor_model(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points,
-                                             ball=True)
-        self.model = mjx.put_model(self.mj_model)
+        super().__init__(mjcf.ant_floor_model(max_geom_pairs, ls_iterations, solver_iterations, max_contact_points,
+                                              ball=True))
 
     @property
     def observation_size(self) -> int:
         return 42
-
-    @property
-    def action_size(self) -> int:
-        return int(self.mj_model.nu)
-
-    @property
-    def backend(self) -> str:
-        return 'mjx'
 
     def _obs(self, data: mjx.Data, goal: jax.Array) -> jax.Array:
         return expert_observation(jnp.concatenate([data.qpos, data.qvel]), goal)

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from hgr_mjx.envs import mjcf
 from hgr_mjx.envs.antmaze import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
 from hgr_mjx.envs.core import random_unit_direction
+from hgr_mjx.envs.online import OnlineEnv
 
 HEALTHY_Z = (0.2, 1.0)
 
@@ -29,26 +30,17 @@ def expert_observation(obs29: jax.Array, direction: jax.Array) -> jax.Array:
     return jnp.concatenate([obs29[..., 2:], direction], axis=-1)
 
 
-class AntDirection(Env):
+class AntDirection(OnlineEnv):
     """Open-floor ant rewarded for moving along a direction that changes every `resample_interval` steps."""
 
     def __init__(self, resample_interval: int = 100, max_geom_pairs: int | None = 16,
                  ls_iterations: int | None = ANT_LS_ITERATIONS, solver_iterations: int | None = ANT_SOLVER_ITERATIONS):
         self.resample_interval = resample_interval
-        self.mj_model = mjcf.ant_floor_model(max_geom_pairs, ls_iterations, solver_iterations)
-        self.model = mjx.put_model(self.mj_model)
+        super().__init__(mjcf.ant_floor_model(max_geom_pairs, ls_iterations, solver_iterations))
 
     @property
     def observation_size(self) -> int:
         return int(self.mj_model.nq - 2 + self.mj_model.nv + 2)
-
-    @property
-    def action_size(self) -> int:
-        return int(self.mj_model.nu)
-
-    @property
-    def backend(self) -> str:
-        return 'mjx'
 
     def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
         return expert_observation(jnp.concatenate([data.qpos, data.qvel]), z)

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from hgr_mjx.envs import humanoid
 from hgr_mjx.envs.core import random_unit_direction
+from hgr_mjx.envs.online import OnlineEnv
 
 STAND_HEIGHT, UPRIGHT = 1.4, 0.9
 GAUSSIAN_AT_MARGIN = 0.1  # DMC's default value_at_margin
@@ -40,28 +41,19 @@ def stand_reward(head_z: jax.Array, torso_zz: jax.Array) -> jax.Array:
     return standing * upright
 
 
-class HumanoidDirection(Env):
+class HumanoidDirection(OnlineEnv):
     """Open-floor humanoid rewarded for standing and moving along a direction redrawn every 200 steps."""
 
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
                  max_contact_points: int | None = None, ls_iterations: int | None = None,
                  solver_iterations: int | None = None):
         self.resample_interval = resample_interval
-        self.mj_model = humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
-                                                solver_iterations)
-        self.model = mjx.put_model(self.mj_model)
+        super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
+                                                 solver_iterations))
 
     @property
     def observation_size(self) -> int:
         return humanoid.OBS_SIZE
-
-    @property
-    def action_size(self) -> int:
-        return int(self.mj_model.nu)
-
-    @property
-    def backend(self) -> str:
-        return 'mjx'
 
     def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
         return expert_observation(humanoid.observe(data), z)

@@ -20,6 +20,7 @@ from hgr_mjx.envs import mazes, mjcf
 from hgr_mjx.envs.antsoccer import BALL_QPOS, AntSoccer
 from tests.model_parity import assert_models_equal
 
+
 @pytest.fixture(scope='module')
 def soccer():
     """(env, jitted batched one-env-step (qpos, qvel, action) -> (qpos, qvel)), compiled once."""

@@ -24,6 +24,7 @@ import sys
 import jax
 import jax.numpy as jnp
 
+from hgr_mjx.envs import humanoid as humanoid_env
 from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation
 from hgr_mjx.experts import ppo, trainer
 
@@ -44,7 +45,7 @@ def load_policy(path: str = PACKAGE_DIR):
 
 def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128, steps: int = 1000) -> dict:
     """Deterministic episodes on the training env (see the module docstring)."""
-    dt = 5 * float(env.mj_model.opt.timestep)
+    dt = humanoid_env.SUBSTEPS * float(env.mj_model.opt.timestep)
 
     @jax.jit
     def rollout(k):

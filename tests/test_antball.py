@@ -105,3 +105,23 @@ def test_antball_expert_contract(tmp_path):
     np.testing.assert_allclose(act(moved, goal + shift), a, atol=1e-5)  # translation-invariant input
     with pytest.raises(FileNotFoundError, match='experts.antball'):
         antball.load_policy(str(tmp_path / 'missing'))
+
+
+def test_packaged_antball_expert():
+    """The dribbler shipped in the package: its recorded quality (measured on the GPU after training;
+    docs/plots/antball_expert_rollouts.png draws its episodes) and the AntSoccer-observation contract."""
+    import json
+    import os
+
+    with open(os.path.join(antball.PACKAGE_DIR, 'expert.json')) as f:
+        meta = json.load(f)
+    quality = meta['quality']
+    assert quality['success_fraction'] > 0.4 and quality['mean_ball_speed_to_goal'] > 0.3, quality
+    assert quality['healthy_fraction'] > 0.95 and quality['steps'] == 200, quality
+    assert not meta['config']['bootstrap_timeouts'] and meta['config']['episode_length'] == 200
+    act = antball.load_policy()
+    obs = jax.random.normal(jax.random.PRNGKey(4), (6, 42))
+    goal = jax.random.normal(jax.random.PRNGKey(5), (6, 2)) * 4
+    a = np.asarray(act(obs, goal))
+    assert a.shape == (6, 8) and np.all(np.abs(a) <= 1.0)
+    assert np.abs(a - np.asarray(act(obs, -goal))).max() > 1e-2  # the goal is an input

@@ -4,6 +4,7 @@ common flags, and seeds run side by side as one compiled `pipeline.run` on a dev
 from __future__ import annotations
 
 import argparse
+import math
 import re
 
 import jax
@@ -66,7 +67,7 @@ def run_config(task: tasks.Task, args) -> pipeline.RunConfig:
     """The schedule of `add_run_arguments`' flags, reported at the task's report steps that it reaches."""
     report = tuple(s for s in task.eval.report_steps if s <= args.steps and s % args.eval_interval == 0)
     return pipeline.RunConfig(steps=args.steps, eval_interval=args.eval_interval, eval_episodes=args.eval_episodes,
-                              report_steps=report or (args.steps,), chunk_steps=min(args.eval_interval, 10_000),
+                              report_steps=report or (args.steps,), chunk_steps=math.gcd(args.eval_interval, 10_000),
                               final_eval_episodes=args.final_eval_episodes)
 
 

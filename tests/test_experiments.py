@@ -178,3 +178,19 @@ def test_tables_show_the_diagnostic_of_code_and_value():
     hiql = dict(_paper_run('hiql', 0.5), diagnostic={'diagnostic/rank_corr_value': [0.9, 0.9]})
     assert report.diagnostic(run) == '0.60 / 0.30' and report.diagnostic(hiql) == '- / 0.90'
     assert '| 0.60 / 0.30 |' in report.paper_table([run])
+
+
+def test_run_config_chunks_divide_any_eval_interval():
+    """The studies' schedule: updates per compiled call divide the evaluation interval (25k is not a
+    multiple of the default 10k chunk), and the report is at the task's report steps it reaches."""
+    from types import SimpleNamespace
+
+    from hgr_mjx import study, tasks
+
+    task = tasks.get('pointmaze-medium-navigate')
+    for interval, chunk in ((25_000, 5_000), (50_000, 10_000), (30, 10)):
+        args = SimpleNamespace(steps=4 * interval, eval_interval=interval, eval_episodes=50, final_eval_episodes=200)
+        rc = study.run_config(task, args)
+        assert rc.chunk_steps == chunk and rc.eval_interval % rc.chunk_steps == 0 and rc.steps == 4 * interval
+    assert study.run_config(task, SimpleNamespace(steps=100_000, eval_interval=25_000, eval_episodes=50,
+                                                  final_eval_episodes=0)).report_steps == (100_000,)

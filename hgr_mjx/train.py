@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import sys
 import time
@@ -114,6 +115,8 @@ def resolve(args, extra: list[str]):
     for flag in ('steps', 'eval_interval', 'eval_episodes', 'chunk_steps'):
         if getattr(args, flag) is not None:
             run[flag] = getattr(args, flag)
+    if args.chunk_steps is None:  # the default chunk divides whatever --eval-interval asks for
+        run['chunk_steps'] = math.gcd(run['chunk_steps'], run['eval_interval'])
     report = args.report_steps or (task.eval.report_steps if args.preset == 'ogbench' else ())
     report = tuple(s for s in report if s <= run['steps']) or (run['steps'],)
     rc = RunConfig(**run, report_steps=report, final_eval_episodes=args.final_eval_episodes)

@@ -231,3 +231,16 @@ def test_an_unfinished_run_is_not_a_paper_row(full_run, tmp_path):
         from_run.record(str(tmp_path))
     with pytest.raises(FileNotFoundError, match='not a hgr_mjx.train run directory'):
         from_run.record(str(tmp_path / 'nowhere'))
+
+
+def test_default_chunk_divides_the_eval_interval():
+    """--eval-interval 25000 alone (not a multiple of the 10k chunk) gets 5k-update chunks; an
+    explicit --chunk-steps that does not divide it is an error that names both."""
+    args, extra = train.build_parser().parse_known_args(['--task', 'pointmaze-medium-navigate', '--agent', 'gcbc',
+                                                         '--steps', '100000', '--eval-interval', '25000'])
+    _, _, rc, _ = train.resolve(args, extra)
+    assert (rc.chunk_steps, rc.eval_interval, rc.eval_steps[-1]) == (5_000, 25_000, 100_000)
+    args, extra = train.build_parser().parse_known_args(['--task', 'pointmaze-medium-navigate', '--agent', 'gcbc',
+                                                         '--eval-interval', '25000', '--chunk-steps', '10000'])
+    with pytest.raises(ValueError, match='10000, 25000'):
+        train.resolve(args, extra)

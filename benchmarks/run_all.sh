@@ -17,6 +17,8 @@ if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.env_throughput --mazes --humanoid-mazes medium giant --batches 1024 8192
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
+  # OGBench's other three agents beside HIQL, one call, ant dims (issue 39's speed check)
+  python -m benchmarks.train_throughput --agents hiql gciql qrl crl --seeds 4 --obs-dim 29 --act-dim 8 --compute-dtype bfloat16
   python -m benchmarks.eval_throughput --agent hiql --episodes 200 2000 --sequential-episodes 0
   python -m benchmarks.datagen --dataset pointmaze-medium-navigate-v0 --keep
   python -m benchmarks.end_to_end --preset ogbench --seeds 1 4 --extra='--steps 100000 --eval-interval 10000'
@@ -54,6 +56,10 @@ if [[ $stages == *" paper "* ]]; then
     --final-eval-episodes 200 --compute-dtype bfloat16
   python -m experiments.paper_runs --datasets cube-single-play cube-double-play \
     --agents gcbc gcivl hiql hiql-contrastive --seeds 4 --steps $steps --eval-interval $interval \
+    --final-eval-episodes 200 --compute-dtype bfloat16
+  # OGBench's six agents on the datasets of issue 39's table
+  python -m experiments.paper_runs --datasets pointmaze-medium-navigate pointmaze-large-stitch antmaze-large-navigate \
+    cube-single-play --agents gcbc gcivl gciql qrl crl hiql --seeds 4 --steps $steps --eval-interval $interval \
     --final-eval-episodes 200 --compute-dtype bfloat16
 fi
 if [[ $stages == *" ablations "* ]]; then

@@ -9,6 +9,7 @@ peak device memory where the backend reports it and XLA's count of the step's FL
 `contrastive` is hiql-contrastive's pre-training step alone.
 
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
+  python -m benchmarks.train_throughput --agents hiql gciql qrl crl --seeds 4 --obs-dim 29 --act-dim 8
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ def trainer(name: str, overrides: dict, obs_dim: int, act_dim: int):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--agents', nargs='+', default=['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'],
+    p.add_argument('--agents', nargs='+', default=['gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'hiql-contrastive', 'contrastive'],
                    help='agents to time (registry names, or contrastive for the pre-training step)')
     p.add_argument('--obs-dim', type=int, default=2, help='observation size (2 = PointMaze, 29 = AntMaze)')
     p.add_argument('--act-dim', type=int, default=2, help='action size')

@@ -1,5 +1,6 @@
 # antsoccer-arena-stitch: OGBench's per-dataset overrides (impls/hyperparameters.sh) over each agent's defaults, and its
-# evaluation protocol. GCBC runs with its defaults; hiql-contrastive takes HIQL's overrides (it is HIQL on
+# evaluation protocol. GCBC runs with its defaults; GCIVL, GCIQL, QRL and CRL share
+# the goal and discount overrides and differ in alpha; hiql-contrastive takes HIQL's overrides (it is HIQL on
 # frozen codes). Keys are validated on load: an unknown key or goal probabilities that do not sum to 1 are errors.
 dataset: antsoccer-arena-stitch-v0
 agents:
@@ -8,6 +9,18 @@ agents:
     actor_p_randomgoal: 0.5
     actor_p_trajgoal: 0.5
     alpha: 10.0
+  gciql:
+    actor_p_randomgoal: 0.5
+    actor_p_trajgoal: 0.5
+    alpha: 0.1
+  qrl:
+    actor_p_randomgoal: 0.5
+    actor_p_trajgoal: 0.5
+    alpha: 0.003
+  crl:
+    actor_p_randomgoal: 0.5
+    actor_p_trajgoal: 0.5
+    alpha: 0.3
   hiql:
     actor_p_randomgoal: 0.5
     actor_p_trajgoal: 0.5

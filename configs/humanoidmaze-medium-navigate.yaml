@@ -1,5 +1,6 @@
 # humanoidmaze-medium-navigate: OGBench's per-dataset overrides (impls/hyperparameters.sh) over each agent's defaults, and its
-# evaluation protocol. GCBC runs with its defaults; hiql-contrastive takes HIQL's overrides (it is HIQL on
+# evaluation protocol. GCBC runs with its defaults; GCIVL, GCIQL, QRL and CRL share
+# the goal and discount overrides and differ in alpha; hiql-contrastive takes HIQL's overrides (it is HIQL on
 # frozen codes). Keys are validated on load: an unknown key or goal probabilities that do not sum to 1 are errors.
 dataset: humanoidmaze-medium-navigate-v0
 agents:
@@ -7,6 +8,15 @@ agents:
   gcivl:
     discount: 0.995
     alpha: 10.0
+  gciql:
+    discount: 0.995
+    alpha: 0.1
+  qrl:
+    discount: 0.995
+    alpha: 0.001
+  crl:
+    discount: 0.995
+    alpha: 0.1
   hiql:
     discount: 0.995
     low_alpha: 3.0

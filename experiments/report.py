@@ -28,23 +28,24 @@ from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, protocol_label, steps_label
 
 DOCS_DIR = os.path.join(REPO_ROOT, 'docs')
 
-# OGBench's numbers (spec: OGBench paper, 1M steps, 8 seeds) for GCBC, GCIVL and HIQL; the paper's
+# OGBench's numbers (spec: OGBench paper, 1M steps, 8 seeds) for its six agents; the paper's
 # Table 1 for its method (hiql-contrastive).
 PUBLISHED = {
-    'pointmaze-medium-navigate': dict(gcbc='9 ± 6', gcivl='63 ± 6', hiql='79 ± 5', method='98'),
-    'pointmaze-large-stitch': dict(gcbc='7 ± 5', gcivl='12 ± 6', hiql='13 ± 6', method='23'),
-    'antmaze-medium-explore': dict(gcbc='2 ± 1', gcivl='19 ± 3', hiql='37 ± 10', method='47'),
-    'antmaze-large-explore': dict(gcbc='0 ± 0', gcivl='10 ± 3', hiql='4 ± 5', method='22'),
-    'antmaze-large-navigate': dict(gcbc='24 ± 2', gcivl='16 ± 5', hiql='91 ± 2'),
-    'antmaze-giant-navigate': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='65 ± 5'),
-    'cube-single-play': dict(gcbc='6 ± 2', gcivl='53 ± 4', hiql='15 ± 3', method='23'),
-    'cube-double-play': dict(gcbc='1 ± 1', gcivl='36 ± 3', hiql='6 ± 2', method='6'),
-    'antsoccer-arena-stitch': dict(gcbc='24 ± 8', gcivl='21 ± 3', hiql='15 ± 1', method='1'),
-    'antsoccer-medium-navigate': dict(gcbc='2 ± 0', gcivl='4 ± 1', hiql='13 ± 2', method='0'),
-    'humanoidmaze-medium-navigate': dict(gcbc='8 ± 2', gcivl='24 ± 2', hiql='89 ± 2'),
-    'humanoidmaze-giant-stitch': dict(gcbc='0 ± 0', gcivl='0 ± 0', hiql='3 ± 2', method='2'),
+    'pointmaze-medium-navigate': dict(gcbc='9 ± 6', gcivl='63 ± 6', gciql='53 ± 8', qrl='82 ± 5', crl='29 ± 7', hiql='79 ± 5', method='98'),
+    'pointmaze-large-stitch': dict(gcbc='7 ± 5', gcivl='12 ± 6', gciql='31 ± 2', qrl='84 ± 15', crl='0 ± 0', hiql='13 ± 6', method='23'),
+    'antmaze-medium-explore': dict(gcbc='2 ± 1', gcivl='19 ± 3', gciql='13 ± 2', qrl='1 ± 1', crl='3 ± 2', hiql='37 ± 10', method='47'),
+    'antmaze-large-explore': dict(gcbc='0 ± 0', gcivl='10 ± 3', gciql='0 ± 0', qrl='0 ± 0', crl='0 ± 0', hiql='4 ± 5', method='22'),
+    'antmaze-large-navigate': dict(gcbc='24 ± 2', gcivl='16 ± 5', gciql='34 ± 4', qrl='75 ± 6', crl='83 ± 4', hiql='91 ± 2'),
+    'antmaze-giant-navigate': dict(gcbc='0 ± 0', gcivl='0 ± 0', gciql='0 ± 0', qrl='14 ± 3', crl='16 ± 3', hiql='65 ± 5'),
+    'cube-single-play': dict(gcbc='6 ± 2', gcivl='53 ± 4', gciql='68 ± 6', qrl='5 ± 1', crl='19 ± 2', hiql='15 ± 3', method='23'),
+    'cube-double-play': dict(gcbc='1 ± 1', gcivl='36 ± 3', gciql='40 ± 5', qrl='1 ± 0', crl='10 ± 2', hiql='6 ± 2', method='6'),
+    'antsoccer-arena-stitch': dict(gcbc='24 ± 8', gcivl='21 ± 3', gciql='2 ± 0', qrl='1 ± 1', crl='1 ± 0', hiql='15 ± 1', method='1'),
+    'antsoccer-medium-navigate': dict(gcbc='2 ± 0', gcivl='4 ± 1', gciql='7 ± 1', qrl='2 ± 2', crl='3 ± 1', hiql='13 ± 2', method='0'),
+    'humanoidmaze-medium-navigate': dict(gcbc='8 ± 2', gcivl='24 ± 2', gciql='27 ± 2', qrl='21 ± 8', crl='60 ± 4', hiql='89 ± 2'),
+    'humanoidmaze-giant-stitch': dict(gcbc='0 ± 0', gcivl='0 ± 0', gciql='0 ± 0', qrl='0 ± 0', crl='0 ± 0', hiql='3 ± 2', method='2'),
 }
-AGENTS = ('gcbc', 'gcivl', 'hiql', 'hiql-contrastive')
+AGENTS = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'hiql-contrastive')
+OGBENCH_AGENTS = AGENTS[:6]  # the six-agent table's columns
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',
                                                     'drop-in', 'drop-in rep_dim=64', 'cross-trajectory',
                                                     'drop-in cross-trajectory', 'fine-tuned encoders',
@@ -125,6 +126,22 @@ def paper_table(runs: list[dict]) -> str:
             lines.append(f'| {d} | {name} | {pct(r["reported_mean"], r["reported_std"])} | {protocol(r)} | {final} | '
                          f'{pub} | {diagnostic(r)} | {r["versions"]["device"]} | {r.get("git_revision", "?")[:7]} | '
                          f'`{r["_file"]}` |')
+    return '\n'.join(lines)
+
+
+def six_agents_table(runs: list[dict]) -> str:
+    """OGBench's six agents side by side: per dataset and protocol one row, each cell ours (mean ± std
+    over seeds) / OGBench's published number; the protocol column says how ours were made."""
+    keys = sorted({(r['dataset'], protocol(r)) for r in runs if r['agent'] in OGBENCH_AGENTS and not r.get('variant')})
+    lines = ['| dataset | protocol (ours) | ' + ' | '.join(a.upper() for a in OGBENCH_AGENTS) + ' |',
+             '| --- | --- |' + ' --- |' * len(OGBENCH_AGENTS)]
+    for d, proto in keys:
+        cells = []
+        for a in OGBENCH_AGENTS:
+            mine = [r for r in runs if (r['dataset'], r['agent'], protocol(r)) == (d, a, proto) and not r.get('variant')]
+            ours = pct(mine[0]['reported_mean'], mine[0]['reported_std']) if mine else '–'
+            cells.append(f'{ours} / {published(d, a)}')
+        lines.append(f'| {d} | {proto} | ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 
@@ -234,10 +251,12 @@ def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[s
         'Generated by `python -m experiments.report` from `benchmarks/results/`; do not edit by hand.',
         'Every number is the mean ± std over seeds of the overall success (mean over the env\'s 5 tasks) at the',
         '"protocol" column\'s report points. "published" is under OGBench\'s protocol (1M steps, 8 seeds, report at',
-        '800k/900k/1M, 50 episodes per task, float32): OGBench\'s numbers for GCBC, GCIVL and HIQL, the paper\'s',
+        '800k/900k/1M, 50 episodes per task, float32): OGBench\'s numbers for its six agents, the paper\'s',
         'Table 1 for hiql-contrastive. A number here under a shorter protocol is not comparable to it one to one.',
         'The revision column names the commit that made the record; later code changes (samplers, losses) may',
         'move a number within its seed spread.', '',
+        '## OGBench\'s six agents', '', 'Each cell: ours / OGBench\'s published number (its protocol: 1M steps, 8 '
+        'seeds). "–": not run yet under that row\'s protocol.', '', six_agents_table(runs) if runs else 'none yet', '',
         '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
         '## Ablations (hiql-contrastive)', ablation_table(ablations) or '\nnone yet', '', retired_note, '',
         '## Pre-trained representations (hiql-contrastive, before any RL)', '',

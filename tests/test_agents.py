@@ -233,7 +233,7 @@ def test_encoders_stay_frozen_and_have_no_optimiser_state():
         common.trainable(st.params, ('target_vlaue',))
 
 
-@pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive'])
+@pytest.mark.parametrize('name', registry.AGENT_NAMES)
 def test_act_deterministic_and_clipped(name):
     spec = tiny(name)
     st = spec.module.init(jax.random.PRNGKey(0), 3, 2, spec.config)
@@ -421,7 +421,7 @@ def test_hiql_contrastive_inputs_literal_and_drop_in():
         tiny('hiql-contrastive', inputs='raw')
 
 
-@pytest.mark.parametrize('name', ['gcbc', 'gcivl', 'hiql', 'hiql-contrastive', 'contrastive'])
+@pytest.mark.parametrize('name', [*registry.AGENT_NAMES, 'contrastive'])
 def test_bfloat16_compute_keeps_float32_params_and_close_losses(name):
     """compute_dtype='bfloat16': the same losses within bf16 rounding, float32 parameters and
     optimiser state after an update; an unknown dtype is refused by name."""

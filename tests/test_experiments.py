@@ -172,6 +172,19 @@ def test_paper_table_labels_each_number_with_its_protocol_and_rows_variants_apar
     assert [c[6] for c in cells] == ['-'] * 5
 
 
+def test_six_agents_table_puts_ours_beside_ogbench_per_protocol():
+    """One row per (dataset, protocol): the six OGBench agents' cells are ours / published, '–' where a
+    run is missing; hiql-contrastive and variant runs stay out of it."""
+    table = report.six_agents_table([_paper_run('qrl', 0.25), _paper_run('gcbc', 0.1), _paper_run('crl', 0.5, 'x'),
+                                     _paper_run('hiql-contrastive', 0.0), _paper_run('gciql', 0.3, steps=200)])
+    rows = [[c.strip() for c in ln.split('|')[1:-1]] for ln in table.splitlines()]
+    assert rows[0] == ['dataset', 'protocol (ours)', 'GCBC', 'GCIVL', 'GCIQL', 'QRL', 'CRL', 'HIQL']
+    assert rows[2] == ['antmaze-medium-explore', '100 steps, 4 seeds, report at 100, 50 ep./task, bfloat16',
+                       '10.0 ± 0.0 / 2 ± 1', '– / 19 ± 3', '– / 13 ± 2', '25.0 ± 0.0 / 1 ± 1', '– / 3 ± 2',
+                       '– / 37 ± 10']
+    assert rows[3][1].startswith('200 steps') and rows[3][4] == '30.0 ± 0.0 / 13 ± 2' and len(rows) == 4
+
+
 def test_tables_show_the_diagnostic_of_code_and_value():
     run = dict(_paper_run('hiql-contrastive', 0.5), pretrain_metrics={'diagnostic/rank_corr_code': [0.5, 0.7]},
                diagnostic={'diagnostic/rank_corr_value': [0.2, 0.4], 'diagnostic/rank_corr_code': [0.5, 0.7]})

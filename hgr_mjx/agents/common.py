@@ -90,6 +90,20 @@ def awr_weights(adv: jax.Array, alpha) -> jax.Array:
     return jnp.minimum(jnp.exp(adv * alpha), AWR_CLIP)
 
 
+def ddpg_bc_loss(q: jax.Array, log_prob: jax.Array, alpha) -> tuple[jax.Array, dict]:
+    """OGBench's DDPG+BC actor objective: -E[q] / sg(E|q| + 1e-6) - alpha E[log pi(a | s, g)].
+
+    q is the critic's value of the actor's own (clipped, mean) action, differentiable in the actor
+    only; dividing by the stopped mean |q| makes the first term scale-free, so alpha alone sets the
+    balance with behaviour cloning. Returns (loss, the actor's metrics).
+    """
+    q_loss = -q.mean() / jax.lax.stop_gradient(jnp.abs(q).mean() + 1e-6)
+    bc_loss = -(alpha * log_prob).mean()
+    loss = q_loss + bc_loss
+    return loss, {'actor/loss': loss, 'actor/q_loss': q_loss, 'actor/bc_loss': bc_loss, 'actor/q_mean': q.mean(),
+                  'actor/q_abs_mean': jnp.abs(q).mean(), 'actor/bc_log_prob': log_prob.mean()}
+
+
 def check_batch(batch: dict, obs_dim: int, keys: tuple[str, ...]) -> None:
     """Shapes at the module boundary, and NaNs wherever the batch is concrete (eager calls)."""
     assert_finite_batch(batch)

@@ -4,6 +4,7 @@
     (eps 1e-6, after the activation) per hidden layer; last layer linear unless `activate_final`.
     Kernels Xavier-uniform (variance_scaling(1, fan_avg, uniform)), biases 0.
   * ValueEnsemble: `num_heads` independent MLPs with LayerNorm, scalar output each.
+  * MLPEnsemble: `num_heads` independent MLPs with LayerNorm and a vector output each (CRL's phi, psi).
   * GaussianActor: MLP with `activate_final`, no LayerNorm, mean head with init scale 0.01,
     constant std 1 (times the temperature), no tanh.
   * length_normalize: x -> sqrt(d) x / ||x||.
@@ -73,6 +74,12 @@ class Encoder(nn.Module):
         return length_normalize(z) if self.normalize else z
 
 
+def _heads(num_heads: int):
+    """MLP vmapped over `num_heads` independent parameter sets, all applied to the same input (axis 0 out)."""
+    return nn.vmap(MLP, variable_axes={'params': 0}, split_rngs={'params': True}, in_axes=None, out_axes=0,
+                   axis_size=num_heads)
+
+
 class ValueEnsemble(nn.Module):
     """`num_heads` independent value MLPs on the same input; output (num_heads, ...batch)."""
 
@@ -83,15 +90,23 @@ class ValueEnsemble(nn.Module):
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        heads = nn.vmap(
-            MLP,
-            variable_axes={'params': 0},
-            split_rngs={'params': True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.num_heads,
-        )((*self.hidden_dims, 1), activate_final=False, layer_norm=self.layer_norm, dtype=self.dtype)
+        heads = _heads(self.num_heads)((*self.hidden_dims, 1), layer_norm=self.layer_norm, dtype=self.dtype)
         return heads(x)[..., 0].astype(jnp.float32)
+
+
+class MLPEnsemble(nn.Module):
+    """`num_heads` independent MLP(hidden..., out_dim) on the same input; output (num_heads, ...batch, out_dim)."""
+
+    hidden_dims: Sequence[int]
+    out_dim: int
+    num_heads: int = 2
+    layer_norm: bool = True
+    dtype: Any = jnp.float32
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        heads = _heads(self.num_heads)((*self.hidden_dims, self.out_dim), layer_norm=self.layer_norm, dtype=self.dtype)
+        return heads(x).astype(jnp.float32)
 
 
 class GaussianActor(nn.Module):

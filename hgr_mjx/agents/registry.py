@@ -6,9 +6,10 @@ import dataclasses
 from types import ModuleType
 from typing import Any
 
-from hgr_mjx.agents import gcbc, gcivl, hiql, hiql_contrastive
+from hgr_mjx.agents import crl, gcbc, gciql, gcivl, hiql, hiql_contrastive, qrl
 
-MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'hiql': hiql, 'hiql-contrastive': hiql_contrastive}
+MODULES: dict[str, ModuleType] = {'gcbc': gcbc, 'gcivl': gcivl, 'gciql': gciql, 'qrl': qrl, 'crl': crl, 'hiql': hiql,
+                                  'hiql-contrastive': hiql_contrastive}
 AGENT_NAMES = tuple(MODULES)
 
 

@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "1M, kept where <= --steps; else the last point)")
     p.add_argument('--chunk-steps', type=int, default=None,
                    help='updates per compiled call, i.e. how often progress, metrics and --stop-after are checked '
-                        '(preset: 10k / 5k / 10)')
+                        '(default: the greatest common divisor of the preset\'s 10k / 5k / 10 and --eval-interval)')
     p.add_argument('--final-eval-episodes', type=int, default=0,
                    help='if > 0, evaluate the final policy again with this many episodes per task (a multiple of the '
                         'eval episodes; the last point\'s are among them) for tighter error bars; eval.json "final"')

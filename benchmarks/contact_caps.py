@@ -15,8 +15,19 @@ the packaged ant expert walking to the ball and then *through* it toward the goa
 to a point 0.5 m behind the ball), which drives it along the floor and into walls. That pusher is
 a stand-in for states with contacts, not a dataset recipe.
 
+HumanoidMaze states come from flailing episodes in C MuJoCo (--flail-episodes): OGBench's random
+pose (a random root orientation, hinges uniform in their ranges), two in three of them placed
+0.2-1.2 m from a wall face, then uniform random actions, so the humanoid falls, lies and kicks
+next to walls. For every env the record also has, per MJX collision function (geom types,
+condim), the most geom pairs whose bounding spheres overlap in one state: MJX's pair cap keeps the
+max_geom_pairs pairs with the smallest bounding-sphere gap, so a cap at or above that count keeps
+every pair that can touch; and, per condim, the most C MuJoCo contacts in one state, which the
+point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
+group's count) and no point cap.
+
   python -m benchmarks.contact_caps --env antsoccer-arena-v0 --pushed-episodes 8 --steps 500
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data runs/datasets/antsoccer-medium-navigate-v0.npz
+  python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 48 --steps 150 --reference-pairs 64
 """
 
 from __future__ import annotations
@@ -28,10 +39,11 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco.mjx._src import collision_driver  # MJX's own grouping of candidate pairs (geom types, condim)
 
 from hgr_mjx import tasks
 from hgr_mjx.data import collect, dataset, recipes, soccer
-from hgr_mjx.envs import mjcf
+from hgr_mjx.envs import mazes, mjcf
 from hgr_mjx.envs.antsoccer import BALL_QPOS
 from hgr_mjx.records import print_table, write_result
 
@@ -54,6 +66,54 @@ def contact_counts(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) ->
         out['ant_ball'][i] = (has_ball & ~wall[geoms].any(1) & ~floor[geoms].any(1)).sum()
         out['ball_wall'][i] = (has_ball & wall[geoms].any(1)).sum()
     return out
+
+
+def group_census(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
+    """Per state: for each MJX collision function 'types/condim', the candidate pairs whose bounding
+    spheres overlap (what the pair cap must keep); for each condim 'contacts/condim', C MuJoCo's contacts."""
+    data = mujoco.MjData(model)
+    groups = {f'pairs/{"-".join(mujoco.mjtGeom(int(t)).name[len("mjGEOM_"):].lower() for t in key.types)}/{int(key.condim)}':
+              np.array([(g1, g2) for g1, g2, _ in pairs]) for key, pairs in collision_driver._geom_groups(model).items()}
+    groups = {k: v for k, v in groups.items() if 'plane' not in k}  # planes are exempt from the pair cap
+    condims = sorted({int(c) for c in model.geom_condim})
+    out = {k: np.zeros(len(qpos), int) for k in [*groups, *(f'contacts/{c}' for c in condims)]}
+    for i in range(len(qpos)):
+        data.qpos[:], data.qvel[:] = qpos[i], qvel[i]
+        mujoco.mj_forward(model, data)
+        for k, pairs in groups.items():
+            gap = (np.linalg.norm(data.geom_xpos[pairs[:, 1]] - data.geom_xpos[pairs[:, 0]], axis=1)
+                   - model.geom_rbound[pairs[:, 0]] - model.geom_rbound[pairs[:, 1]])
+            out[k][i] = int((gap < 0).sum())
+        for c in condims:
+            out[f'contacts/{c}'][i] = sum(int(con.dim) == c for con in data.contact[:data.ncon])
+    return out
+
+
+def flail_rows(env, episodes: int, steps: int, seed: int) -> dict[str, np.ndarray]:
+    """C MuJoCo humanoid episodes of uniform random actions from OGBench's random poses, two in
+    three of them 0.2-1.2 m from a wall face: (state, action) rows with falls and wall contacts."""
+    model = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None).mj_model
+    data, rng = mujoco.MjData(model), np.random.default_rng(seed)
+    walls = mazes.maze_map(env.maze_type)
+    free = [(i, j) for i in range(walls.shape[0]) for j in range(walls.shape[1]) if walls[i, j] == 0]
+    faces = [(c, (di, dj)) for c in free for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)) if walls[c[0] + di, c[1] + dj]]
+    lo, hi = model.jnt_range[1:, 0], model.jnt_range[1:, 1]
+    rows = {k: [] for k in ('qpos', 'qvel', 'actions')}
+    for ep in range(episodes):
+        near = ep % 3 != 0
+        (i, j), (di, dj) = faces[rng.integers(len(faces))] if near else (free[rng.integers(len(free))], (0, 0))
+        gap = rng.uniform(0.2, 1.2)
+        xy = np.array([j * mazes.MAZE_UNIT - mazes.OFFSET, i * mazes.MAZE_UNIT - mazes.OFFSET])
+        xy += near * np.array([dj, di]) * (mazes.MAZE_UNIT / 2 - gap)
+        quat = rng.uniform(0, 1, 4)
+        data.qpos[:] = np.concatenate([xy, [1.5], quat / np.linalg.norm(quat), rng.uniform(lo, hi)])
+        data.qvel[:] = 0.1 * rng.normal(size=model.nv)
+        for _ in range(steps):
+            a = rng.uniform(-1, 1, model.nu)
+            rows['qpos'].append(data.qpos.copy()), rows['qvel'].append(data.qvel.copy()), rows['actions'].append(a)
+            data.ctrl[:] = a
+            mujoco.mj_step(model, data, nstep=5)
+    return {k: np.asarray(v) for k, v in rows.items()}
 
 
 def c_mujoco_steps(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5) -> np.ndarray:
@@ -102,40 +162,60 @@ def main():
     p.add_argument('--data', default=None, help="a dataset file of that env (OGBench's format)")
     p.add_argument('--pushed-episodes', type=int, default=8, help='antsoccer without --data: pushed-ball episodes')
     p.add_argument('--steps', type=int, default=500, help='rows per pushed-ball episode')
-    p.add_argument('--mjx-rows', type=int, default=1024, help='states (evenly spaced, plus the most crowded) for the steps')
+    p.add_argument('--flail-episodes', type=int, default=48, help='humanoidmaze without --data: flailing episodes')
+    p.add_argument('--caps', type=int, nargs=2, default=None, metavar=('PAIRS', 'POINTS'),
+                   help="the max_geom_pairs and max_contact_points to check (default: the env's own)")
+    p.add_argument('--reference-pairs', type=int, default=32,
+                   help='max_geom_pairs of the reference step (no point cap); at or above every pairs/ count')
+    p.add_argument('--mjx-rows', type=int, default=1024,
+                   help='states (evenly spaced, plus the most crowded) for the steps; 0: the C MuJoCo census only')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     env = tasks.make_env(args.env, terminate_at_goal=False)
+    if args.caps:
+        env = dataclasses.replace(env, max_geom_pairs=args.caps[0], max_contact_points=args.caps[1])
     if args.data:
         stored = dataset.load_stored(args.data, obs_dim=env.observation_size)
         source = args.data
     elif args.env.startswith('antsoccer-'):
         stored = pushed_ball_rows(args.env, args.pushed_episodes, args.steps, args.seed)
         source = f'pushed-ball episodes ({args.pushed_episodes} x {args.steps})'
+    elif args.env.startswith('humanoidmaze-'):
+        stored = flail_rows(env, args.flail_episodes, args.steps, args.seed)
+        source = f'flailing episodes ({args.flail_episodes} x {args.steps}, 2/3 next to walls)'
     else:
         p.error('--data is needed for this env')
     qpos, qvel, actions = (np.asarray(stored[k], np.float64) for k in ('qpos', 'qvel', 'actions'))
-    uncapped = dataclasses.replace(env, max_geom_pairs=32, max_contact_points=None)
+    uncapped = dataclasses.replace(env, max_geom_pairs=args.reference_pairs, max_contact_points=None)
     counts = contact_counts(uncapped.mj_model, qpos, qvel)
+    census = group_census(uncapped.mj_model, qpos, qvel)
+    caps = dict(max_geom_pairs=env.max_geom_pairs, max_contact_points=env.max_contact_points,
+                ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations)
+    census_row = dict(env=args.env, source=source, rows=len(qpos), caps=caps,
+                      contacts_max=int(counts['all'].max()), contacts_p99=int(np.percentile(counts['all'], 99)),
+                      census_max={k: int(v.max()) for k, v in census.items()},
+                      census_p99={k: float(np.percentile(v, 99)) for k, v in census.items()},
+                      histogram={int(k): int(v) for k, v in zip(*np.unique(counts['all'], return_counts=True))})
+    if args.mjx_rows == 0:
+        return _write(args, census_row, ['env', 'rows', 'contacts_max', 'contacts_p99'])
     pick = np.linspace(0, len(qpos) - 1, min(args.mjx_rows, len(qpos))).astype(int)
-    for k in ('all', 'ball', 'ball_wall'):  # the most crowded states of each kind too
+    for k in ('all', 'ball', 'ball_wall', *census):  # the most crowded states of each kind too
+        if k in census:
+            pick = np.union1d(pick, np.flatnonzero(census[k] == census[k].max())[:32])
+            continue
         pick = np.union1d(pick, np.flatnonzero(counts[k] == counts[k].max())[:128])
     ogbench = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None, ls_iterations=None,
                                   solver_iterations=None).mj_model  # MuJoCo's own solver limits, as OGBench's
     ref = c_mujoco_steps(ogbench, qpos[pick], qvel[pick], actions[pick])
     capped = mjx_steps(env, qpos[pick], qvel[pick], actions[pick])
     full = mjx_steps(uncapped, qpos[pick], qvel[pick], actions[pick])
-    touching = (counts['ant_ball'][pick] + counts['ball_wall'][pick]) > 0
+    touching = (counts['ant_ball'][pick] + counts['ball_wall'][pick]) > 0  # the ball's contacts (antsoccer)
     gap = np.abs(capped - full).max(1)
-    row = dict(env=args.env, source=source, rows=len(qpos),
-               caps=dict(max_geom_pairs=env.max_geom_pairs, max_contact_points=env.max_contact_points,
-                         ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations),
-               contacts_max=int(counts['all'].max()), contacts_p99=int(np.percentile(counts['all'], 99)),
-               ball_contacts_max=int(counts['ball'].max()),
+    row = dict(census_row, ball_contacts_max=int(counts['ball'].max()),
                rows_ant_ball=int((counts['ant_ball'] > 0).sum()), rows_ball_wall=int((counts['ball_wall'] > 0).sum()),
-               histogram={int(k): int(v) for k, v in zip(*np.unique(counts['all'], return_counts=True))},
+               reference=dict(max_geom_pairs=args.reference_pairs, max_contact_points=None),
                mjx_rows=len(pick), mjx_rows_touching_ball=int(touching.sum()),
                caps_vs_uncapped_max=float(gap.max()),
                caps_vs_uncapped_max_touching_ball=float(gap[touching].max()) if touching.any() else None,
@@ -143,12 +223,15 @@ def main():
                uncapped_vs_c_mujoco_median=float(np.median(np.abs(full - ref).max(1))),
                capped_vs_c_mujoco_max=float(np.abs(capped - ref).max()),
                uncapped_vs_c_mujoco_max=float(np.abs(full - ref).max()))
+    _write(args, row, ['env', 'rows', 'contacts_max', 'ball_contacts_max', 'rows_ant_ball', 'rows_ball_wall',
+                       'caps_vs_uncapped_max', 'capped_vs_c_mujoco_median', 'uncapped_vs_c_mujoco_median'])
+
+
+def _write(args, row: dict, columns: list[str]) -> None:
     print(row, flush=True)
-    name = f'contact_caps_{args.env.removesuffix("-v0")}'
-    path = write_result(name, [row], out_dir=args.out)
+    path = write_result(f'contact_caps_{args.env.removesuffix("-v0")}', [row], out_dir=args.out)
     print(f'\nwrote {path}\n')
-    print_table([row], ['env', 'rows', 'contacts_max', 'ball_contacts_max', 'rows_ant_ball', 'rows_ball_wall',
-                        'caps_vs_uncapped_max', 'capped_vs_c_mujoco_median', 'uncapped_vs_c_mujoco_median'])
+    print_table([row], columns)
 
 
 if __name__ == '__main__':

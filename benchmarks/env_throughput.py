@@ -26,8 +26,9 @@ AntSoccer (`--soccer-mazes arena medium`): `soccer` (hgr_mjx's default, the ant'
 condim-6 contacts get their own 8 points) at --batches and `soccer-uncapped` (as `ant-uncapped`)
 at --naive-batches, with the parity line between them.
 
-HumanoidMaze (`--humanoid-mazes medium giant`): `humanoid`, hgr_mjx's HumanoidMaze (MuJoCo's
-solver limits and every candidate pair: no caps yet), at --batches.
+HumanoidMaze (`--humanoid-mazes medium giant`): `humanoid`, hgr_mjx's HumanoidMaze (64 pairs per
+collision function, 16 contact points per condim class, MuJoCo's solver limits) at --batches, and
+`humanoid-uncapped` (every candidate pair, 883 in the medium maze) at --naive-batches.
 
 Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
 step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
@@ -140,8 +141,10 @@ def main():
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
     for maze in args.humanoid_mazes:
-        time_variants(f'humanoidmaze-{maze}', {'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}, ('humanoid',),
-                      args, rows)
+        variants = {'humanoid-uncapped': HumanoidMaze(maze, terminate_at_goal=False, max_geom_pairs=None,
+                                                      max_contact_points=None),
+                    'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}
+        time_variants(f'humanoidmaze-{maze}', variants, ('humanoid',), args, rows)
     for maze in args.soccer_mazes:
         variants = {'soccer-uncapped': AntSoccer(maze, terminate_at_goal=False, ls_iterations=None,
                                                  solver_iterations=None, max_geom_pairs=32, max_contact_points=None),

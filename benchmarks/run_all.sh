@@ -34,6 +34,7 @@ if [[ $stages == *" data "* ]]; then
   for d in humanoidmaze-medium-navigate humanoidmaze-giant-stitch; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
+  python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data "${HGR_MJX_CACHE:-$HOME/.cache/hgr_mjx/datasets}/antsoccer-medium-navigate-v0.npz"
   for d in pointmaze-large-stitch antmaze-medium-explore antmaze-large-explore antmaze-large-navigate; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress

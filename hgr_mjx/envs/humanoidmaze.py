@@ -28,12 +28,18 @@ EPISODE_STEPS = {'medium': 2000, 'large': 2000, 'giant': 4000}
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class HumanoidMaze(AntMaze):
-    """A humanoid maze. max_episode_steps None = OGBench's (2000; 4000 for giant). No contact or
-    solver caps by default (MuJoCo's limits, every candidate pair)."""
+    """A humanoid maze. max_episode_steps None = OGBench's (2000; 4000 for giant).
+
+    Contact caps, no solver caps (MuJoCo's iteration limits): MJX keeps the 64 candidate pairs of
+    each collision function with the smallest bounding-sphere gap, and of their contacts the 16 most
+    penetrating per condim class. In C MuJoCo replays of 96 flailing episodes (two in three beside
+    walls, `benchmarks/contact_caps.py`) no state had more than 46 pairs with overlapping bounding
+    spheres in any function (self-collisions; 18 capsule-wall) or more than 12 contacts of one
+    condim, so the caps drop no contact there; the walls' 608 + 114 limb pairs shrink to 64 each."""
 
     max_episode_steps: int | None = None
-    max_geom_pairs: int | None = None
-    max_contact_points: int | None = None
+    max_geom_pairs: int | None = 64
+    max_contact_points: int | None = 16
     ls_iterations: int | None = None
     solver_iterations: int | None = None
 

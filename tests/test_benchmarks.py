@@ -53,3 +53,37 @@ def test_train_throughput_times_every_agent_and_records_it(monkeypatch, tmp_path
     assert 'inputs' not in rec['rows'][0]['overrides']
     assert rec['command'].startswith('python -m benchmarks.train_throughput --small')
     assert rec['git_revision'] and rec['versions']['device']
+
+
+def test_contact_census_counts_what_the_caps_must_keep():
+    """contact_caps' humanoid census: flailing C MuJoCo episodes reach the walls, every C MuJoCo
+    contact of a collision function lies among its pairs with overlapping bounding spheres (so a pair
+    cap at that count keeps it), and the per-condim counts add up to all contacts."""
+    import mujoco
+    import numpy as np
+
+    from benchmarks import contact_caps
+    from hgr_mjx.envs.humanoidmaze import HumanoidMaze
+
+    env = HumanoidMaze('medium', terminate_at_goal=False)
+    rows = contact_caps.flail_rows(env, 3, 40, seed=0)
+    assert rows['qpos'].shape == (120, 28) and rows['actions'].shape == (120, 21)
+    model = env.mj_model
+    census = contact_caps.group_census(model, rows['qpos'], rows['qvel'])
+    assert census['pairs/capsule-box/3'].max() > 0 and not any('plane' in k for k in census)
+    data, checked = mujoco.MjData(model), 0
+    names = {int(t): mujoco.mjtGeom(int(t)).name[len('mjGEOM_'):].lower() for t in set(model.geom_type)}
+    for i in range(len(rows['qpos'])):
+        data.qpos[:], data.qvel[:] = rows['qpos'][i], rows['qvel'][i]
+        mujoco.mj_forward(model, data)
+        touching = {}
+        for c in data.contact[:data.ncon]:
+            types = sorted(int(model.geom_type[g]) for g in c.geom)  # MJX's groups order the types
+            key = f'pairs/{"-".join(names[t] for t in types)}/{int(c.dim)}'
+            touching.setdefault(key, set()).add(tuple(c.geom))
+        for key, pairs in touching.items():
+            if 'plane' not in key:
+                assert len(pairs) <= census[key][i], (i, key)
+                checked += 1
+        assert sum(census[f'contacts/{c}'][i] for c in (1, 3)) == data.ncon
+    assert checked > 10 and np.all(census['pairs/capsule-capsule/1'] <= 100)

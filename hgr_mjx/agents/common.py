@@ -16,6 +16,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from hgr_mjx.agents.nets import gaussian_log_prob
+
 AWR_CLIP = 100.0
 
 
@@ -102,6 +104,17 @@ def ddpg_bc_loss(q: jax.Array, log_prob: jax.Array, alpha) -> tuple[jax.Array, d
     loss = q_loss + bc_loss
     return loss, {'actor/loss': loss, 'actor/q_loss': q_loss, 'actor/bc_loss': bc_loss, 'actor/q_mean': q.mean(),
                   'actor/q_abs_mean': jnp.abs(q).mean(), 'actor/bc_log_prob': log_prob.mean()}
+
+
+def ddpg_bc_actor_loss(actor, actor_params, batch: dict, alpha, q_fn: Callable) -> tuple[jax.Array, dict]:
+    """The DDPG+BC term of GCIQL, QRL and CRL: the flat actor's mean mu(s, g_a) on [s, g_a], the
+    agent's critic q_fn(s, clip(mu, -1, 1), g_a) (which must stop its own gradient), and
+    `ddpg_bc_loss` with log pi(a | s, g_a) of the constant-std Gaussian; metrics add the mean's MSE."""
+    s, g = batch['observations'], batch['actor_goals']
+    mean = actor.apply(actor_params, jnp.concatenate([s, g], -1))
+    q = q_fn(s, jnp.clip(mean, -1.0, 1.0), g)
+    loss, metrics = ddpg_bc_loss(q, gaussian_log_prob(mean, batch['actions']), alpha)
+    return loss, {**metrics, 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
 
 
 def check_batch(batch: dict, obs_dim: int, keys: tuple[str, ...]) -> None:

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import optax
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_loss, new_state
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, new_state
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -111,13 +111,9 @@ def contrastive_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.
 
 def actor_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
     """DDPG+BC on the critic's min over members (no gradient) at the actor's clipped mean action."""
-    s, g = batch['observations'], batch['actor_goals']
-    mean = n.actor.apply(params['actor'], jnp.concatenate([s, g], -1))
     frozen = jax.lax.stop_gradient({'phi': params['phi'], 'psi': params['psi']})
-    q = jnp.min(critic(n, frozen, s, jnp.clip(mean, -1.0, 1.0), g), axis=0)
-    log_prob = nets.gaussian_log_prob(mean, batch['actions'])
-    loss, metrics = ddpg_bc_loss(q, log_prob, hp['alpha'])
-    return loss, {**metrics, 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
+    return ddpg_bc_actor_loss(n.actor, params['actor'], batch, hp['alpha'],
+                              lambda s, a, g: jnp.min(critic(n, frozen, s, a, g), axis=0))
 
 
 def total_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config, act_dim: int

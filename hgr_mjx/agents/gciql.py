@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import (AgentState, apply_gradients, check_batch, ddpg_bc_loss, expectile_loss, new_state,
+from hgr_mjx.agents.common import (AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, expectile_loss, new_state,
                                    polyak)
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
@@ -117,12 +117,9 @@ def critic_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array
 
 def actor_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
     """DDPG+BC: the critic (no gradient) at the actor's clipped mean action, plus alpha x BC."""
-    s, g = batch['observations'], batch['actor_goals']
-    mean = n.actor.apply(params['actor'], jnp.concatenate([s, g], -1))
-    q = jnp.min(_q(n, jax.lax.stop_gradient(params['critic']), s, jnp.clip(mean, -1.0, 1.0), g), axis=0)
-    log_prob = nets.gaussian_log_prob(mean, batch['actions'])
-    loss, metrics = ddpg_bc_loss(q, log_prob, hp['alpha'])
-    return loss, {**metrics, 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
+    frozen = jax.lax.stop_gradient(params['critic'])
+    return ddpg_bc_actor_loss(n.actor, params['actor'], batch, hp['alpha'],
+                              lambda s, a, g: jnp.min(_q(n, frozen, s, a, g), axis=0))
 
 
 def total_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config, act_dim: int

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_loss, new_state
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, new_state
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -177,15 +177,14 @@ def dynamics_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Arr
 
 def actor_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
     """DDPG+BC on q = -d(predicted next code, goal code), the value and dynamics without gradient."""
-    s, g = batch['observations'], batch['actor_goals']
     value, dynamics = jax.lax.stop_gradient((params['value'], params['dynamics']))
-    mean = n.actor.apply(params['actor'], jnp.concatenate([s, g], -1))
-    z, zg = _encode(n, value, s), _encode(n, value, g)
-    pred = z + n.dynamics.apply(dynamics, jnp.concatenate([z, jnp.clip(mean, -1.0, 1.0)], -1)).astype(jnp.float32)
-    q = -_distance(n, value, pred, zg)
-    log_prob = nets.gaussian_log_prob(mean, batch['actions'])
-    loss, metrics = ddpg_bc_loss(q, log_prob, hp['alpha'])
-    return loss, {**metrics, 'actor/mse': jnp.mean((mean - batch['actions']) ** 2)}
+
+    def q(s, a, g):
+        z = _encode(n, value, s)
+        pred = z + n.dynamics.apply(dynamics, jnp.concatenate([z, a], -1)).astype(jnp.float32)
+        return -_distance(n, value, pred, _encode(n, value, g))
+
+    return ddpg_bc_actor_loss(n.actor, params['actor'], batch, hp['alpha'], q)
 
 
 LOSSES = (value_loss, lambda_loss, dynamics_loss, actor_loss)

@@ -132,9 +132,12 @@ def test_iqe_is_the_length_of_the_interval_union():
     x, y = rng.normal(size=(40, 24)), rng.normal(size=(40, 24))
     y[:5] = x[:5]  # d(x, x) = 0
     y[5:10, :8] = x[5:10, :8] - 1.0  # a component with only empty intervals
+    x[10:15, 8:12] = x[10:15, 8:9]  # intervals with the same start
+    x[15:20, 16:20], y[15:20, 16:20] = 0.25, 1.5  # identical intervals
     got = np.asarray(qrl.iqe_components(jnp.asarray(x, jnp.float32), jnp.asarray(y, jnp.float32), 8))
     np.testing.assert_allclose(got, np_union_lengths(x, y, 8), rtol=1e-5, atol=1e-6)
     assert got.shape == (40, 3) and np.all(got[:5] == 0) and np.all(got[5:10, 0] == 0)
+    assert np.all(got[15:20, 2] >= 1.25 - 1e-6)
     value = qrl.IQEValue((16,), 24, 8)
     params = value.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)), jnp.zeros((1, 3)))
     z = [jnp.asarray(rng.normal(size=(200, 24)), jnp.float32) for _ in range(3)]
@@ -151,6 +154,22 @@ def _qrl():
     b = _hand_batch(seed=4)
     b['next_observations'] = b['observations'] + 3.0 * b['next_observations']  # far steps: the constraint is violated
     return {**st.params, 'log_lam': jnp.float32(0.3)}, st.hparams, qrl.networks(spec.config, 2), b
+
+
+def test_qrl_losses_share_one_phi_call():
+    """total_loss encodes the batch once (`codes`) and hands the codes to every loss: the same values
+    and gradients as each loss encoding for itself."""
+    p, hp, n, b = _qrl()
+    z = qrl.codes(p, b, n)
+    enc = lambda x: n.value.apply(p['value'], x, method=qrl.IQEValue.encode)  # noqa: E731
+    for k in ('observations', 'next_observations', 'value_goals', 'actor_goals'):
+        np.testing.assert_allclose(z[k], enc(b[k]), rtol=1e-5, atol=1e-6)
+    for f in qrl.LOSSES:
+        np.testing.assert_allclose(f(p, b, hp, n, z)[0], f(p, b, hp, n)[0], rtol=1e-5)
+    cfg = tiny('qrl', latent_dim=16).config
+    shared = _grads(lambda q: qrl.total_loss(q, b, hp, None, cfg, 2), p)
+    alone = _grads(lambda q: (sum(f(q, b, hp, n)[0] for f in qrl.LOSSES),), p)
+    jax.tree_util.tree_map(lambda u, v: np.testing.assert_allclose(u, v, rtol=1e-4, atol=1e-5), shared, alone)
 
 
 def test_qrl_losses_against_numpy():

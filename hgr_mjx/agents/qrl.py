@@ -62,18 +62,20 @@ class Config:
 def iqe_components(x: jax.Array, y: jax.Array, dim_per_component: int) -> jax.Array:
     """(..., C): per component, the length of the union of the intervals [x_j, y_j] with x_j < y_j.
 
-    Sorted by start, an interval adds what reaches past every earlier interval's end:
-    max(0, end_j - max(start_j, max_{i<j} end_i)). Empty intervals have end = start and add 0.
+    Interval j adds the part of it that reaches past every interval that starts before it:
+    max(0, end_j - max(start_j, max_{i before j} end_i)), with end = max(x, y) (an empty interval
+    adds 0) and "before" the order of starts, ties broken by index. The earlier intervals' reach is
+    a masked max over all pairs (k^2 per component, k = dim_per_component), with no sort.
     """
     x = x.reshape(*x.shape[:-1], -1, dim_per_component)
     y = y.reshape(*y.shape[:-1], -1, dim_per_component)
     x, y = jnp.broadcast_arrays(x, y)
-    order = jnp.argsort(x, axis=-1)
-    start = jnp.take_along_axis(x, order, axis=-1)
-    end = jnp.take_along_axis(jnp.maximum(x, y), order, axis=-1)
-    reach = jax.lax.cummax(end, axis=end.ndim - 1)
-    before = jnp.concatenate([jnp.full_like(reach[..., :1], -jnp.inf), reach[..., :-1]], axis=-1)
-    return jnp.maximum(end - jnp.maximum(start, before), 0.0).sum(-1)
+    end = jnp.maximum(x, y)
+    idx = jnp.arange(dim_per_component)
+    xi, xj = x[..., :, None], x[..., None, :]  # [..., i, j]: does interval i start before j?
+    before = (xi < xj) | ((xi == xj) & (idx[:, None] < idx[None, :]))
+    reach = jnp.max(jnp.where(before, end[..., :, None], -jnp.inf), axis=-2)
+    return jnp.maximum(end - jnp.maximum(x, reach), 0.0).sum(-1)
 
 
 class IQEValue(nn.Module):
@@ -140,49 +142,66 @@ def _distance(n: Nets, value_params, zx, zy):
     return n.value.apply(value_params, zx, zy, method=IQEValue.distance)
 
 
-def _step_violation(params: dict, batch: dict, n: Nets) -> jax.Array:
+def codes(params: dict, batch: dict, n: Nets) -> dict:
+    """phi of the batch's observations, next observations, value goals and actor goals, in one call
+    of phi on the four stacked (every loss reads them from here, so phi runs once per update)."""
+    keys = ('observations', 'next_observations', 'value_goals', 'actor_goals')
+    z = _encode(n, params['value'], jnp.concatenate([batch[k] for k in keys], 0))
+    return dict(zip(keys, jnp.split(z, len(keys), axis=0)))
+
+
+def _step_violation(params: dict, z: dict, n: Nets) -> jax.Array:
     """E[relu(d(s, s') - 1)^2]: how far one-step distances exceed 1."""
-    d_pos = n.value.apply(params['value'], batch['observations'], batch['next_observations'])
+    d_pos = _distance(n, params['value'], z['observations'], z['next_observations'])
     return (jax.nn.relu(d_pos - 1) ** 2).mean()
 
 
-def value_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
-    """Push d(s, g_rand) up (softplus-shaped) subject to one-step distances <= 1, weighted by sg(lam)."""
-    d_neg = n.value.apply(params['value'], batch['observations'], batch['value_goals'])
+def value_loss(params: dict, batch: dict, hp: dict, n: Nets, z: dict | None = None) -> tuple[jax.Array, dict]:
+    """Push d(s, g_rand) up (softplus-shaped) subject to one-step distances <= 1, weighted by sg(lam).
+    `z`: the batch's `codes` under these params (computed here when not given)."""
+    z = codes(params, batch, n) if z is None else z
+    d_neg = _distance(n, params['value'], z['observations'], z['value_goals'])
     d_neg_loss = (100 * jax.nn.softplus(5 - d_neg / 100)).mean()
-    d_pos_loss = _step_violation(params, batch, n)
+    d_pos_loss = _step_violation(params, z, n)
     lam = jax.lax.stop_gradient(jnp.exp(params['log_lam']))
     loss = d_neg_loss + lam * d_pos_loss
     return loss, {'value/loss': loss, 'value/d_neg_loss': d_neg_loss, 'value/d_pos_loss': d_pos_loss,
                   'value/d_neg_mean': d_neg.mean(), 'value/d_neg_max': d_neg.max(), 'value/d_neg_min': d_neg.min()}
 
 
-def lambda_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
+def lambda_loss(params: dict, batch: dict, hp: dict, n: Nets, z: dict | None = None) -> tuple[jax.Array, dict]:
     """The dual step: lam (eps - sg(E[relu(d(s, s') - 1)^2])), lam = exp(log_lam); lam grows while
     the constraint is violated."""
-    violation = jax.lax.stop_gradient(_step_violation(params, batch, n))
+    z = codes(params, batch, n) if z is None else z
+    violation = jax.lax.stop_gradient(_step_violation(params, z, n))
     lam = jnp.exp(params['log_lam'])
     loss = lam * (hp['eps'] - violation)
     return loss, {'lambda/loss': loss, 'lambda/lam': lam}
 
 
-def dynamics_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
+def _predict(n: Nets, dynamics_params, z: jax.Array, a: jax.Array) -> jax.Array:
+    """The latent model's next code: z + f([z, a])."""
+    return z + n.dynamics.apply(dynamics_params, jnp.concatenate([z, a], -1)).astype(jnp.float32)
+
+
+def dynamics_loss(params: dict, batch: dict, hp: dict, n: Nets, z: dict | None = None) -> tuple[jax.Array, dict]:
     """The latent model z' = phi(s) + f([phi(s), a]) against phi(s'), in both directions of d (trains phi too)."""
     del hp
-    z, z2 = _encode(n, params['value'], batch['observations']), _encode(n, params['value'], batch['next_observations'])
-    pred = z + n.dynamics.apply(params['dynamics'], jnp.concatenate([z, batch['actions']], -1)).astype(jnp.float32)
+    z = codes(params, batch, n) if z is None else z
+    pred, z2 = _predict(n, params['dynamics'], z['observations'], batch['actions']), z['next_observations']
     loss = (_distance(n, params['value'], z2, pred) + _distance(n, params['value'], pred, z2)).mean() / 2
     return loss, {'dynamics/loss': loss}
 
 
-def actor_loss(params: dict, batch: dict, hp: dict, n: Nets) -> tuple[jax.Array, dict]:
+def actor_loss(params: dict, batch: dict, hp: dict, n: Nets, z: dict | None = None) -> tuple[jax.Array, dict]:
     """DDPG+BC on q = -d(predicted next code, goal code), the value and dynamics without gradient."""
+    z = codes(params, batch, n) if z is None else z
     value, dynamics = jax.lax.stop_gradient((params['value'], params['dynamics']))
+    zs, zg = jax.lax.stop_gradient((z['observations'], z['actor_goals']))
 
-    def q(s, a, g):
-        z = _encode(n, value, s)
-        pred = z + n.dynamics.apply(dynamics, jnp.concatenate([z, a], -1)).astype(jnp.float32)
-        return -_distance(n, value, pred, _encode(n, value, g))
+    def q(s, a, g):  # s and g enter as their codes above
+        del s, g
+        return -_distance(n, value, _predict(n, dynamics, zs, a), zg)
 
     return ddpg_bc_actor_loss(n.actor, params['actor'], batch, hp['alpha'], q)
 
@@ -195,7 +214,8 @@ def total_loss(params: dict, batch: dict, hp: dict, key: jax.Array, cfg: Config,
     """The sum of LOSSES, with their metrics."""
     del key
     n = networks(cfg, act_dim)
-    terms = [f(params, batch, hp, n) for f in LOSSES]
+    z = codes(params, batch, n)
+    terms = [f(params, batch, hp, n, z) for f in LOSSES]
     return sum(t[0] for t in terms), {k: v for _, m in terms for k, v in m.items()}
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 from brax.envs.base import Env, State
 
-from hgr_mjx.experts import ant, ppo
+from hgr_mjx.experts import ant, ppo, trainer
 
 
 class ToyDirection(Env):
@@ -49,6 +50,59 @@ def test_ppo_learns_to_follow_the_direction():
     obs = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), 256)).obs
     a = ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, 2)
     assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > 0.8  # the deterministic expert follows z
+
+
+def test_staggered_starts_spread_the_resets():
+    """stagger_starts: envs begin at random points of their first episode, so time-outs spread over
+    iterations; the default starts every env at 0."""
+    env = ToyDirection()
+    cfg = ppo.Config(num_envs=256, unroll_length=4, num_minibatches=4, update_epochs=1, episode_length=50,
+                     policy_hidden=(8,), value_hidden=(8,), stagger_starts=True)
+    state = ppo.init(jax.random.PRNGKey(0), env, cfg)
+    t0 = np.asarray(state.episode_t)
+    assert t0.min() >= 0 and t0.max() < 50 and len(np.unique(t0)) > 40
+    t1 = np.asarray(jax.jit(lambda s: ppo.iteration(s, env, cfg))(state)[0].episode_t)
+    reset = t1 < t0 + 4  # timed out (or terminated) within the 4 steps, then counted from 0 again
+    assert np.all(t1[~reset] == t0[~reset] + 4) and np.all(t1[reset] < 4)
+    assert np.all(reset[t0 >= 46]) and 0 < reset.mean() < 0.5
+    plain = ppo.init(jax.random.PRNGKey(0), env, dataclasses.replace(cfg, stagger_starts=False))
+    assert not np.any(np.asarray(plain.episode_t))
+
+
+def _toy_measure(env, act, key, num_envs, steps):
+    obs = jax.vmap(env.reset)(jax.random.split(key, num_envs)).obs
+    return {'alignment': float(jnp.mean(jnp.sum(act(obs) * obs[:, :2], -1))), 'steps': steps}
+
+
+def test_trainer_sittings_checkpoint_and_resume(tmp_path):
+    """A sitting saves before it measures and every --checkpoint-minutes, so one killed while
+    measuring resumes from --out; a resumed sitting continues the step count and the curve."""
+    parser = trainer.build_parser('toy', 'toy expert', str(tmp_path / 'package'), ppo.Config(
+        num_envs=16, unroll_length=4, num_minibatches=2, update_epochs=1, episode_length=8, reward_scale=1.0,
+        policy_hidden=(8,), value_hidden=(8,)), env_steps=64 * 6)
+    out = str(tmp_path / 'expert')
+
+    def killed(*_, **__):
+        raise KeyboardInterrupt  # the sitting dies while measuring
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer.main(parser, ToyDirection(), killed, ['--out', out, '--keep-train-state', '--checkpoint-minutes', '0',
+                                                      '--log-every', '1'])
+    with open(f'{out}/expert.json') as f:
+        saved = json.load(f)
+    assert saved['env_steps'] == 6 * 64 and saved['quality'] is None and len(saved['curve']) == 6
+    out2 = str(tmp_path / 'expert2')
+    assert trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out, '--out', out2, '--env-steps', '128',
+                                                               '--log-every', '1']) == 0
+    with open(f'{out2}/expert.json') as f:
+        meta = json.load(f)
+    assert meta['env_steps'] == 8 * 64 and meta['resumed_from_env_steps'] == 6 * 64 and meta['env_steps_this_run'] == 128
+    assert [r['env_steps'] for r in meta['curve']] == [64 * k for k in range(1, 9)]
+    assert set(meta['quality']) == {'alignment', 'steps'} and meta['quality']['steps'] == 8
+    act = trainer.load_policy(out2, 3, 2, 'toy')
+    assert act(jnp.zeros((2, 3))).shape == (2, 2)
+    with pytest.raises(FileNotFoundError, match='no train state'):  # saved without --keep-train-state
+        trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out2, '--out', out2])
 
 
 def test_ant_expert_save_load_and_observation_contract(tmp_path):

@@ -32,7 +32,11 @@ PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid
 OBS_SIZE, ACTION_SIZE = 69, 21
 PROG = 'python -m hgr_mjx.experts.humanoid'
 # 1000-step episodes at 40 Hz and a stand reward of ~1 per step: a longer horizon and no reward scale.
-DEFAULTS = ppo.Config(unroll_length=20, discount=0.99, reward_scale=1.0, entropy_coef=1e-3, num_minibatches=32)
+# Staggered starts: the stand term is ~0 once the humanoid lies (after ~20 steps of random actions it
+# is below 1e-6), so the falls right after a reset are where PPO first learns; with every env reset
+# together, whole iterations would hold none.
+DEFAULTS = ppo.Config(unroll_length=20, discount=0.99, reward_scale=1.0, entropy_coef=1e-3, num_minibatches=32,
+                      stagger_starts=True)
 GOT_UP = 0.9
 save = trainer.save
 

@@ -42,6 +42,9 @@ class Config:
     policy_hidden: tuple[int, ...] = (256, 256)
     value_hidden: tuple[int, ...] = (256, 256, 256)
     bootstrap_timeouts: bool = True  # False: a time-out is terminal (OGBench's online-antball recipe)
+    # True: each env's first episode is cut at a random length in [1, episode_length], so that time-outs
+    # (and the starts after them) are spread over iterations instead of all envs resetting together
+    stagger_starts: bool = False
 
     def __post_init__(self):
         if (self.num_envs * self.unroll_length) % self.num_minibatches:
@@ -122,9 +125,11 @@ def init(key: jax.Array, env, cfg: Config) -> TrainState:
     x = jnp.zeros((1, env.observation_size))
     params = {'policy': policy.init(k_pi, x), 'value': value.init(k_v, x)}
     env_state = jax.vmap(env.reset)(jax.random.split(k_env, cfg.num_envs))
+    episode_t = jnp.zeros(cfg.num_envs, jnp.int32)
+    if cfg.stagger_starts:  # as if each env were already t steps into its episode
+        episode_t = jax.random.randint(jax.random.fold_in(k_env, 1), (cfg.num_envs,), 0, cfg.episode_length)
     return TrainState(params=params, opt_state=_optimizer(cfg).init(params), obs_norm=ObsNorm.init(env.observation_size),
-                      env_state=env_state, episode_t=jnp.zeros(cfg.num_envs, jnp.int32), key=k_next,
-                      env_steps=jnp.zeros((), jnp.int32))
+                      env_state=env_state, episode_t=episode_t, key=k_next, env_steps=jnp.zeros((), jnp.int32))
 
 
 def _log_prob(mean, log_std, a):

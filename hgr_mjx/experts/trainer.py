@@ -4,8 +4,10 @@ An expert directory holds the policy (orbax, `policy/`), `expert.json` (the PPO 
 training curve, the wall time, the measured quality, the command and revision) and, with
 `--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
 `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
-`--env-steps` or `--max-minutes`, measures the deterministic policy with the expert's own
-`measure`, and saves.
+`--env-steps` or `--max-minutes`, saves, measures the deterministic policy with the expert's own
+`measure`, and records the quality in `expert.json`. Every `--checkpoint-minutes` of training, and
+once more before the measurement, it saves into `--out` as well (`quality` null until measured), so
+a sitting killed on the way resumes from there with `--resume OUT`.
 """
 
 from __future__ import annotations
@@ -95,6 +97,10 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
                    help='end training after this much wall time (compile excluded), then measure and save')
     p.add_argument('--resume', default=None,
                    help='a saved expert directory to continue training from; its PPO config replaces the flags')
+    p.add_argument('--checkpoint-minutes', type=float, default=10.0,
+                   help='minutes of training between saves into --out (with the train state if '
+                        '--keep-train-state), so a killed sitting can --resume from there; 0 = every iteration '
+                        '(default %(default)s)')
     p.add_argument('--log-every', type=int, default=20, help='iterations between progress lines')
     p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
     p.add_argument('--seed', type=int, default=0)
@@ -129,10 +135,25 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     iters = max(1, args.env_steps // (cfg.num_envs * cfg.unroll_length))
     steps_before, start = int(state.env_steps), time.time()
     budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
+    command = ' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))
+
+    def record(state: ppo.TrainState, seconds: float, quality: dict | None) -> dict:
+        run_steps = int(state.env_steps) - steps_before
+        return dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
+                    compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
+                    env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
+                    env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
+                    git_revision=git_revision(), versions=versions(), command=command)
+
+    def checkpoint(state: ppo.TrainState, seconds: float) -> None:
+        save(args.out, state.params, state.obs_norm, record(state, seconds, None),
+             train_state=state if args.keep_train_state else None)
+
+    saved_at, saving = 0.0, 0.0  # training seconds at the last save; seconds spent saving (not training)
     for i in range(iters):
         state, m = step(state)
         env_steps = int(state.env_steps)  # waits for the iteration
-        seconds = time.time() - start
+        seconds = time.time() - start - saving
         out_of_time = seconds >= budget
         if (i + 1) % args.log_every == 0 or i + 1 == iters or out_of_time:
             row = dict(iteration=i + 1, env_steps=env_steps, seconds=round(seconds, 1),
@@ -143,23 +164,20 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
         if out_of_time:
             print(f'stopping at the {args.max_minutes} min budget after {i + 1} of {iters} iterations', flush=True)
             break
-    seconds = time.time() - start
+        if seconds - saved_at >= 60.0 * args.checkpoint_minutes and i + 1 < iters:
+            t_save = time.time()
+            checkpoint(state, seconds)
+            saved_at, saving = seconds, saving + time.time() - t_save
+    seconds = time.time() - start - saving
+    checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
     act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
     quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
                       steps=cfg.episode_length)
-    run_steps = int(state.env_steps) - steps_before
-    rate = run_steps / max(seconds, 1e-9)
-    save(args.out, state.params, state.obs_norm,
-         dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
-              compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
-              env_steps_per_second=round(rate), quality=quality,
-              env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
-              git_revision=git_revision(), versions=versions(),
-              command=' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))),
-         train_state=state if args.keep_train_state else None)
+    meta = record(state, seconds, quality)
+    write_json(os.path.join(args.out, 'expert.json'), meta)
     if picture is not None:
         picture(env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
     print(json.dumps(quality))
     print(f'saved the expert to {args.out} after {seconds / 60:.1f} min of training '
-          f'({rate:,.0f} env steps/s, compile {compile_seconds:.0f} s)')
+          f'({meta["env_steps_per_second"]:,} env steps/s, compile {compile_seconds:.0f} s)')
     return 0

@@ -6,7 +6,7 @@ contacts than the cap, the cap changes nothing. For each state (a dataset's rows
   1. C MuJoCo on the uncapped model (`mj_forward`) counts its contacts: all, the ball's condim-6
      ones (AntSoccer), ant-ball and ball-wall ones;
   2. from --mjx-rows of the states (evenly spaced, plus the most crowded), one MJX env step at
-     hgr_mjx's caps is compared with one at 32 pairs and no point cap (the same solver caps), and
+     hgr_mjx's caps is compared with one at 32 pairs and no point cap (the env's own solver settings), and
      both with C MuJoCo's step on OGBench's model, solver limits included (max |qpos difference|).
 
 States come from a dataset file (--data, OGBench's format) or, for AntSoccer before its dribbling
@@ -23,11 +23,14 @@ condim), the most geom pairs whose bounding spheres overlap in one state: MJX's 
 max_geom_pairs pairs with the smallest bounding-sphere gap, so a cap at or above that count keeps
 every pair that can touch; and, per condim, the most C MuJoCo contacts in one state, which the
 point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
-group's count) and no point cap.
+group's count) and no point cap. With --solver LS ITERS the checked step also caps the solver's
+line-search steps and iterations (the reference keeps the env's own solver settings: MuJoCo's
+limits for the humanoid), so one record measures contact and solver caps together.
 
   python -m benchmarks.contact_caps --env antsoccer-arena-v0 --pushed-episodes 8 --steps 500
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data runs/datasets/antsoccer-medium-navigate-v0.npz
   python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 48 --steps 150 --reference-pairs 64
+  python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64 --solver 8 8
 """
 
 from __future__ import annotations
@@ -165,6 +168,8 @@ def main():
     p.add_argument('--flail-episodes', type=int, default=48, help='humanoidmaze without --data: flailing episodes')
     p.add_argument('--caps', type=int, nargs=2, default=None, metavar=('PAIRS', 'POINTS'),
                    help="the max_geom_pairs and max_contact_points to check (default: the env's own)")
+    p.add_argument('--solver', type=int, nargs=2, default=None, metavar=('LS', 'ITERS'),
+                   help="also cap the checked step's line-search steps and solver iterations (default: the env's own)")
     p.add_argument('--reference-pairs', type=int, default=32,
                    help='max_geom_pairs of the reference step (no point cap); at or above every pairs/ count')
     p.add_argument('--mjx-rows', type=int, default=1024,
@@ -174,8 +179,11 @@ def main():
     args = p.parse_args()
 
     env = tasks.make_env(args.env, terminate_at_goal=False)
+    own_solver = dict(ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations)
     if args.caps:
         env = dataclasses.replace(env, max_geom_pairs=args.caps[0], max_contact_points=args.caps[1])
+    if args.solver:
+        env = dataclasses.replace(env, ls_iterations=args.solver[0], solver_iterations=args.solver[1])
     if args.data:
         stored = dataset.load_stored(args.data, obs_dim=env.observation_size)
         source = args.data
@@ -188,7 +196,7 @@ def main():
     else:
         p.error('--data is needed for this env')
     qpos, qvel, actions = (np.asarray(stored[k], np.float64) for k in ('qpos', 'qvel', 'actions'))
-    uncapped = dataclasses.replace(env, max_geom_pairs=args.reference_pairs, max_contact_points=None)
+    uncapped = dataclasses.replace(env, max_geom_pairs=args.reference_pairs, max_contact_points=None, **own_solver)
     counts = contact_counts(uncapped.mj_model, qpos, qvel)
     census = group_census(uncapped.mj_model, qpos, qvel)
     caps = dict(max_geom_pairs=env.max_geom_pairs, max_contact_points=env.max_contact_points,
@@ -215,7 +223,7 @@ def main():
     gap = np.abs(capped - full).max(1)
     row = dict(census_row, ball_contacts_max=int(counts['ball'].max()),
                rows_ant_ball=int((counts['ant_ball'] > 0).sum()), rows_ball_wall=int((counts['ball_wall'] > 0).sum()),
-               reference=dict(max_geom_pairs=args.reference_pairs, max_contact_points=None),
+               reference=dict(max_geom_pairs=args.reference_pairs, max_contact_points=None, **own_solver),
                mjx_rows=len(pick), mjx_rows_touching_ball=int(touching.sum()),
                caps_vs_uncapped_max=float(gap.max()),
                caps_vs_uncapped_max_touching_ball=float(gap[touching].max()) if touching.any() else None,
@@ -229,7 +237,8 @@ def main():
 
 def _write(args, row: dict, columns: list[str]) -> None:
     print(row, flush=True)
-    path = write_result(f'contact_caps_{args.env.removesuffix("-v0")}', [row], out_dir=args.out)
+    tag = f'_ls{args.solver[0]}_it{args.solver[1]}' if args.solver else ''
+    path = write_result(f'contact_caps_{args.env.removesuffix("-v0")}{tag}', [row], out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table([row], columns)
 

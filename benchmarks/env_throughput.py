@@ -28,7 +28,9 @@ at --naive-batches, with the parity line between them.
 
 HumanoidMaze (`--humanoid-mazes medium giant`): `humanoid`, hgr_mjx's HumanoidMaze (64 pairs per
 collision function, 16 contact points per condim class, MuJoCo's solver limits) at --batches, and
-`humanoid-uncapped` (every candidate pair, 883 in the medium maze) at --naive-batches.
+`humanoid-uncapped` (every candidate pair, 883 in the medium maze) at --naive-batches. Each
+`--humanoid-solver LS:ITERS` adds `humanoid-lsLS-itITERS` at --batches: the caps with the solver's
+line search and iterations capped too (their error: `contact_caps --solver LS ITERS`).
 
 Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
 step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
@@ -124,6 +126,8 @@ def main():
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
     p.add_argument('--humanoid-mazes', nargs='*', default=[], help="humanoid mazes to time ('medium', 'giant')")
+    p.add_argument('--humanoid-solver', nargs='*', default=[], metavar='LS:ITERS',
+                   help='humanoid variants with the solver capped too, e.g. 8:8 4:4 (at --batches)')
     p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
@@ -144,7 +148,12 @@ def main():
         variants = {'humanoid-uncapped': HumanoidMaze(maze, terminate_at_goal=False, max_geom_pairs=None,
                                                       max_contact_points=None),
                     'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}
-        time_variants(f'humanoidmaze-{maze}', variants, ('humanoid',), args, rows)
+        for spec in args.humanoid_solver:
+            ls, iters = (int(x) for x in spec.split(':'))
+            variants[f'humanoid-ls{ls}-it{iters}'] = HumanoidMaze(maze, terminate_at_goal=False, ls_iterations=ls,
+                                                                 solver_iterations=iters)
+        time_variants(f'humanoidmaze-{maze}', variants, tuple(n for n in variants if n != 'humanoid-uncapped'),
+                      args, rows)
     for maze in args.soccer_mazes:
         variants = {'soccer-uncapped': AntSoccer(maze, terminate_at_goal=False, ls_iterations=None,
                                                  solver_iterations=None, max_geom_pairs=32, max_contact_points=None),

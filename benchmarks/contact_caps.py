@@ -25,17 +25,22 @@ every pair that can touch; and, per condim, the most C MuJoCo contacts in one st
 point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
 group's count) and no point cap. With --solver LS ITERS the checked step also caps the solver's
 line-search steps and iterations (the reference keeps the env's own solver settings: MuJoCo's
-limits for the humanoid), so one record measures contact and solver caps together.
+limits for the humanoid), so one record measures contact and solver caps together; and, on every
+state in C MuJoCo (islands off, as MJX has none), the record gets `c_solver`: the most solver
+iterations and line-search evaluations a substep needs under MuJoCo's limits, and how far one env
+step with the solver capped lands from one without (max |qpos difference|). That part runs with
+--mjx-rows 0 too.
 
   python -m benchmarks.contact_caps --env antsoccer-arena-v0 --pushed-episodes 8 --steps 500
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data runs/datasets/antsoccer-medium-navigate-v0.npz
   python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 48 --steps 150 --reference-pairs 64
-  python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64 --solver 8 8
+  python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64 --solver 16 16
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 
 import jax
@@ -130,6 +135,26 @@ def c_mujoco_steps(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5
     return out
 
 
+def solver_census(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5) -> dict[str, np.ndarray]:
+    """Per state, over one env step in C MuJoCo with islands off (MJX solves the whole system at
+    once): the most solver iterations of a substep (`iterations`) and the most line-search
+    evaluations of one iteration (`ls_evals`). Under `vmap` MJX runs every lane for the slowest
+    lane's count, so a cap at or above these counts cuts no iteration of these states."""
+    model = copy.copy(model)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
+    data, n_solver = mujoco.MjData(model), mujoco.mjNSOLVER
+    out = {'iterations': np.zeros(len(qpos), int), 'ls_evals': np.zeros(len(qpos), int)}
+    for i in range(len(qpos)):
+        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[i], qvel[i], actions[i]
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+            it = int(data.solver_niter[0])
+            out['iterations'][i] = max(out['iterations'][i], it)
+            if it:
+                out['ls_evals'][i] = max(out['ls_evals'][i], int(data.solver.neval[:min(it, n_solver)].max()))
+    return out
+
+
 def mjx_steps(env, qpos, qvel, actions, chunk: int = 256) -> np.ndarray:
     """qpos after one MJX env step from each state (one compile: rows padded to whole chunks)."""
     def one(q, v, a):
@@ -206,6 +231,21 @@ def main():
                       census_max={k: int(v.max()) for k, v in census.items()},
                       census_p99={k: float(np.percentile(v, 99)) for k, v in census.items()},
                       histogram={int(k): int(v) for k, v in zip(*np.unique(counts['all'], return_counts=True))})
+    ogbench = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None, ls_iterations=None,
+                                  solver_iterations=None).mj_model  # MuJoCo's own solver limits, as OGBench's
+    if args.solver:  # in C MuJoCo, islands off: how many iterations the states need, and the caps' error
+        need = solver_census(ogbench, qpos, qvel, actions)
+        full, capped_c = (copy.copy(ogbench) for _ in range(2))
+        for m in (full, capped_c):
+            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
+        capped_c.opt.ls_iterations, capped_c.opt.iterations = args.solver
+        gap_c = np.abs(c_mujoco_steps(capped_c, qpos, qvel, actions) - c_mujoco_steps(full, qpos, qvel, actions)).max(1)
+        census_row['c_solver'] = dict(
+            iterations_max=int(need['iterations'].max()), iterations_p99=float(np.percentile(need['iterations'], 99)),
+            iterations_median=float(np.median(need['iterations'])), ls_evals_max=int(need['ls_evals'].max()),
+            ls_evals_p99=float(np.percentile(need['ls_evals'], 99)),
+            capped_vs_full_max=float(gap_c.max()), capped_vs_full_p99=float(np.percentile(gap_c, 99)),
+            capped_vs_full_median=float(np.median(gap_c)))
     if args.mjx_rows == 0:
         return _write(args, census_row, ['env', 'rows', 'contacts_max', 'contacts_p99'])
     pick = np.linspace(0, len(qpos) - 1, min(args.mjx_rows, len(qpos))).astype(int)
@@ -214,8 +254,6 @@ def main():
             pick = np.union1d(pick, np.flatnonzero(census[k] == census[k].max())[:32])
             continue
         pick = np.union1d(pick, np.flatnonzero(counts[k] == counts[k].max())[:128])
-    ogbench = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None, ls_iterations=None,
-                                  solver_iterations=None).mj_model  # MuJoCo's own solver limits, as OGBench's
     ref = c_mujoco_steps(ogbench, qpos[pick], qvel[pick], actions[pick])
     capped = mjx_steps(env, qpos[pick], qvel[pick], actions[pick])
     full = mjx_steps(uncapped, qpos[pick], qvel[pick], actions[pick])

@@ -127,7 +127,7 @@ def main():
                         "apart from rounding alone, the ant being chaotic)")
     p.add_argument('--humanoid-mazes', nargs='*', default=[], help="humanoid mazes to time ('medium', 'giant')")
     p.add_argument('--humanoid-solver', nargs='*', default=[], metavar='LS:ITERS',
-                   help='humanoid variants with the solver capped too, e.g. 8:8 4:4 (at --batches)')
+                   help='humanoid variants with the solver capped too, e.g. 16:16 8:8 (at --batches)')
     p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')

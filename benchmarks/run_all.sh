@@ -15,7 +15,7 @@ if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192
   python -m benchmarks.env_throughput --mazes --soccer-mazes arena medium --batches 1024 8192 --naive-batches 1024
   python -m benchmarks.env_throughput --mazes --humanoid-mazes medium giant --batches 1024 8192 --naive-batches 1024 \
-    --humanoid-solver 8:8 4:4
+    --humanoid-solver 16:16 8:8
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
   # OGBench's other three agents beside HIQL, one call, ant dims (issue 39's speed check)
@@ -36,7 +36,7 @@ if [[ $stages == *" data "* ]]; then
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
   python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64
-  for s in "8 8" "4 4"; do  # the solver caps' error on the same states (their speed: env_throughput above)
+  for s in "16 16" "8 8"; do  # the solver caps' error on the same states (their speed: env_throughput above)
     python -m benchmarks.contact_caps --env humanoidmaze-medium-v0 --flail-episodes 96 --steps 150 --reference-pairs 64 --solver $s
   done
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data "${HGR_MJX_CACHE:-$HOME/.cache/hgr_mjx/datasets}/antsoccer-medium-navigate-v0.npz"

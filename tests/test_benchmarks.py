@@ -87,3 +87,9 @@ def test_contact_census_counts_what_the_caps_must_keep():
                 checked += 1
         assert sum(census[f'contacts/{c}'][i] for c in (1, 3)) == data.ncon
     assert checked > 10 and np.all(census['pairs/capsule-capsule/1'] <= 100)
+    # the solver census: the Newton iterations and line-search evaluations C MuJoCo needs per substep,
+    # each within MuJoCo's limits; stepping leaves the env's model as it was
+    need = contact_caps.solver_census(model, rows['qpos'], rows['qvel'], rows['actions'])
+    assert np.all(need['iterations'] >= 1) and need['iterations'].max() <= model.opt.iterations
+    assert np.all(need['ls_evals'] >= 1) and need['ls_evals'].max() <= model.opt.ls_iterations
+    assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND

@@ -135,15 +135,27 @@ def c_mujoco_steps(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5
     return out
 
 
-def solver_census(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5) -> dict[str, np.ndarray]:
-    """Per state, over one env step in C MuJoCo with islands off (MJX solves the whole system at
-    once): the most solver iterations of a substep (`iterations`) and the most line-search
-    evaluations of one iteration (`ls_evals`). Under `vmap` MJX runs every lane for the slowest
-    lane's count, so a cap at or above these counts cuts no iteration of these states."""
+def islands_off(model: mujoco.MjModel, ls_iterations: int | None = None,
+                iterations: int | None = None) -> mujoco.MjModel:
+    """A copy of model with constraint islands off (MJX solves the whole system at once), and the
+    solver's line search and iterations capped where given."""
     model = copy.copy(model)
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
+    if ls_iterations is not None:
+        model.opt.ls_iterations = ls_iterations
+    if iterations is not None:
+        model.opt.iterations = iterations
+    return model
+
+
+def solver_census(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5) -> dict[str, np.ndarray]:
+    """Per state, over one env step in C MuJoCo with islands off: the most solver iterations of a
+    substep (`iterations`), the most line-search evaluations of one iteration (`ls_evals`) and the
+    qpos the step reaches (`qpos`). Under `vmap` MJX runs every lane for the slowest lane's count,
+    so a cap at or above these counts cuts no iteration of these states."""
+    model = islands_off(model)
     data, n_solver = mujoco.MjData(model), mujoco.mjNSOLVER
-    out = {'iterations': np.zeros(len(qpos), int), 'ls_evals': np.zeros(len(qpos), int)}
+    out = {'iterations': np.zeros(len(qpos), int), 'ls_evals': np.zeros(len(qpos), int), 'qpos': np.zeros_like(qpos)}
     for i in range(len(qpos)):
         data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[i], qvel[i], actions[i]
         for _ in range(substeps):
@@ -152,6 +164,7 @@ def solver_census(model: mujoco.MjModel, qpos, qvel, actions, substeps: int = 5)
             out['iterations'][i] = max(out['iterations'][i], it)
             if it:
                 out['ls_evals'][i] = max(out['ls_evals'][i], int(data.solver.neval[:min(it, n_solver)].max()))
+        out['qpos'][i] = data.qpos
     return out
 
 
@@ -235,11 +248,7 @@ def main():
                                   solver_iterations=None).mj_model  # MuJoCo's own solver limits, as OGBench's
     if args.solver:  # in C MuJoCo, islands off: how many iterations the states need, and the caps' error
         need = solver_census(ogbench, qpos, qvel, actions)
-        full, capped_c = (copy.copy(ogbench) for _ in range(2))
-        for m in (full, capped_c):
-            m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
-        capped_c.opt.ls_iterations, capped_c.opt.iterations = args.solver
-        gap_c = np.abs(c_mujoco_steps(capped_c, qpos, qvel, actions) - c_mujoco_steps(full, qpos, qvel, actions)).max(1)
+        gap_c = np.abs(c_mujoco_steps(islands_off(ogbench, *args.solver), qpos, qvel, actions) - need['qpos']).max(1)
         census_row['c_solver'] = dict(
             iterations_max=int(need['iterations'].max()), iterations_p99=float(np.percentile(need['iterations'], 99)),
             iterations_median=float(np.median(need['iterations'])), ls_evals_max=int(need['ls_evals'].max()),
@@ -249,11 +258,10 @@ def main():
     if args.mjx_rows == 0:
         return _write(args, census_row, ['env', 'rows', 'contacts_max', 'contacts_p99'])
     pick = np.linspace(0, len(qpos) - 1, min(args.mjx_rows, len(qpos))).astype(int)
-    for k in ('all', 'ball', 'ball_wall', *census):  # the most crowded states of each kind too
-        if k in census:
-            pick = np.union1d(pick, np.flatnonzero(census[k] == census[k].max())[:32])
-            continue
+    for k in ('all', 'ball', 'ball_wall'):  # the most crowded states of each kind too
         pick = np.union1d(pick, np.flatnonzero(counts[k] == counts[k].max())[:128])
+    for v in census.values():
+        pick = np.union1d(pick, np.flatnonzero(v == v.max())[:32])
     ref = c_mujoco_steps(ogbench, qpos[pick], qvel[pick], actions[pick])
     capped = mjx_steps(env, qpos[pick], qvel[pick], actions[pick])
     full = mjx_steps(uncapped, qpos[pick], qvel[pick], actions[pick])

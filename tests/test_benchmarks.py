@@ -92,4 +92,6 @@ def test_contact_census_counts_what_the_caps_must_keep():
     need = contact_caps.solver_census(model, rows['qpos'], rows['qvel'], rows['actions'])
     assert np.all(need['iterations'] >= 1) and need['iterations'].max() <= model.opt.iterations
     assert np.all(need['ls_evals'] >= 1) and need['ls_evals'].max() <= model.opt.ls_iterations
+    np.testing.assert_array_equal(need['qpos'][:8], contact_caps.c_mujoco_steps(
+        contact_caps.islands_off(model), rows['qpos'][:8], rows['qvel'][:8], rows['actions'][:8]))
     assert not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND

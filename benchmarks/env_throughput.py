@@ -10,7 +10,8 @@ Variants (each a full env step: qpos += 0.2 a, qvel = 0, 5 RK4 substeps, success
 A rollout is one jitted `lax.scan` of `--steps` env steps over a vmapped batch with uniform
 random actions drawn in-graph. The max |qpos| difference of each variant from `naive` after the
 same rollout is reported as a parity check of the contact budget and the solver caps (against
-the first variant listed, `naive` by default).
+the first variant listed that ran at that batch, `naive` by default; `--naive-batches` with no
+value skips the slow variants).
 
   python benchmarks/env_throughput.py --mazes medium giant --batches 1024 8192 32768 65536
   python benchmarks/env_throughput.py --mazes --ant-mazes medium --batches 1024 8192 --naive-batches 1024
@@ -104,9 +105,9 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
                              physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1)))
             print(rows[-1], flush=True)
             write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
-    ref = next(iter(variants))  # parity reference: the first variant (naive by default)
-    for (name, batch), qpos in finals.items():
-        if name != ref and (ref, batch) in finals:
+    for (name, batch), qpos in finals.items():  # parity reference: the first variant timed at this batch
+        ref = next(n for n in variants if (n, batch) in finals)
+        if name != ref:
             diff = float(jnp.max(jnp.abs(finals[(ref, batch)] - qpos)))
             rows.append(dict(maze=maze, variant=f'parity {ref} vs {name}', batch=batch, max_abs_qpos_diff=diff))
 
@@ -115,8 +116,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--mazes', nargs='*', default=['medium', 'giant'], help='point mazes (none: skip)')
     p.add_argument('--batches', nargs='+', type=int, default=[1024, 8192, 32768, 65536])
-    p.add_argument('--naive-batches', nargs='+', type=int, default=[1024, 8192],
-                   help='batches for the slow variants (naive, scan)')
+    p.add_argument('--naive-batches', nargs='*', type=int, default=[1024, 8192],
+                   help='batches for the slow variants (naive, scan, the uncapped ones; none: skip them)')
     p.add_argument('--steps', type=int, default=100, help='env steps per timed rollout')
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--variants', nargs='+', default=['naive', 'scan', 'scan+pairs', 'scan+pairs+ls'],

@@ -69,6 +69,26 @@ def test_staggered_starts_spread_the_resets():
     assert not np.any(np.asarray(plain.episode_t))
 
 
+def test_resets_are_fresh_draws_each_iteration():
+    """Every env ends at each 2-step time-out and restarts from a reset draw: valid reset states, different
+    across envs and new in each iteration."""
+    env = ToyDirection()
+    cfg = ppo.Config(num_envs=32, unroll_length=4, num_minibatches=4, update_epochs=1, episode_length=2,
+                     policy_hidden=(8,), value_hidden=(8,))
+    state = ppo.init(jax.random.PRNGKey(0), env, cfg)
+    step = jax.jit(lambda s: ppo.iteration(s, env, cfg))
+    seen = [np.asarray(state.env_state.obs)]
+    for _ in range(2):
+        state, _ = step(state)
+        seen.append(np.asarray(state.env_state.obs))
+    for obs in seen:
+        np.testing.assert_allclose(np.linalg.norm(obs[:, :2], axis=1), 1.0, rtol=1e-5)  # reset states: unit z
+        np.testing.assert_array_equal(obs[:, 2], 0.0)  # ... at x = 0
+        assert len(np.unique(obs[:, 0])) == cfg.num_envs
+    assert not np.any(np.isclose(seen[0][:, 0], seen[1][:, 0])) and not np.any(np.isclose(seen[1][:, 0], seen[2][:, 0]))
+    np.testing.assert_array_equal(np.asarray(state.episode_t), 0)
+
+
 def _toy_measure(env, act, key, num_envs, steps):
     obs = jax.vmap(env.reset)(jax.random.split(key, num_envs)).obs
     return {'alignment': float(jnp.mean(jnp.sum(act(obs) * obs[:, :2], -1))), 'steps': steps}

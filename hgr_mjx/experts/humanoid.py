@@ -31,12 +31,15 @@ from hgr_mjx.experts import ppo, trainer
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
 OBS_SIZE, ACTION_SIZE = 69, 21
 PROG = 'python -m hgr_mjx.experts.humanoid'
-# 1000-step episodes at 40 Hz and a stand reward of ~1 per step: a longer horizon and no reward scale.
+# MuJoCo Playground's PPO settings for the DMC humanoid (the same random fallen starts and stand
+# term): unroll 30, discount 0.995, learning rate 1e-3, entropy 1e-2, 16 epochs over minibatches of
+# 30,720 samples (8 per iteration at 8192 envs). Its reward scale 10 is for DMC's rewards of at most
+# 1 per step; this reward is ~3.5 per step at 1 m/s, so it is not scaled.
 # Staggered starts: the stand term is ~0 once the humanoid lies (after ~20 steps of random actions it
 # is below 1e-6), so the falls right after a reset are where PPO first learns; with every env reset
 # together, whole iterations would hold none.
-DEFAULTS = ppo.Config(unroll_length=20, discount=0.99, reward_scale=1.0, entropy_coef=1e-3, num_minibatches=32,
-                      stagger_starts=True)
+DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entropy_coef=1e-2, update_epochs=16,
+                      num_minibatches=8, reward_scale=1.0, stagger_starts=True)
 GOT_UP = 0.9
 save = trainer.save
 
@@ -72,11 +75,19 @@ def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128,
 
 
 def build_parser():
-    return trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
+    p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
+    p.add_argument('--solver', nargs=2, type=int, default=None, metavar=('LS', 'ITERS'),
+                   help="cap the training env's solver at LS line-search steps and ITERS Newton iterations "
+                        "(default: MuJoCo's limits; `benchmarks.contact_caps --solver` measures the error); "
+                        'give it again on --resume')
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    return trainer.main(build_parser(), HumanoidDirection(), measure, argv)
+    parser = build_parser()
+    solver = parser.parse_args(argv).solver or (None, None)
+    env = HumanoidDirection(ls_iterations=solver[0], solver_iterations=solver[1])
+    return trainer.main(parser, env, measure, argv)
 
 
 if __name__ == '__main__':

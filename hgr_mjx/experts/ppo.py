@@ -6,7 +6,10 @@ function: `num_envs` environments step `unroll_length` times (auto-reset at term
 `episode_length`; time-outs bootstrap from the value of the last state unless
 `bootstrap_timeouts` is off), GAE(lambda) advantages,
 then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
-gradient clipping. Observations are normalised by running statistics kept in the state. The
+gradient clipping. Reset states are drawn once per iteration, one per env, and an env that ends
+during the rollout restarts from its draw (twice from the same one only if it ends twice within
+`unroll_length` steps): the humanoid's reset is a rejection sampler over 16 poses, too costly to
+run for every env at every step. Observations are normalised by running statistics kept in the state. The
 policy is a Gaussian with a learned state-independent log-std; the environment receives the
 sample clipped to [-1, 1], and the deterministic policy is the clipped mean.
 """
@@ -147,9 +150,12 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
     policy, value = _nets(cfg, env.action_size)
     chex.assert_shape(state.episode_t, (cfg.num_envs,))
 
+    key, k_roll, k_perm, k_reset = jax.random.split(state.key, 4)
+    fresh = jax.vmap(env.reset)(jax.random.split(k_reset, cfg.num_envs))
+
     def env_step(carry, _):
         s, t, key = carry
-        key, k_act, k_reset = jax.random.split(key, 3)
+        key, k_act = jax.random.split(key)
         obs = state.obs_norm(s.obs)
         mean, log_std = policy.apply(state.params['policy'], obs)
         a = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
@@ -161,14 +167,12 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
         v_last = value.apply(state.params['value'], state.obs_norm(nxt.obs))[..., 0]
         reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * (truncated & cfg.bootstrap_timeouts)
         ended = terminated | truncated
-        fresh = jax.vmap(env.reset)(jax.random.split(k_reset, cfg.num_envs))
         after = jax.tree_util.tree_map(
             lambda f, n: jnp.where(jnp.reshape(ended, ended.shape + (1,) * (n.ndim - 1)), f, n), fresh, nxt)
         step = dict(obs=s.obs, action=a, log_prob=_log_prob(mean, log_std, a), reward=reward,
                     done=ended.astype(jnp.float32), env_reward=nxt.reward, metrics=nxt.metrics)
         return (after, jnp.where(ended, 0, t), key), step
 
-    key, k_roll, k_perm = jax.random.split(state.key, 3)
     (env_state, episode_t, _), traj = jax.lax.scan(env_step, (state.env_state, state.episode_t, k_roll), None,
                                                     length=cfg.unroll_length)
     obs_norm = state.obs_norm.update(traj['obs'].reshape(-1, traj['obs'].shape[-1]))

@@ -169,3 +169,49 @@ def plot_episodes(path: str, render, frames: np.ndarray, targets: np.ndarray, su
         axes[t, 0].set_ylabel(f'task {t + 1}\n{"success" if success[t] else "failure"}', fontsize=8)
     fig.suptitle(title, fontsize=9)
     return save_figure(fig, path)
+
+
+def plot_walks(path: str, xy: np.ndarray, head_z: np.ndarray, directions: np.ndarray, dt: float, title: str,
+               frames: np.ndarray | None = None, frame_steps: np.ndarray | None = None,
+               stand_height: float = 1.4) -> str:
+    """Humanoid episodes on an open floor. xy (L + 1, E, 2): paths from a circle, one colour per
+    episode, with the commanded direction (L, E, 2) drawn as an arrow wherever it is redrawn;
+    head_z (L, E) against time, with the stand height. frames (F, H, W, 3) of the first episode at
+    frame_steps (F,), if given, form a row underneath."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    n = 0 if frames is None else len(frames)
+    cols = max(n, 2)
+    fig = plt.figure(figsize=(2.1 * cols if n else 11.0, 5.0 + (2.0 if n else 0.0)))
+    grid = fig.add_gridspec(2 if n else 1, cols, height_ratios=[5.0, 2.0] if n else None)
+    ax_xy, ax_h = fig.add_subplot(grid[0, :cols // 2]), fig.add_subplot(grid[0, cols // 2:])
+    colors = plt.cm.tab10(np.arange(xy.shape[1]) % 10)
+    span = float(np.ptp(xy[..., :2].reshape(-1, 2), axis=0).max()) if xy.size else 1.0
+    for e in range(xy.shape[1]):
+        ax_xy.plot(xy[:, e, 0], xy[:, e, 1], color=colors[e], lw=1.0)
+        ax_xy.plot(*xy[0, e], 'o', color=colors[e], ms=4)
+        redraws = np.flatnonzero(np.r_[True, np.any(directions[1:, e] != directions[:-1, e], axis=-1)])
+        for t in redraws:
+            ax_xy.arrow(*xy[t, e], *(0.08 * max(span, 1.0) * directions[t, e]), color=colors[e], width=0.004 * max(span, 1.0),
+                        alpha=0.7, length_includes_head=True)
+        ax_h.plot(dt * np.arange(1, head_z.shape[0] + 1), head_z[:, e], color=colors[e], lw=0.8)
+    ax_xy.set_aspect('equal', adjustable='datalim')
+    ax_xy.grid(alpha=0.3)
+    ax_xy.set_title('paths from o\narrows: the commanded direction where it is redrawn', fontsize=8)
+    ax_h.axhline(stand_height, color='k', ls='--', lw=0.8)
+    ax_h.set_xlabel('time (s)')
+    ax_h.set_ylabel('head height (m)')
+    ax_h.set_title(f'head height\ndashed: the stand height {stand_height} m', fontsize=8)
+    ax_h.grid(alpha=0.3)
+    for j in range(n):
+        ax = fig.add_subplot(grid[1, j])
+        ax.imshow(frames[j])
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if frame_steps is not None:
+            ax.set_title(f'episode 1, {dt * frame_steps[j]:.1f} s', fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    return save_figure(fig, path, dpi=110)

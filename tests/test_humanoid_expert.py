@@ -60,3 +60,20 @@ def test_humanoid_expert_contract(tmp_path):
     np.testing.assert_array_equal(act(obs.at[:, :2].add(30.0), z), a)
     with pytest.raises(FileNotFoundError, match='no humanoid expert'):
         humanoid.load_policy(str(tmp_path / 'missing'))
+
+
+def test_rollout_picture(tmp_path):
+    """`rollouts.png` of a (zero-action) policy: paths, head heights and, where a GL backend starts,
+    rendered frames of the first episode."""
+    from hgr_mjx.envs import humanoid_render
+
+    path = tmp_path / 'rollouts.png'
+    humanoid.picture(HumanoidDirection(), lambda o: jnp.zeros(o.shape[:-1] + (21,)), jax.random.PRNGKey(0), str(path),
+                     num_envs=2, steps=4, num_frames=3)
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    frames, why = humanoid_render.render(np.tile(humanoid_render.visual_model().qpos0, (2, 1)), width=64, height=48)
+    assert (frames is None) == (why is not None)
+    if frames is not None:
+        assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8 and frames.std() > 0
+    with pytest.raises(ValueError, match='qpos must be'):
+        humanoid_render.render(np.zeros((2, 27)))

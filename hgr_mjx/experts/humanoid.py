@@ -74,6 +74,38 @@ def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128,
                 seconds_to_get_up=up_steps * dt, episodes=num_envs, steps=steps)
 
 
+def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs: int = 4, steps: int = 1000,
+            num_frames: int = 6) -> None:
+    """`rollouts.png`: deterministic episodes from random fallen starts: their paths with the commanded
+    directions, their head heights over time, and frames of the first one (where a renderer starts)."""
+    import numpy as np
+
+    from hgr_mjx import plots
+    from hgr_mjx.envs import humanoid_render
+
+    @jax.jit
+    def rollout(k):
+        state = jax.vmap(env.reset)(jax.random.split(k, num_envs))
+
+        def body(s, _):
+            z = s.info['direction']  # the direction this step is rewarded along
+            s = jax.vmap(env.step)(s, act_fn(s.obs))
+            return s, (s.pipeline_state.qpos, s.pipeline_state.xpos[:, humanoid_env.HEAD, 2], z)
+
+        _, (qpos, head_z, z) = jax.lax.scan(body, state, None, length=steps)
+        return jnp.concatenate([state.pipeline_state.qpos[None], qpos]), head_z, z
+
+    qpos, head_z, z = (np.asarray(x) for x in rollout(key))
+    at = np.linspace(0, steps, num_frames).round().astype(int)
+    frames, why = humanoid_render.render(qpos[at, 0])
+    if frames is None:
+        print(f'rollouts.png: no frames: {why}')
+    dt = humanoid_env.SUBSTEPS * float(env.mj_model.opt.timestep)
+    plots.plot_walks(path, qpos[..., :2], head_z, z, dt,
+                     f'humanoid expert, {num_envs} deterministic episodes of {steps} steps from random fallen starts',
+                     frames=frames, frame_steps=at)
+
+
 def build_parser():
     p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
     p.add_argument('--solver', nargs=2, type=int, default=None, metavar=('LS', 'ITERS'),
@@ -87,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     solver = parser.parse_args(argv).solver or (None, None)
     env = HumanoidDirection(ls_iterations=solver[0], solver_iterations=solver[1])
-    return trainer.main(parser, env, measure, argv)
+    return trainer.main(parser, env, measure, argv, picture=picture)
 
 
 if __name__ == '__main__':

@@ -77,3 +77,30 @@ def test_rollout_picture(tmp_path):
         assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8 and frames.std() > 0
     with pytest.raises(ValueError, match='qpos must be'):
         humanoid_render.render(np.zeros((2, 27)))
+
+
+def test_humanoidmaze_dataset_from_a_saved_expert(tmp_path):
+    """`generate_dataset` with a (fresh, untrained) humanoid expert writes OGBench's stored format:
+    69-D observations, 21-D actions in [-1, 1], qpos 28 / qvel 27, one terminal per episode; the
+    recipes have OGBench's sizes."""
+    from hgr_mjx.data import generate, recipes
+
+    assert (recipes.get('humanoidmaze-medium-navigate-v0').num_episodes,
+            recipes.get('humanoidmaze-medium-navigate-v0').episode_length) == (1000, 2001)
+    assert (recipes.get('humanoidmaze-giant-stitch-v0').num_episodes,
+            recipes.get('humanoidmaze-giant-stitch-v0').episode_length) == (10000, 401)
+    cfg = dataclasses.replace(humanoid.DEFAULTS, num_envs=8, unroll_length=2, num_minibatches=2,
+                              policy_hidden=(16,), value_hidden=(16,))
+    params = {'policy': ppo.Policy(cfg.policy_hidden, 21).init(jax.random.PRNGKey(0), jnp.zeros((1, 69)))}
+    humanoid.save(str(tmp_path / 'expert'), params, ppo.ObsNorm.init(69), dict(config=dataclasses.asdict(cfg)))
+    path = str(tmp_path / 'humanoidmaze-medium-navigate-v0.npz')
+    meta = generate.generate_dataset('humanoidmaze-medium-navigate-v0', path, num_episodes=1, episode_length=6,
+                                     chunk_steps=3, expert_dir=str(tmp_path / 'expert'), compress=False)
+    with np.load(path) as f:
+        d = dict(f)
+    assert d['observations'].shape == (6, 69) and d['actions'].shape == (6, 21)
+    assert d['qpos'].shape == (6, 28) and d['qvel'].shape == (6, 27)
+    assert np.all(np.abs(d['actions']) <= 1.0) and d['actions'].std() > 0.1  # noise 0.2 around the policy
+    np.testing.assert_array_equal(d['terminals'], [0, 0, 0, 0, 0, 1])
+    np.testing.assert_allclose(d['observations'][:, :2], d['qpos'][:, :2], atol=1e-6)
+    assert meta['num_train_episodes'] == 1 and meta['recipe']['episode_length'] == 6

@@ -123,6 +123,12 @@ def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     assert act(jnp.zeros((2, 3))).shape == (2, 2)
     with pytest.raises(FileNotFoundError, match='no train state'):  # saved without --keep-train-state
         trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out2, '--out', out2])
+    out3 = str(tmp_path / 'expert3')  # --no-measure: saved with quality null, the measure never called
+    assert trainer.main(parser, ToyDirection(), killed, ['--resume', out, '--out', out3, '--env-steps', '64',
+                                                         '--keep-train-state', '--no-measure']) == 0
+    with open(f'{out3}/expert.json') as f:
+        meta = json.load(f)
+    assert meta['quality'] is None and meta['env_steps'] == 7 * 64
 
 
 def test_ant_expert_save_load_and_observation_contract(tmp_path):

@@ -5,7 +5,7 @@ training curve, the wall time, the measured quality, the command and revision) a
 `--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
 `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
 `--env-steps` or `--max-minutes`, saves, measures the deterministic policy with the expert's own
-`measure`, and records the quality in `expert.json`. Every `--checkpoint-minutes` of training, and
+`measure` (unless `--no-measure`), and records the quality in `expert.json`. Every `--checkpoint-minutes` of training, and
 once more before the measurement, it saves into `--out` as well (`quality` null until measured), so
 a sitting killed on the way resumes from there with `--resume OUT`.
 """
@@ -103,6 +103,9 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
                         '(default %(default)s)')
     p.add_argument('--log-every', type=int, default=20, help='iterations between progress lines')
     p.add_argument('--measure-envs', type=int, default=128, help='episodes of the final quality measurement')
+    p.add_argument('--measure', action=argparse.BooleanOptionalAction, default=True,
+                   help='measure the policy (and draw its rollouts) at the end of the sitting; --no-measure saves '
+                        'its compile and run time in the sittings before the last (default %(default)s)')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--out', default=package_dir, help='where the expert is saved (default: inside the package)')
     p.add_argument('--keep-train-state', action='store_true',
@@ -170,6 +173,11 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
             saved_at, saving = seconds, saving + time.time() - t_save
     seconds = time.time() - start - saving
     checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
+    if not args.measure:
+        print(f'saved the expert (not measured) to {args.out} after {seconds / 60:.1f} min of training '
+              f'({(int(state.env_steps) - steps_before) / max(seconds, 1e-9):,.0f} env steps/s, '
+              f'compile {compile_seconds:.0f} s)')
+        return 0
     act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
     quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
                       steps=cfg.episode_length)

@@ -64,19 +64,32 @@ def test_humanoid_expert_contract(tmp_path):
 
 def test_rollout_picture(tmp_path):
     """`rollouts.png` of a (zero-action) policy: paths, head heights and, where a GL backend starts,
-    rendered frames of the first episode."""
+    rendered frames of the first episode (here without one: the picture is drawn all the same)."""
     from hgr_mjx.envs import humanoid_render
 
     path = tmp_path / 'rollouts.png'
     humanoid.picture(HumanoidDirection(), lambda o: jnp.zeros(o.shape[:-1] + (21,)), jax.random.PRNGKey(0), str(path),
                      num_envs=2, steps=4, num_frames=3)
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    frames, why = humanoid_render.render(np.tile(humanoid_render.visual_model().qpos0, (2, 1)), width=64, height=48)
-    assert (frames is None) == (why is not None)
-    if frames is not None:
-        assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8 and frames.std() > 0
     with pytest.raises(ValueError, match='qpos must be'):
         humanoid_render.render(np.zeros((2, 27)))
+
+
+def test_frames_render_with_egl():
+    """The torso-tracking frames, in a fresh process with MUJOCO_GL=egl (the backend is chosen at import)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ('import numpy as np; from hgr_mjx.envs import humanoid_render as r; '
+            'f, why = r.render(np.tile(r.visual_model().qpos0, (2, 1)), width=64, height=48); '
+            'print(why if f is None else f"{f.shape} {f.dtype} {f.std():.3f}")')
+    out = subprocess.run([sys.executable, '-c', code], env={**os.environ, 'MUJOCO_GL': 'egl'}, capture_output=True,
+                         text=True, timeout=300)
+    if out.returncode != 0 or not out.stdout.startswith('('):
+        pytest.skip(f'no EGL on this machine: {(out.stdout + out.stderr).strip()[-200:]}')
+    shape, dtype, std = out.stdout.rsplit(' ', 2)
+    assert shape == '(2, 48, 64, 3)' and dtype == 'uint8' and float(std) > 0
 
 
 def test_humanoidmaze_dataset_from_a_saved_expert(tmp_path):

@@ -8,12 +8,11 @@ there is none, `render` returns None and the reason instead of images.
 from __future__ import annotations
 
 import functools
-import warnings
 
 import mujoco
 import numpy as np
 
-from hgr_mjx.envs import cube_model
+from hgr_mjx.envs import cube_model, gl
 
 # OGBench's CubeEnv.add_objects camera 'front'.
 FRONT_CAMERA = dict(pos=(1.287, 0.0, 0.509), xyaxes=(0.0, 1.0, 0.0, -0.342, 0.0, 0.940))
@@ -42,12 +41,9 @@ def render(env_type: str, qpos: np.ndarray, targets: np.ndarray, width: int = 32
     model = visual_model(env_type)
     if qpos.shape[-1] != model.nq:
         raise ValueError(f'qpos has {qpos.shape[-1]} entries per frame; cube-{env_type} has nq = {model.nq}')
-    try:
-        with warnings.catch_warnings():  # glfw warns before it fails where there is no display
-            warnings.simplefilter('ignore')
-            renderer = mujoco.Renderer(model, height, width)
-    except Exception as e:  # noqa: BLE001 - each GL backend fails its own way
-        return None, f'no OpenGL backend for mujoco.Renderer ({type(e).__name__}); set MUJOCO_GL=egl or osmesa'
+    renderer, why = gl.open_renderer(model, height, width)
+    if renderer is None:
+        return None, why
     data = mujoco.MjData(model)
     data.mocap_pos[:] = np.asarray(targets).reshape(-1, 3)
     frames = []

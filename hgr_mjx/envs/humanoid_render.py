@@ -8,12 +8,11 @@ there is none, `render` returns None and the reason instead of images.
 from __future__ import annotations
 
 import functools
-import warnings
 
 import mujoco
 import numpy as np
 
-from hgr_mjx.envs import humanoid
+from hgr_mjx.envs import gl, humanoid
 
 CAMERA = dict(distance=4.5, azimuth=135.0, elevation=-15.0)  # behind the humanoid's left, slightly above
 
@@ -31,12 +30,9 @@ def render(qpos: np.ndarray, width: int = 320, height: int = 240) -> tuple[np.nd
     qpos = np.asarray(qpos)
     if qpos.ndim != 2 or qpos.shape[-1] != model.nq:
         raise ValueError(f'qpos must be (frames, {model.nq}) for the humanoid, got {qpos.shape}')
-    try:
-        with warnings.catch_warnings():  # glfw warns before it fails where there is no display
-            warnings.simplefilter('ignore')
-            renderer = mujoco.Renderer(model, height, width)
-    except Exception as e:  # noqa: BLE001 - each GL backend fails its own way
-        return None, f'no OpenGL backend for mujoco.Renderer ({type(e).__name__}); set MUJOCO_GL=egl or osmesa'
+    renderer, why = gl.open_renderer(model, height, width)
+    if renderer is None:
+        return None, why
     data = mujoco.MjData(model)
     cam = mujoco.MjvCamera()
     cam.type, cam.trackbodyid = mujoco.mjtCamera.mjCAMERA_TRACKING, humanoid.TORSO

@@ -189,13 +189,13 @@ def plot_walks(path: str, xy: np.ndarray, head_z: np.ndarray, directions: np.nda
     grid = fig.add_gridspec(2 if n else 1, cols, height_ratios=[5.0, 2.0] if n else None)
     ax_xy, ax_h = fig.add_subplot(grid[0, :cols // 2]), fig.add_subplot(grid[0, cols // 2:])
     colors = plt.cm.tab10(np.arange(xy.shape[1]) % 10)
-    span = float(np.ptp(xy[..., :2].reshape(-1, 2), axis=0).max()) if xy.size else 1.0
+    scale = max(float(np.ptp(xy.reshape(-1, 2), axis=0).max()), 1.0)  # arrow length: 8 % of the paths' extent
     for e in range(xy.shape[1]):
         ax_xy.plot(xy[:, e, 0], xy[:, e, 1], color=colors[e], lw=1.0)
         ax_xy.plot(*xy[0, e], 'o', color=colors[e], ms=4)
         redraws = np.flatnonzero(np.r_[True, np.any(directions[1:, e] != directions[:-1, e], axis=-1)])
         for t in redraws:
-            ax_xy.arrow(*xy[t, e], *(0.08 * max(span, 1.0) * directions[t, e]), color=colors[e], width=0.004 * max(span, 1.0),
+            ax_xy.arrow(*xy[t, e], *(0.08 * scale * directions[t, e]), color=colors[e], width=0.004 * scale,
                         alpha=0.7, length_includes_head=True)
         ax_h.plot(dt * np.arange(1, head_z.shape[0] + 1), head_z[:, e], color=colors[e], lw=0.8)
     ax_xy.set_aspect('equal', adjustable='datalim')

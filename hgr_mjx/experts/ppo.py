@@ -6,12 +6,13 @@ function: `num_envs` environments step `unroll_length` times (auto-reset at term
 `episode_length`; time-outs bootstrap from the value of the last state unless
 `bootstrap_timeouts` is off), GAE(lambda) advantages,
 then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
-gradient clipping. Reset states are drawn once per iteration, one per env, and an env that ends
-during the rollout restarts from its draw (twice from the same one only if it ends twice within
-`unroll_length` steps): the humanoid's reset is a rejection sampler over 16 poses, too costly to
-run for every env at every step. Observations are normalised by running statistics kept in the state. The
-policy is a Gaussian with a learned state-independent log-std; the environment receives the
-sample clipped to [-1, 1], and the deterministic policy is the clipped mean.
+gradient clipping. Reset states are drawn once per iteration, one per env; an env that ends
+during the rollout restarts from its draw (from the same one twice only if it ends twice within
+`unroll_length` steps), since the humanoid's reset, a rejection sampler over 16 poses, is too
+costly to run for every env at every step. Observations are normalised by running statistics
+kept in the state. The policy is a Gaussian with a learned state-independent log-std; the
+environment receives the sample clipped to [-1, 1], and the deterministic policy is the clipped
+mean.
 """
 
 from __future__ import annotations

@@ -5,9 +5,10 @@ training curve, the wall time, the measured quality, the command and revision) a
 `--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
 `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
 `--env-steps` or `--max-minutes`, saves, measures the deterministic policy with the expert's own
-`measure` (unless `--no-measure`), and records the quality in `expert.json`. Every `--checkpoint-minutes` of training, and
-once more before the measurement, it saves into `--out` as well (`quality` null until measured), so
-a sitting killed on the way resumes from there with `--resume OUT`.
+`measure` (unless `--no-measure`), and records the quality in `expert.json`. Every
+`--checkpoint-minutes` of training, and once more before the measurement, it saves into `--out`
+as well (`quality` null until measured), so a sitting killed on the way resumes from there with
+`--resume OUT`.
 """
 
 from __future__ import annotations

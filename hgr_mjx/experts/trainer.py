@@ -149,9 +149,10 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
                     env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
                     git_revision=git_revision(), versions=versions(), command=command)
 
-    def checkpoint(state: ppo.TrainState, seconds: float) -> None:
-        save(args.out, state.params, state.obs_norm, record(state, seconds, None),
-             train_state=state if args.keep_train_state else None)
+    def checkpoint(state: ppo.TrainState, seconds: float) -> dict:
+        meta = record(state, seconds, None)
+        save(args.out, state.params, state.obs_norm, meta, train_state=state if args.keep_train_state else None)
+        return meta
 
     saved_at, saving = 0.0, 0.0  # training seconds at the last save; seconds spent saving (not training)
     for i in range(iters):
@@ -173,20 +174,15 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
             checkpoint(state, seconds)
             saved_at, saving = seconds, saving + time.time() - t_save
     seconds = time.time() - start - saving
-    checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
-    if not args.measure:
-        print(f'saved the expert (not measured) to {args.out} after {seconds / 60:.1f} min of training '
-              f'({(int(state.env_steps) - steps_before) / max(seconds, 1e-9):,.0f} env steps/s, '
-              f'compile {compile_seconds:.0f} s)')
-        return 0
-    act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
-    quality = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
-                      steps=cfg.episode_length)
-    meta = record(state, seconds, quality)
-    write_json(os.path.join(args.out, 'expert.json'), meta)
-    if picture is not None:
-        picture(env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
-    print(json.dumps(quality))
-    print(f'saved the expert to {args.out} after {seconds / 60:.1f} min of training '
-          f'({meta["env_steps_per_second"]:,} env steps/s, compile {compile_seconds:.0f} s)')
+    meta = checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
+    if args.measure:
+        act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
+        meta['quality'] = measure(env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
+                                  steps=cfg.episode_length)
+        write_json(os.path.join(args.out, 'expert.json'), meta)
+        if picture is not None:
+            picture(env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
+        print(json.dumps(meta['quality']))
+    print(f'saved the expert{"" if args.measure else " (not measured)"} to {args.out} after {seconds / 60:.1f} min '
+          f'of training ({meta["env_steps_per_second"]:,} env steps/s, compile {compile_seconds:.0f} s)')
     return 0

@@ -41,18 +41,6 @@ def render(env_type: str, qpos: np.ndarray, targets: np.ndarray, width: int = 32
     model = visual_model(env_type)
     if qpos.shape[-1] != model.nq:
         raise ValueError(f'qpos has {qpos.shape[-1]} entries per frame; cube-{env_type} has nq = {model.nq}')
-    renderer, why = gl.open_renderer(model, height, width)
-    if renderer is None:
-        return None, why
     data = mujoco.MjData(model)
     data.mocap_pos[:] = np.asarray(targets).reshape(-1, 3)
-    frames = []
-    try:
-        for q in np.asarray(qpos):
-            data.qpos[:] = q
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera='front')
-            frames.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return np.stack(frames), None
+    return gl.render_qpos(model, data, qpos, 'front', height, width)

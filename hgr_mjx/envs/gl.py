@@ -1,4 +1,4 @@
-"""Opening a `mujoco.Renderer` only where an OpenGL backend can start.
+"""Rendering stored qpos with `mujoco.Renderer`, opened only where an OpenGL backend can start.
 
 MUJOCO_GL selects the backend when `mujoco` is imported: egl (GPU machines, and CPUs with Mesa's
 EGL), osmesa, or glfw by default. GLFW without a display aborts the whole process instead of
@@ -12,6 +12,7 @@ import sys
 import warnings
 
 import mujoco
+import numpy as np
 
 
 def open_renderer(model: mujoco.MjModel, height: int, width: int) -> tuple[mujoco.Renderer | None, str | None]:
@@ -25,3 +26,23 @@ def open_renderer(model: mujoco.MjModel, height: int, width: int) -> tuple[mujoc
             return mujoco.Renderer(model, height, width), None
     except Exception as e:  # noqa: BLE001 - each GL backend fails its own way
         return None, f'no OpenGL backend for mujoco.Renderer ({type(e).__name__}); set MUJOCO_GL=egl or osmesa'
+
+
+def render_qpos(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, camera, height: int, width: int
+                ) -> tuple[np.ndarray | None, str | None]:
+    """((F, height, width, 3) uint8 frames, None): each qpos (F, nq) set into `data` (whose other
+    fields, e.g. mocap targets, stay as given), a forward pass, and a picture from `camera` (a
+    camera name or an `mujoco.MjvCamera`); or (None, why) where no backend starts."""
+    renderer, why = open_renderer(model, height, width)
+    if renderer is None:
+        return None, why
+    frames = []
+    try:
+        for q in np.asarray(qpos):
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=camera)
+            frames.append(renderer.render().copy())
+    finally:
+        renderer.close()
+    return np.stack(frames), None

@@ -30,20 +30,7 @@ def render(qpos: np.ndarray, width: int = 320, height: int = 240) -> tuple[np.nd
     qpos = np.asarray(qpos)
     if qpos.ndim != 2 or qpos.shape[-1] != model.nq:
         raise ValueError(f'qpos must be (frames, {model.nq}) for the humanoid, got {qpos.shape}')
-    renderer, why = gl.open_renderer(model, height, width)
-    if renderer is None:
-        return None, why
-    data = mujoco.MjData(model)
     cam = mujoco.MjvCamera()
     cam.type, cam.trackbodyid = mujoco.mjtCamera.mjCAMERA_TRACKING, humanoid.TORSO
     cam.distance, cam.azimuth, cam.elevation = CAMERA['distance'], CAMERA['azimuth'], CAMERA['elevation']
-    frames = []
-    try:
-        for q in qpos:
-            data.qpos[:] = q
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=cam)
-            frames.append(renderer.render().copy())
-    finally:
-        renderer.close()
-    return np.stack(frames), None
+    return gl.render_qpos(model, mujoco.MjData(model), qpos, cam, height, width)

@@ -35,21 +35,41 @@ class ToyDirection(Env):
                              metrics={'speed': r})
 
 
-def test_ppo_learns_to_follow_the_direction():
+@pytest.mark.parametrize('tanh_squash', [False, True])
+def test_ppo_learns_to_follow_the_direction(tanh_squash):
     env = ToyDirection()
     cfg = ppo.Config(num_envs=64, unroll_length=10, num_minibatches=4, update_epochs=4, episode_length=10,
-                     learning_rate=3e-3, reward_scale=1.0, entropy_coef=1e-3, policy_hidden=(32,), value_hidden=(32,))
+                     learning_rate=3e-3, reward_scale=1.0, entropy_coef=1e-3, policy_hidden=(32,), value_hidden=(32,),
+                     tanh_squash=tanh_squash)
     state = ppo.init(jax.random.PRNGKey(0), env, cfg)
     step = jax.jit(lambda s: ppo.iteration(s, env, cfg))
     state, first = step(state)
     for _ in range(100):
         state, m = step(state)
     assert float(first['reward_per_step']) < 0.2
-    assert float(m['reward_per_step']) > 0.6, m  # |a . z| <= sqrt(2); aligned clipped actions score ~1.2
+    # |a . z| <= sqrt(2); aligned clipped actions score ~1.2. tanh's saturate slowly (a = z scores 1): lower bars
+    assert float(m['reward_per_step']) > (0.5 if tanh_squash else 0.6), m
     assert int(state.env_steps) == 101 * 64 * 10
     obs = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), 256)).obs
     a = ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, 2)
-    assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > 0.8  # the deterministic expert follows z
+    assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > (0.6 if tanh_squash else 0.8)  # the expert follows z
+
+
+def test_tanh_entropy_is_bounded_and_its_actions_in_range():
+    """The squashed entropy peaks at a moderate std and stays below log 2 per dimension (the uniform's on
+    [-1, 1]); the Gaussian entropy of the clipped policy grows with log std without limit."""
+    tanh, clip = ppo.Config(tanh_squash=True), ppo.Config()
+    mean, key = jnp.zeros((4096, 21)), jax.random.PRNGKey(0)
+    h = {s: float(ppo.entropy(mean, jnp.full_like(mean, s), key, tanh).mean()) for s in (-2.0, 0.0, 1.0, 3.0)}
+    assert h[0.0] > h[-2.0] and h[0.0] > h[3.0] and h[3.0] < h[1.0]
+    assert max(h.values()) < 21 * np.log(2.0)
+    assert float(ppo.entropy(mean, jnp.full_like(mean, 3.0), key, clip).mean()) > float(
+        ppo.entropy(mean, mean, key, clip).mean()) + 21 * 2.9
+    u = jnp.array([-30.0, -1.0, 0.0, 0.5, 30.0])
+    np.testing.assert_allclose(ppo.squash(u, tanh), np.tanh(np.asarray(u)), rtol=1e-6)
+    np.testing.assert_array_equal(ppo.squash(u, clip), [-1.0, -1.0, 0.0, 0.5, 1.0])
+    grads = jax.grad(lambda s: ppo.entropy(mean[:1], jnp.full((1, 21), s), key, tanh).sum())(3.0)
+    assert float(grads) < 0  # at a large std the bonus pulls the std back down
 
 
 def test_staggered_starts_spread_the_resets():

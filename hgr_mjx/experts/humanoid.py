@@ -38,8 +38,10 @@ PROG = 'python -m hgr_mjx.experts.humanoid'
 # Staggered starts: the stand term is ~0 once the humanoid lies (after ~20 steps of random actions it
 # is below 1e-6), so the falls right after a reset are where PPO first learns; with every env reset
 # together, whole iterations would hold none.
+# tanh-squashed actions, as in the Brax PPO those settings are tuned for: with clipped samples, entropy 1e-2
+# and a stand term still ~0, the std grew from 1 to ~45 in 12M steps (the Gaussian entropy 29 -> 111).
 DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entropy_coef=1e-2, update_epochs=16,
-                      num_minibatches=8, reward_scale=1.0, stagger_starts=True)
+                      num_minibatches=8, reward_scale=1.0, stagger_starts=True, tanh_squash=True)
 GOT_UP = 0.9
 save = trainer.save
 

@@ -11,8 +11,8 @@ during the rollout restarts from its draw (from the same one twice only if it en
 `unroll_length` steps), since the humanoid's reset, a rejection sampler over 16 poses, is too
 costly to run for every env at every step. Observations are normalised by running statistics
 kept in the state. The policy is a Gaussian with a learned state-independent log-std; the
-environment receives the sample clipped to [-1, 1], and the deterministic policy is the clipped
-mean.
+environment receives the sample clipped to [-1, 1] and the deterministic policy is the clipped
+mean; or, with `tanh_squash`, tanh of the sample and of the mean (Brax's PPO).
 """
 
 from __future__ import annotations
@@ -49,6 +49,11 @@ class Config:
     # True: each env's first episode is cut at a random length in [1, episode_length], so that time-outs
     # (and the starts after them) are spread over iterations instead of all envs resetting together
     stagger_starts: bool = False
+    # True: the env receives tanh of the Gaussian sample (Brax's PPO, for which MuJoCo Playground's settings
+    # are tuned) and the entropy bonus is the squashed distribution's (a one-sample estimate). That entropy
+    # is bounded (at most log 2 per action dimension), so a flat reward cannot drive the std up without
+    # limit, as it does with the clipped sample's Gaussian entropy. False: the sample clipped to [-1, 1].
+    tanh_squash: bool = False
 
     def __post_init__(self):
         if (self.num_envs * self.unroll_length) % self.num_minibatches:
@@ -140,10 +145,25 @@ def _log_prob(mean, log_std, a):
     return jnp.sum(-0.5 * ((a - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1)
 
 
+def squash(u: jax.Array, cfg: Config) -> jax.Array:
+    """The env's action in [-1, 1] for a Gaussian sample (or mean) u: tanh(u) or u clipped."""
+    return jnp.tanh(u) if cfg.tanh_squash else jnp.clip(u, -1.0, 1.0)
+
+
+def entropy(mean: jax.Array, log_std: jax.Array, key: jax.Array, cfg: Config) -> jax.Array:
+    """The entropy bonus per state: the Gaussian's; with tanh_squash, that of tanh(u), u ~ N(mean, std):
+    H(u) + E[log |d tanh(u)/du|], the expectation estimated by one reparameterised sample (Brax's)."""
+    h = jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e), -1)
+    if not cfg.tanh_squash:
+        return h
+    u = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+    return h + jnp.sum(2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u)), -1)  # log(1 - tanh(u)^2), stably
+
+
 def deterministic_action(params, obs_norm: ObsNorm, obs: jax.Array, cfg: Config, action_size: int) -> jax.Array:
-    """The expert's action: the clipped mean of the policy."""
+    """The expert's action: the policy's mean, squashed (`squash`)."""
     mean, _ = _nets(cfg, action_size)[0].apply(params['policy'], obs_norm(obs))
-    return jnp.clip(mean, -1.0, 1.0)
+    return squash(mean, cfg)
 
 
 def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
@@ -160,7 +180,7 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
         obs = state.obs_norm(s.obs)
         mean, log_std = policy.apply(state.params['policy'], obs)
         a = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
-        nxt = jax.vmap(env.step)(s, jnp.clip(a, -1.0, 1.0))
+        nxt = jax.vmap(env.step)(s, squash(a, cfg))  # a stays unsquashed: its log-prob is the Gaussian's
         t = t + 1
         terminated = nxt.done > 0
         truncated = (t >= cfg.episode_length) & ~terminated
@@ -195,30 +215,31 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
     flat = jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
     n = flat['adv'].shape[0]
 
-    def loss_fn(params, mb):
+    def loss_fn(params, mb, k):
         mean, log_std = policy.apply(params['policy'], mb['obs'])
         ratio = jnp.exp(_log_prob(mean, log_std, mb['action']) - mb['log_prob'])
         a = (mb['adv'] - mb['adv'].mean()) / (mb['adv'].std() + 1e-8)
         pg = -jnp.minimum(ratio * a, jnp.clip(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * a).mean()
         v = value.apply(params['value'], mb['obs'])[..., 0]
         v_loss = 0.5 * jnp.mean((v - mb['ret']) ** 2)
-        entropy = jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e), -1).mean()
-        return pg + cfg.value_coef * v_loss - cfg.entropy_coef * entropy, dict(policy_loss=pg, value_loss=v_loss,
-                                                                                entropy=entropy)
+        ent = entropy(mean, log_std, k, cfg).mean()
+        return pg + cfg.value_coef * v_loss - cfg.entropy_coef * ent, dict(policy_loss=pg, value_loss=v_loss,
+                                                                            entropy=ent)
 
     opt = _optimizer(cfg)
 
     def epoch(carry, k):
         params, opt_state = carry
         perm = jax.random.permutation(k, n).reshape(cfg.num_minibatches, -1)
+        k_ent = jax.random.split(jax.random.fold_in(k, 1), cfg.num_minibatches)  # used by tanh_squash only
 
-        def minibatch(c, idx):
-            p, o = c
-            grads, m = jax.grad(loss_fn, has_aux=True)(p, jax.tree_util.tree_map(lambda x: x[idx], flat))
+        def minibatch(c, x):
+            (p, o), (idx, ke) = c, x
+            grads, m = jax.grad(loss_fn, has_aux=True)(p, jax.tree_util.tree_map(lambda y: y[idx], flat), ke)
             updates, o = opt.update(grads, o, p)
             return (optax.apply_updates(p, updates), o), m
 
-        return jax.lax.scan(minibatch, (params, opt_state), perm)
+        return jax.lax.scan(minibatch, (params, opt_state), (perm, k_ent))
 
     (params, opt_state), losses = jax.lax.scan(epoch, (state.params, state.opt_state),
                                                jax.random.split(k_perm, cfg.update_epochs))

@@ -6,7 +6,7 @@ contacts than the cap, the cap changes nothing. For each state (a dataset's rows
   1. C MuJoCo on the uncapped model (`mj_forward`) counts its contacts: all, the ball's condim-6
      ones (AntSoccer), ant-ball and ball-wall ones;
   2. from --mjx-rows of the states (evenly spaced, plus the most crowded), one MJX env step at
-     hgr_mjx's caps is compared with one at 32 pairs and no point cap (the env's own solver settings), and
+     hgr_mjx's caps is compared with one at 32 pairs and no point cap (the env's own solver caps), and
      both with C MuJoCo's step on OGBench's model, solver limits included (max |qpos difference|).
 
 States come from a dataset file (--data, OGBench's format) or, for AntSoccer before its dribbling
@@ -24,8 +24,7 @@ max_geom_pairs pairs with the smallest bounding-sphere gap, so a cap at or above
 every pair that can touch; and, per condim, the most C MuJoCo contacts in one state, which the
 point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
 group's count) and no point cap. With --solver LS ITERS the checked step also caps the solver's
-line-search steps and iterations (the reference keeps the env's own solver settings: MuJoCo's
-limits for the humanoid), so one record measures contact and solver caps together; and, on every
+line-search steps and iterations (the reference then runs to MuJoCo's limits), so one record measures contact and solver caps together; and, on every
 state in C MuJoCo (islands off, as MJX has none), the record gets `c_solver`: the most solver
 iterations and line-search evaluations a substep needs under MuJoCo's limits, and how far one env
 step with the solver capped lands from one without (max |qpos difference|). That part runs with
@@ -100,7 +99,8 @@ def group_census(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) -> d
 def flail_rows(env, episodes: int, steps: int, seed: int) -> dict[str, np.ndarray]:
     """C MuJoCo humanoid episodes of uniform random actions from OGBench's random poses, two in
     three of them 0.2-1.2 m from a wall face: (state, action) rows with falls and wall contacts."""
-    model = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None).mj_model
+    model = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None, ls_iterations=None,
+                                solver_iterations=None).mj_model  # OGBench's physics
     data, rng = mujoco.MjData(model), np.random.default_rng(seed)
     walls = mazes.maze_map(env.maze_type)
     free = [(i, j) for i in range(walls.shape[0]) for j in range(walls.shape[1]) if walls[i, j] == 0]
@@ -217,7 +217,9 @@ def main():
     args = p.parse_args()
 
     env = tasks.make_env(args.env, terminate_at_goal=False)
-    own_solver = dict(ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations)
+    # the reference's solver: the env's own, or with --solver MuJoCo's limits (the checked step caps it)
+    own_solver = (dict(ls_iterations=None, solver_iterations=None) if args.solver else
+                  dict(ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations))
     if args.caps:
         env = dataclasses.replace(env, max_geom_pairs=args.caps[0], max_contact_points=args.caps[1])
     if args.solver:

@@ -126,9 +126,12 @@ def main():
                    help="antmaze mazes to time as well: variant 'ant' (the default contact and solver caps) and, at "
                         "--naive-batches, 'ant-full' (one slot per candidate pair; their free rollouts drift "
                         "apart from rounding alone, the ant being chaotic)")
-    p.add_argument('--humanoid-mazes', nargs='*', default=[], help="humanoid mazes to time ('medium', 'giant')")
+    p.add_argument('--humanoid-mazes', nargs='*', default=[],
+                   help="humanoid mazes to time ('medium', 'giant'): 'humanoid' (the default caps), "
+                        "'humanoid-mujoco-solver' (the contact caps, MuJoCo's solver limits) and, at "
+                        "--naive-batches, 'humanoid-uncapped'")
     p.add_argument('--humanoid-solver', nargs='*', default=[], metavar='LS:ITERS',
-                   help='humanoid variants with the solver capped too, e.g. 16:16 8:8 (at --batches)')
+                   help='humanoid variants with other solver caps, e.g. 8:8 4:4 (at --batches)')
     p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
@@ -146,9 +149,11 @@ def main():
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
         time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
     for maze in args.humanoid_mazes:
+        no_solver_caps = dict(ls_iterations=None, solver_iterations=None)  # MuJoCo's limits
         variants = {'humanoid-uncapped': HumanoidMaze(maze, terminate_at_goal=False, max_geom_pairs=None,
-                                                      max_contact_points=None),
-                    'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}
+                                                      max_contact_points=None, **no_solver_caps),
+                    'humanoid': HumanoidMaze(maze, terminate_at_goal=False),
+                    'humanoid-mujoco-solver': HumanoidMaze(maze, terminate_at_goal=False, **no_solver_caps)}
         for spec in args.humanoid_solver:
             ls, iters = (int(x) for x in spec.split(':'))
             variants[f'humanoid-ls{ls}-it{iters}'] = HumanoidMaze(maze, terminate_at_goal=False, ls_iterations=ls,

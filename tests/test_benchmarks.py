@@ -65,7 +65,7 @@ def test_contact_census_counts_what_the_caps_must_keep():
     from benchmarks import contact_caps
     from hgr_mjx.envs.humanoidmaze import HumanoidMaze
 
-    env = HumanoidMaze('medium', terminate_at_goal=False)
+    env = HumanoidMaze('medium', terminate_at_goal=False, ls_iterations=None, solver_iterations=None)  # MuJoCo's limits
     rows = contact_caps.flail_rows(env, 3, 40, seed=0)
     assert rows['qpos'].shape == (120, 28) and rows['actions'].shape == (120, 21)
     model = env.mj_model

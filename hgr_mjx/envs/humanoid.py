@@ -45,6 +45,14 @@ def asset_path() -> str:
     return path
 
 
+# Solver caps of HumanoidMaze and HumanoidDirection (line-search steps, Newton iterations), against MuJoCo's
+# 50 and 100. In C MuJoCo no state of a census of 14,400 flailing steps beside walls needed more than 11
+# iterations or 10 line-search evaluations, and capping at 16:16 moved none; in MJX one env step from 1223 of
+# them moves by at most 3.9e-3 (the median gap to C MuJoCo is unchanged), and the env steps 2.2x faster at
+# batch 8192 on an H200 (`docs/physics.md`).
+LS_ITERATIONS, SOLVER_ITERATIONS = 16, 16
+
+
 def humanoid_model(maze_type: str | None = None, max_geom_pairs: int | None = None,
                    max_contact_points: int | None = None, ls_iterations: int | None = None,
                    solver_iterations: int | None = None) -> mujoco.MjModel:

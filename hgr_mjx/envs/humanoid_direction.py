@@ -45,8 +45,8 @@ class HumanoidDirection(OnlineEnv):
     """Open-floor humanoid rewarded for standing and moving along a direction redrawn every 200 steps."""
 
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
-                 max_contact_points: int | None = None, ls_iterations: int | None = None,
-                 solver_iterations: int | None = None):
+                 max_contact_points: int | None = None, ls_iterations: int | None = humanoid.LS_ITERATIONS,
+                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS):
         self.resample_interval = resample_interval
         super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
                                                  solver_iterations))

@@ -30,9 +30,10 @@ EPISODE_STEPS = {'medium': 2000, 'large': 2000, 'giant': 4000}
 class HumanoidMaze(AntMaze):
     """A humanoid maze. max_episode_steps None = OGBench's (2000; 4000 for giant).
 
-    Contact caps, no solver caps (MuJoCo's iteration limits): MJX keeps the 64 candidate pairs of
-    each collision function with the smallest bounding-sphere gap, and of their contacts the 16 most
-    penetrating per condim class. In C MuJoCo replays of 96 flailing episodes (two in three beside
+    Solver caps: at most `humanoid.LS_ITERATIONS` line-search steps and `humanoid.SOLVER_ITERATIONS`
+    iterations (None: MuJoCo's limits; the evidence is beside them). Contact caps: MJX keeps the 64
+    candidate pairs of each collision function with the smallest bounding-sphere gap, and of their
+    contacts the 16 most penetrating per condim class. In C MuJoCo replays of 96 flailing episodes (two in three beside
     walls, `benchmarks/contact_caps.py`) no state had more than 46 pairs with overlapping bounding
     spheres in any function (self-collisions; 18 capsule-wall) or more than 12 contacts of one
     condim, so the caps drop no contact there; the walls' 608 + 114 limb pairs shrink to 64 each."""
@@ -40,8 +41,8 @@ class HumanoidMaze(AntMaze):
     max_episode_steps: int | None = None
     max_geom_pairs: int | None = 64
     max_contact_points: int | None = 16
-    ls_iterations: int | None = None
-    solver_iterations: int | None = None
+    ls_iterations: int | None = humanoid.LS_ITERATIONS
+    solver_iterations: int | None = humanoid.SOLVER_ITERATIONS
 
     LOCO = 'humanoidmaze'
     GOAL_TOLERANCE = 0.5

@@ -110,17 +110,19 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
 
 def build_parser():
     p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
-    p.add_argument('--solver', nargs=2, type=int, default=None, metavar=('LS', 'ITERS'),
+    p.add_argument('--solver', nargs=2, type=int, default=[humanoid_env.LS_ITERATIONS, humanoid_env.SOLVER_ITERATIONS],
+                   metavar=('LS', 'ITERS'),
                    help="cap the training env's solver at LS line-search steps and ITERS Newton iterations "
-                        "(default: MuJoCo's limits; `benchmarks.contact_caps --solver` measures the error); "
-                        'give it again on --resume')
+                        f"(default: HumanoidMaze's, {humanoid_env.LS_ITERATIONS} {humanoid_env.SOLVER_ITERATIONS}; "
+                        "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error); "
+                        'a value other than the default must be given again on --resume')
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    solver = parser.parse_args(argv).solver or (None, None)
-    env = HumanoidDirection(ls_iterations=solver[0], solver_iterations=solver[1])
+    ls, iters = parser.parse_args(argv).solver
+    env = HumanoidDirection(ls_iterations=ls, solver_iterations=iters)
     return trainer.main(parser, env, measure, argv, picture=picture)
 
 

@@ -143,9 +143,11 @@ def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     assert act(jnp.zeros((2, 3))).shape == (2, 2)
     with pytest.raises(FileNotFoundError, match='no train state'):  # saved without --keep-train-state
         trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out2, '--out', out2])
-    out3 = str(tmp_path / 'expert3')  # --no-measure: saved with quality null, the measure never called
-    assert trainer.main(parser, ToyDirection(), killed, ['--resume', out, '--out', out3, '--env-steps', '64',
-                                                         '--keep-train-state', '--no-measure']) == 0
+    out3 = str(tmp_path / 'expert3')  # --no-measure: saved with quality null, the measure never called;
+    # --wall-minutes 0: the set-up has used the wall time, so one iteration of the 100 runs
+    assert trainer.main(parser, ToyDirection(), killed, ['--resume', out, '--out', out3, '--env-steps', '6400',
+                                                         '--wall-minutes', '0', '--keep-train-state',
+                                                         '--no-measure']) == 0
     with open(f'{out3}/expert.json') as f:
         meta = json.load(f)
     assert meta['quality'] is None and meta['env_steps'] == 7 * 64

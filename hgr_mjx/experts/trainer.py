@@ -95,7 +95,10 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
         elif isinstance(default, (int, float)):
             p.add_argument(flag, type=type(default), default=default, help=f'PPO {f.name} (default %(default)s)')
     p.add_argument('--max-minutes', type=float, default=None,
-                   help='end training after this much wall time (compile excluded), then measure and save')
+                   help='end training after this much training time (set-up and compile excluded), then save and measure')
+    p.add_argument('--wall-minutes', type=float, default=None,
+                   help='end training once this much wall time has passed since the sitting began (set-up and '
+                        'compile included; the save and the measurement come after), for a sitting in a fixed slot')
     p.add_argument('--resume', default=None,
                    help='a saved expert directory to continue training from; its PPO config replaces the flags')
     p.add_argument('--checkpoint-minutes', type=float, default=10.0,
@@ -123,6 +126,7 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
 
     args = parser.parse_args(argv)
     enable_compilation_cache()
+    t_init = time.time()
     key, curve = jax.random.PRNGKey(args.seed), []
     if args.resume:
         cfg, prior = load_config(args.resume, parser.prog)
@@ -133,18 +137,23 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
         cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
                             if hasattr(args, f.name)})
         state = ppo.init(key, env, cfg)
+    jax.block_until_ready(state)
     t0 = time.time()
+    init_seconds = t0 - t_init
+    print(f'{cfg.num_envs} envs set up in {init_seconds:.0f} s; compiling the PPO iteration', flush=True)
     step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
     compile_seconds = time.time() - t0
     iters = max(1, args.env_steps // (cfg.num_envs * cfg.unroll_length))
     steps_before, start = int(state.env_steps), time.time()
     budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
+    wall_budget = float('inf') if args.wall_minutes is None else 60.0 * args.wall_minutes
     command = ' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))
 
     def record(state: ppo.TrainState, seconds: float, quality: dict | None) -> dict:
         run_steps = int(state.env_steps) - steps_before
         return dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
-                    compile_seconds=round(compile_seconds, 1), env_steps_this_run=run_steps,
+                    init_seconds=round(init_seconds, 1), compile_seconds=round(compile_seconds, 1),
+                    env_steps_this_run=run_steps,
                     env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
                     env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
                     git_revision=git_revision(), versions=versions(), command=command)
@@ -159,7 +168,7 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
         state, m = step(state)
         env_steps = int(state.env_steps)  # waits for the iteration
         seconds = time.time() - start - saving
-        out_of_time = seconds >= budget
+        out_of_time = seconds >= budget or time.time() - t_init >= wall_budget
         if (i + 1) % args.log_every == 0 or i + 1 == iters or out_of_time:
             row = dict(iteration=i + 1, env_steps=env_steps, seconds=round(seconds, 1),
                        env_steps_per_second=round((env_steps - steps_before) / seconds),
@@ -167,7 +176,8 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
             curve.append(row)
             print(row, flush=True)
         if out_of_time:
-            print(f'stopping at the {args.max_minutes} min budget after {i + 1} of {iters} iterations', flush=True)
+            which = f'{args.max_minutes} min' if seconds >= budget else f'{args.wall_minutes} min wall-time'
+            print(f'stopping at the {which} budget after {i + 1} of {iters} iterations', flush=True)
             break
         if seconds - saved_at >= 60.0 * args.checkpoint_minutes and i + 1 < iters:
             t_save = time.time()
@@ -184,5 +194,6 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
             picture(env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
         print(json.dumps(meta['quality']))
     print(f'saved the expert{"" if args.measure else " (not measured)"} to {args.out} after {seconds / 60:.1f} min '
-          f'of training ({meta["env_steps_per_second"]:,} env steps/s, compile {compile_seconds:.0f} s)')
+          f'of training ({meta["env_steps_per_second"]:,} env steps/s; set-up {init_seconds:.0f} s, compile '
+          f'{compile_seconds:.0f} s)')
     return 0

@@ -15,7 +15,7 @@ if [[ $stages == *" speed "* ]]; then
   python -m benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192
   python -m benchmarks.env_throughput --mazes --soccer-mazes arena medium --batches 1024 8192 --naive-batches 1024
   python -m benchmarks.env_throughput --mazes --humanoid-mazes medium giant --batches 1024 8192 --naive-batches 1024 \
-    --humanoid-solver 16:16 8:8
+    --humanoid-solver 8:8
   python -m benchmarks.train_throughput --agents gcbc gcivl hiql hiql-contrastive contrastive --seeds 1 4
   python -m benchmarks.train_throughput --agents hiql hiql-contrastive --seeds 4 --compute-dtype bfloat16
   # OGBench's other three agents beside HIQL, one call, ant dims (issue 39's speed check)
@@ -30,8 +30,9 @@ if [[ $stages == *" data "* ]]; then
   for d in antsoccer-arena-stitch antsoccer-medium-navigate; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done
-  # the humanoid expert in sittings (package dir), unless it is shipped; then its datasets
-  [[ -f hgr_mjx/experts/humanoid/expert.json ]] || python -m hgr_mjx.experts.humanoid --max-minutes 60 --keep-train-state
+  # the humanoid expert (package dir), unless it is shipped: the training in progress resumed; then its datasets
+  [[ -f hgr_mjx/experts/humanoid/expert.json ]] || python -m hgr_mjx.experts.humanoid --resume experiments/humanoid_expert \
+    --max-minutes 60 --keep-train-state
   for d in humanoidmaze-medium-navigate humanoidmaze-giant-stitch; do
     python -m benchmarks.datagen --dataset $d-v0 --keep --no-compress
   done

@@ -117,3 +117,29 @@ def test_humanoidmaze_dataset_from_a_saved_expert(tmp_path):
     np.testing.assert_array_equal(d['terminals'], [0, 0, 0, 0, 0, 1])
     np.testing.assert_allclose(d['observations'][:, :2], d['qpos'][:, :2], atol=1e-6)
     assert meta['num_train_episodes'] == 1 and meta['recipe']['episode_length'] == 6
+
+
+def test_training_in_progress_resumes():
+    """experiments/humanoid_expert/ (the last GPU sitting's state) restores into a fresh train state of
+    the humanoid's sizes, and its policy loads: the next sitting can `--resume` it."""
+    import os
+
+    from hgr_mjx.experts import trainer
+
+    path = os.path.join(os.path.dirname(__file__), '..', 'experiments', 'humanoid_expert')
+    cfg, meta = trainer.load_config(path, humanoid.PROG, 'humanoid')
+    assert cfg.tanh_squash and meta['env_steps'] > 0 and meta['curve']
+
+    class Sized:  # the humanoid's sizes only: restoring reads the networks, not the envs
+        observation_size, action_size = 69, 21
+
+        def reset(self, rng):
+            return jnp.zeros(69)
+
+    fresh = ppo.init(jax.random.PRNGKey(0), Sized(), dataclasses.replace(cfg, num_envs=8, num_minibatches=8))
+    state = trainer.restore_train_state(path, fresh, humanoid.PROG)
+    assert int(state.env_steps) == meta['env_steps'] and float(state.obs_norm.count) > 0
+    changed = jax.tree_util.tree_map(lambda a, b: bool(jnp.any(a != b)), state.params, fresh.params)
+    assert all(jax.tree_util.tree_leaves(changed))
+    a = np.asarray(humanoid.load_policy(path)(jnp.zeros((3, 69)), jnp.tile(jnp.array([1.0, 0.0]), (3, 1))))
+    assert a.shape == (3, 21) and np.all(np.abs(a) < 1.0)

@@ -24,8 +24,8 @@ max_geom_pairs pairs with the smallest bounding-sphere gap, so a cap at or above
 every pair that can touch; and, per condim, the most C MuJoCo contacts in one state, which the
 point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
 group's count) and no point cap. With --solver LS ITERS the checked step also caps the solver's
-line-search steps and iterations (the reference then runs to MuJoCo's limits), so one record measures contact and solver caps together; and, on every
-state in C MuJoCo (islands off, as MJX has none), the record gets `c_solver`: the most solver
+line-search steps and iterations (the reference then runs to MuJoCo's limits), so one record
+measures contact and solver caps together; and, on every state in C MuJoCo (islands off, as MJX has none), the record gets `c_solver`: the most solver
 iterations and line-search evaluations a substep needs under MuJoCo's limits, and how far one env
 step with the solver capped lands from one without (max |qpos difference|). That part runs with
 --mjx-rows 0 too.

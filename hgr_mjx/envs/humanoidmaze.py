@@ -33,10 +33,11 @@ class HumanoidMaze(AntMaze):
     Solver caps: at most `humanoid.LS_ITERATIONS` line-search steps and `humanoid.SOLVER_ITERATIONS`
     iterations (None: MuJoCo's limits; the evidence is beside them). Contact caps: MJX keeps the 64
     candidate pairs of each collision function with the smallest bounding-sphere gap, and of their
-    contacts the 16 most penetrating per condim class. In C MuJoCo replays of 96 flailing episodes (two in three beside
-    walls, `benchmarks/contact_caps.py`) no state had more than 46 pairs with overlapping bounding
-    spheres in any function (self-collisions; 18 capsule-wall) or more than 12 contacts of one
-    condim, so the caps drop no contact there; the walls' 608 + 114 limb pairs shrink to 64 each."""
+    contacts the 16 most penetrating per condim class. In C MuJoCo replays of 96 flailing episodes
+    (two in three beside walls, `benchmarks/contact_caps.py`) no state had more than 46 pairs with
+    overlapping bounding spheres in any function (self-collisions; 18 capsule-wall) or more than 12
+    contacts of one condim, so the caps drop no contact there; the walls' 608 + 114 limb pairs
+    shrink to 64 each."""
 
     max_episode_steps: int | None = None
     max_geom_pairs: int | None = 64

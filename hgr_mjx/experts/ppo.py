@@ -133,8 +133,8 @@ def init(key: jax.Array, env, cfg: Config) -> TrainState:
     k_pi, k_v, k_env, k_next = jax.random.split(key, 4)
     x = jnp.zeros((1, env.observation_size))
     params = {'policy': policy.init(k_pi, x), 'value': value.init(k_v, x)}
-    # jitted: run eagerly, the humanoid's reset (16 candidate poses, each with a collision pass) dispatched op by
-    # op for 8192 envs took minutes on an H200
+    # jitted: eagerly, the humanoid's reset (16 candidate poses, each with a collision pass) runs op by op; a
+    # GPU sitting that ran it so for 8192 envs spent about 2.5 min before its compile
     env_state = jax.jit(jax.vmap(env.reset))(jax.random.split(k_env, cfg.num_envs))
     episode_t = jnp.zeros(cfg.num_envs, jnp.int32)
     if cfg.stagger_starts:  # as if each env were already t steps into its episode

@@ -4,8 +4,9 @@ An expert directory holds the policy (orbax, `policy/`), `expert.json` (the PPO 
 training curve, the wall time, the measured quality, the command and revision) and, with
 `--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
 `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
-`--env-steps` or `--max-minutes`, saves, measures the deterministic policy with the expert's own
-`measure` (unless `--no-measure`), and records the quality in `expert.json`. Every
+`--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
+saves, measures the deterministic policy with the expert's own `measure` (unless
+`--no-measure`), and records the quality in `expert.json`. Every
 `--checkpoint-minutes` of training, and once more before the measurement, it saves into `--out`
 as well (`quality` null until measured), so a sitting killed on the way resumes from there with
 `--resume OUT`.
@@ -95,7 +96,8 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
         elif isinstance(default, (int, float)):
             p.add_argument(flag, type=type(default), default=default, help=f'PPO {f.name} (default %(default)s)')
     p.add_argument('--max-minutes', type=float, default=None,
-                   help='end training after this much training time (set-up and compile excluded), then save and measure')
+                   help='end training after this much training time (set-up and compile excluded), then save '
+                        'and measure')
     p.add_argument('--wall-minutes', type=float, default=None,
                    help='end training once this much wall time has passed since the sitting began (set-up and '
                         'compile included; the save and the measurement come after), for a sitting in a fixed slot')

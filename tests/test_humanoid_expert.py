@@ -36,6 +36,7 @@ def test_direction_env_follows_ogbench_online_humanoid():
     moved = float(np.asarray(d1.qpos[:2] - s0.pipeline_state.qpos[:2]) @ z0)
     stand = float(stand_reward(d1.xpos[2, 2], d1.xmat[1, 2, 2]))
     np.testing.assert_allclose(float(s1.reward), stand * (1 + 100 * moved), rtol=1e-4, atol=1e-6)
+    assert float(s1.metrics['head_height']) == float(d1.xpos[2, 2]) and set(s1.metrics) == set(s0.metrics)
     np.testing.assert_array_equal(s1.info['direction'], z0)
     s2 = step(s1, a)
     assert not np.allclose(s2.info['direction'], z0)  # redrawn after 2 steps

@@ -64,7 +64,7 @@ class HumanoidDirection(OnlineEnv):
         z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
-                     metrics=dict(speed_along_direction=zero, stand=zero, upright=zero),
+                     metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero),
                      info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -79,7 +79,8 @@ class HumanoidDirection(OnlineEnv):
         z_next = jnp.where(steps % self.resample_interval == 0, random_unit_direction(k_dir), z)
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
-        metrics = dict(speed_along_direction=moved / dt, stand=stand,
+        # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
+        metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=data.xpos[humanoid.HEAD, 2],
                        upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32))
         reward = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,

@@ -25,10 +25,10 @@ every pair that can touch; and, per condim, the most C MuJoCo contacts in one st
 point cap must not cut. The reference step then uses --reference-pairs pairs (at or above every
 group's count) and no point cap. With --solver LS ITERS the checked step also caps the solver's
 line-search steps and iterations (the reference then runs to MuJoCo's limits), so one record
-measures contact and solver caps together; and, on every state in C MuJoCo (islands off, as MJX has none), the record gets `c_solver`: the most solver
-iterations and line-search evaluations a substep needs under MuJoCo's limits, and how far one env
-step with the solver capped lands from one without (max |qpos difference|). That part runs with
---mjx-rows 0 too.
+measures contact and solver caps together; and, on every state in C MuJoCo (islands off, as MJX
+has none), the record gets `c_solver`: the most solver iterations and line-search evaluations a
+substep needs under MuJoCo's limits, and how far one env step with the solver capped lands from
+one without (max |qpos difference|). That part runs with --mjx-rows 0 too.
 
   python -m benchmarks.contact_caps --env antsoccer-arena-v0 --pushed-episodes 8 --steps 500
   python -m benchmarks.contact_caps --env antsoccer-medium-v0 --data runs/datasets/antsoccer-medium-navigate-v0.npz
@@ -218,7 +218,7 @@ def main():
 
     env = tasks.make_env(args.env, terminate_at_goal=False)
     # the reference's solver: the env's own, or with --solver MuJoCo's limits (the checked step caps it)
-    own_solver = (dict(ls_iterations=None, solver_iterations=None) if args.solver else
+    ref_solver = (dict(ls_iterations=None, solver_iterations=None) if args.solver else
                   dict(ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations))
     if args.caps:
         env = dataclasses.replace(env, max_geom_pairs=args.caps[0], max_contact_points=args.caps[1])
@@ -236,7 +236,7 @@ def main():
     else:
         p.error('--data is needed for this env')
     qpos, qvel, actions = (np.asarray(stored[k], np.float64) for k in ('qpos', 'qvel', 'actions'))
-    uncapped = dataclasses.replace(env, max_geom_pairs=args.reference_pairs, max_contact_points=None, **own_solver)
+    uncapped = dataclasses.replace(env, max_geom_pairs=args.reference_pairs, max_contact_points=None, **ref_solver)
     counts = contact_counts(uncapped.mj_model, qpos, qvel)
     census = group_census(uncapped.mj_model, qpos, qvel)
     caps = dict(max_geom_pairs=env.max_geom_pairs, max_contact_points=env.max_contact_points,
@@ -271,7 +271,7 @@ def main():
     gap = np.abs(capped - full).max(1)
     row = dict(census_row, ball_contacts_max=int(counts['ball'].max()),
                rows_ant_ball=int((counts['ant_ball'] > 0).sum()), rows_ball_wall=int((counts['ball_wall'] > 0).sum()),
-               reference=dict(max_geom_pairs=args.reference_pairs, max_contact_points=None, **own_solver),
+               reference=dict(max_geom_pairs=args.reference_pairs, max_contact_points=None, **ref_solver),
                mjx_rows=len(pick), mjx_rows_touching_ball=int(touching.sum()),
                caps_vs_uncapped_max=float(gap.max()),
                caps_vs_uncapped_max_touching_ball=float(gap[touching].max()) if touching.any() else None,

@@ -44,6 +44,23 @@ def test_direction_env_follows_ogbench_online_humanoid():
     assert obs69.shape == (67,) and float(s1.done) == 0.0
 
 
+def test_getup_shaping_is_potential_based():
+    """With getup_shaping w the reward is the task reward + discount * phi(s') - phi(s), phi = w * min(head z,
+    1.4); the physics, the task reward and the metrics are those of the unshaped env."""
+    plain, shaped = HumanoidDirection(), HumanoidDirection(getup_shaping=10.0, shaping_discount=0.99)
+    s0 = jax.jit(plain.reset)(jax.random.PRNGKey(3))
+    a = jnp.asarray(np.random.default_rng(1).uniform(-1, 1, 21), jnp.float32)
+    p1, q1 = jax.jit(plain.step)(s0, a), jax.jit(shaped.step)(s0, a)
+    np.testing.assert_array_equal(p1.pipeline_state.qpos, q1.pipeline_state.qpos)
+    head0, head1 = float(s0.pipeline_state.xpos[2, 2]), float(q1.pipeline_state.xpos[2, 2])
+    assert head1 != head0
+    want = float(p1.reward) + 0.99 * 10.0 * min(head1, 1.4) - 10.0 * min(head0, 1.4)
+    np.testing.assert_allclose(float(q1.reward), want, rtol=1e-5, atol=1e-5)
+    assert float(q1.metrics['task_reward']) == float(p1.reward) == float(p1.metrics['task_reward'])
+    with pytest.raises(ValueError, match='getup_shaping'):
+        HumanoidDirection(getup_shaping=-1.0)
+
+
 def test_humanoid_expert_contract(tmp_path):
     """A saved humanoid expert loads as act(obs_69, direction) -> 21 actions that ignore xy (the maze
     collectors call it as they call the ant expert)."""

@@ -10,6 +10,11 @@ OGBench's `online-humanoid-xy-v0` (`online_locomotion/humanoid.py` with `DMCHuma
   * reward = stand * (1 + 100 (xy_{t+1} - xy_t) . z), stand = DMC's
     tolerance(head z >= 1.4, margin 0.35) * tolerance(torso zz >= 0.9, margin 1.9, linear);
   * no termination (a non-finite state ends the episode); Brax-style training adds the 1000-step limit.
+
+`getup_shaping` w > 0 adds potential-based shaping for training (Ng et al., 1999): reward +=
+discount * phi(s') - phi(s), phi = w * min(head z, 1.4). It pays for raising the head while the stand
+term is ~0 (the humanoid lying) and, for a policy trained with the same discount, leaves the optimal
+policy unchanged. `metrics['task_reward']` is the unshaped reward.
 """
 
 from __future__ import annotations
@@ -46,8 +51,13 @@ class HumanoidDirection(OnlineEnv):
 
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
                  max_contact_points: int | None = None, ls_iterations: int | None = humanoid.LS_ITERATIONS,
-                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS):
+                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS, getup_shaping: float = 0.0,
+                 shaping_discount: float = 0.995):
+        if getup_shaping < 0 or not 0 < shaping_discount <= 1:
+            raise ValueError(f'getup_shaping must be >= 0 and shaping_discount in (0, 1], got {getup_shaping}, '
+                             f'{shaping_discount}')
         self.resample_interval = resample_interval
+        self.getup_shaping, self.shaping_discount = getup_shaping, shaping_discount
         super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
                                                  solver_iterations))
 
@@ -58,13 +68,18 @@ class HumanoidDirection(OnlineEnv):
     def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
         return expert_observation(humanoid.observe(data), z)
 
+    def potential(self, data: mjx.Data) -> jax.Array:
+        """The shaping potential phi = getup_shaping * min(head z, STAND_HEIGHT) (0 without shaping)."""
+        return self.getup_shaping * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT)
+
     def reset(self, rng: jax.Array) -> State:
         k_reset, k_dir, k_next = jax.random.split(rng, 3)
         data = humanoid.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
         z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
-                     metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero),
+                     metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero,
+                                  task_reward=zero),
                      info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -80,8 +95,12 @@ class HumanoidDirection(OnlineEnv):
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
+        task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
+        # OGBench trains its expert with the task reward alone (SAC). Added for PPO, whose updates see no
+        # signal to get up in it: potential-based shaping on the head height (see the module docstring)
+        shaping = self.shaping_discount * self.potential(data) - self.potential(data0)
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=data.xpos[humanoid.HEAD, 2],
-                       upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32))
-        reward = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
+                       upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32), task_reward=task)
+        reward = jnp.where(finite, task + shaping, 0.0)
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,
                              done=1.0 - finite.astype(jnp.float32), metrics=metrics, info=info)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import jax
+import mujoco
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -44,21 +45,26 @@ def test_direction_env_follows_ogbench_online_humanoid():
     assert obs69.shape == (67,) and float(s1.done) == 0.0
 
 
-def test_getup_shaping_is_potential_based():
-    """With getup_shaping w the reward is the task reward + discount * phi(s') - phi(s), phi = w * min(head z,
-    1.4); the physics, the task reward and the metrics are those of the unshaped env."""
-    plain, shaped = HumanoidDirection(), HumanoidDirection(getup_shaping=10.0, shaping_discount=0.99)
+def test_training_aids():
+    """height_bonus c adds c * min(head z, 1.4) / 1.4 to the task reward, on the same physics and metrics;
+    standing_starts 1 starts upright just above the floor, standing_starts 0 fallen (OGBench's reset)."""
+    plain, aided = HumanoidDirection(), HumanoidDirection(height_bonus=0.5, standing_starts=1.0)
     s0 = jax.jit(plain.reset)(jax.random.PRNGKey(3))
     a = jnp.asarray(np.random.default_rng(1).uniform(-1, 1, 21), jnp.float32)
-    p1, q1 = jax.jit(plain.step)(s0, a), jax.jit(shaped.step)(s0, a)
+    p1, q1 = jax.jit(plain.step)(s0, a), jax.jit(aided.step)(s0, a)
     np.testing.assert_array_equal(p1.pipeline_state.qpos, q1.pipeline_state.qpos)
-    head0, head1 = float(s0.pipeline_state.xpos[2, 2]), float(q1.pipeline_state.xpos[2, 2])
-    assert head1 != head0
-    want = float(p1.reward) + 0.99 * 10.0 * min(head1, 1.4) - 10.0 * min(head0, 1.4)
-    np.testing.assert_allclose(float(q1.reward), want, rtol=1e-5, atol=1e-5)
+    head = float(q1.pipeline_state.xpos[2, 2])
+    np.testing.assert_allclose(float(q1.reward), float(p1.reward) + 0.5 * min(head, 1.4) / 1.4, rtol=1e-5, atol=1e-6)
     assert float(q1.metrics['task_reward']) == float(p1.reward) == float(p1.metrics['task_reward'])
-    with pytest.raises(ValueError, match='getup_shaping'):
-        HumanoidDirection(getup_shaping=-1.0)
+    up = jax.jit(aided.reset)(jax.random.PRNGKey(4)).pipeline_state
+    assert float(up.xpos[2, 2]) > 1.4 and float(up.xmat[1, 2, 2]) > 0.99  # head up, torso vertical
+    data = mujoco.MjData(plain.mj_model)
+    data.qpos[:] = np.asarray(up.qpos)
+    mujoco.mj_forward(plain.mj_model, data)
+    assert data.ncon == 0 and np.min(np.asarray(up.xpos[1:, 2])) < 0.2  # on its feet, not touching yet
+    assert float(s0.pipeline_state.xmat[1, 2, 2]) < 0.99  # the plain reset: a random orientation
+    with pytest.raises(ValueError, match='standing_starts'):
+        HumanoidDirection(standing_starts=2.0)
 
 
 def test_humanoid_expert_contract(tmp_path):

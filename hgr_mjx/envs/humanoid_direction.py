@@ -11,16 +11,21 @@ OGBench's `online-humanoid-xy-v0` (`online_locomotion/humanoid.py` with `DMCHuma
     tolerance(head z >= 1.4, margin 0.35) * tolerance(torso zz >= 0.9, margin 1.9, linear);
   * no termination (a non-finite state ends the episode); Brax-style training adds the 1000-step limit.
 
-`getup_shaping` w > 0 adds potential-based shaping for training (Ng et al., 1999): reward +=
-discount * phi(s') - phi(s), phi = w * min(head z, 1.4). It pays for raising the head while the stand
-term is ~0 (the humanoid lying) and, for a policy trained with the same discount, leaves the optimal
-policy unchanged. `metrics['task_reward']` is the unshaped reward.
+Two training aids for PPO, off by default (OGBench trains its expert with SAC and neither):
+  * `height_bonus` c > 0 adds c * min(head z, 1.4) / 1.4 to every step's reward, a dense signal to get up
+    where the stand term is ~0 (the humanoid lying); it grows monotonically to standing, where it is c;
+  * `standing_starts` f > 0 starts a fraction f of episodes upright (the model's pose, lowered onto its
+    feet, with hinges jittered by U(-0.05, 0.05) rad) instead of fallen, so that standing and walking,
+    where the stand term pays, are seen from the first iteration.
+`metrics['task_reward']` is the reward without the bonus.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import mujoco
+import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
@@ -46,20 +51,36 @@ def stand_reward(head_z: jax.Array, torso_zz: jax.Array) -> jax.Array:
     return standing * upright
 
 
+def standing_pose(mj_model: mujoco.MjModel, clearance: float = 0.02) -> np.ndarray:
+    """The model's qpos0 (upright, arms out), its root lowered in 1 mm steps while no geoms touch (C MuJoCo),
+    then raised by `clearance` (more than the hinge jitter lowers a foot), so that it drops onto its feet."""
+    data = mujoco.MjData(mj_model)
+    qpos = mj_model.qpos0.copy()
+    for _ in range(int(qpos[2] / 1e-3)):
+        data.qpos[:] = qpos - np.eye(mj_model.nq)[2] * 1e-3
+        mujoco.mj_forward(mj_model, data)
+        if data.ncon:
+            break
+        qpos = data.qpos.copy()
+    qpos[2] += clearance
+    return qpos
+
+
 class HumanoidDirection(OnlineEnv):
     """Open-floor humanoid rewarded for standing and moving along a direction redrawn every 200 steps."""
 
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
                  max_contact_points: int | None = None, ls_iterations: int | None = humanoid.LS_ITERATIONS,
-                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS, getup_shaping: float = 0.0,
-                 shaping_discount: float = 0.995):
-        if getup_shaping < 0 or not 0 < shaping_discount <= 1:
-            raise ValueError(f'getup_shaping must be >= 0 and shaping_discount in (0, 1], got {getup_shaping}, '
-                             f'{shaping_discount}')
+                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS, height_bonus: float = 0.0,
+                 standing_starts: float = 0.0):
+        if height_bonus < 0 or not 0 <= standing_starts <= 1:
+            raise ValueError(f'height_bonus must be >= 0 and standing_starts in [0, 1], got {height_bonus}, '
+                             f'{standing_starts}')
         self.resample_interval = resample_interval
-        self.getup_shaping, self.shaping_discount = getup_shaping, shaping_discount
+        self.height_bonus, self.standing_starts = height_bonus, standing_starts
         super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
                                                  solver_iterations))
+        self.standing_qpos = jnp.asarray(standing_pose(self.mj_model), jnp.float32)
 
     @property
     def observation_size(self) -> int:
@@ -68,13 +89,14 @@ class HumanoidDirection(OnlineEnv):
     def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
         return expert_observation(humanoid.observe(data), z)
 
-    def potential(self, data: mjx.Data) -> jax.Array:
-        """The shaping potential phi = getup_shaping * min(head z, STAND_HEIGHT) (0 without shaping)."""
-        return self.getup_shaping * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT)
-
     def reset(self, rng: jax.Array) -> State:
-        k_reset, k_dir, k_next = jax.random.split(rng, 3)
+        k_reset, k_dir, k_next, k_stand, k_jitter = jax.random.split(rng, 5)
         data = humanoid.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
+        if self.standing_starts > 0:
+            jitter = jax.random.uniform(k_jitter, (self.mj_model.nq - 7,), minval=-0.05, maxval=0.05)
+            upright = humanoid.state_pass(self.model, self.standing_qpos.at[7:].add(jitter), jnp.zeros(self.mj_model.nv))
+            data = jax.tree_util.tree_map(lambda u, f: jnp.where(jax.random.uniform(k_stand) < self.standing_starts,
+                                                                 u, f), upright, data)
         z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
@@ -96,11 +118,11 @@ class HumanoidDirection(OnlineEnv):
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
         task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
-        # OGBench trains its expert with the task reward alone (SAC). Added for PPO, whose updates see no
-        # signal to get up in it: potential-based shaping on the head height (see the module docstring)
-        shaping = self.shaping_discount * self.potential(data) - self.potential(data0)
+        # OGBench trains its expert with the task reward alone (SAC); the bonus is a training aid for PPO, in
+        # whose updates the task reward held no signal to get up (see the module docstring)
+        bonus = self.height_bonus * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT) / STAND_HEIGHT
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=data.xpos[humanoid.HEAD, 2],
                        upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32), task_reward=task)
-        reward = jnp.where(finite, task + shaping, 0.0)
+        reward = jnp.where(finite, task + bonus, 0.0)
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,
                              done=1.0 - finite.astype(jnp.float32), metrics=metrics, info=info)

@@ -3,8 +3,9 @@
 OGBench records its HumanoidMaze datasets with a direction-following humanoid whose SAC checkpoint
 (40M steps) cannot be downloaded here, so hgr_mjx trains its own with `experts.ppo` on
 `envs.humanoid_direction.HumanoidDirection` (OGBench's online-humanoid-xy recipe: random fallen
-starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps), with a
-potential-based shaping on the head height added to its reward (`--getup-shaping`).
+starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps), with two
+training aids for PPO: a dense head-height bonus and a share of upright starts (`--height-bonus`,
+`--standing-starts`; HumanoidDirection's docstring).
 Humanoid walking is slow to learn: train in sittings (`--max-minutes`, `--keep-train-state`,
 `--resume DIR`). Files, sittings and flags are `experts.trainer`'s; the policy goes into `--out`
 (default: `hgr_mjx/experts/humanoid/` inside the package).
@@ -43,10 +44,12 @@ PROG = 'python -m hgr_mjx.experts.humanoid'
 # and a stand term still ~0, the std grew from 1 to ~45 in 12M steps (the Gaussian entropy 29 -> 111).
 DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entropy_coef=1e-2, update_epochs=16,
                       num_minibatches=8, reward_scale=1.0, stagger_starts=True, tanh_squash=True)
-# The potential weight (per metre of head height) of HumanoidDirection's get-up shaping. With the task reward
-# alone this PPO did not learn: 36M env steps from scratch left the head at 0.16 m (lying) and the stand term
-# at 0.007 (benchmarks/results/humanoid_expert_train_tanh_resumed_NVIDIA_H200.json).
-GETUP_SHAPING = 10.0
+# HumanoidDirection's training aids. On the task reward alone this PPO did not learn: 36M env steps from
+# scratch left the head at 0.16 m (lying) and the stand term at 0.007; nor did 24M steps with a potential-based
+# head-height shaping (weight 10), which pays only for the rise and charges (1 - discount) * phi for holding it
+# (benchmarks/results/humanoid_expert_train_tanh_*.json). A bonus of 0.5 at most keeps standing (stand term 1)
+# worth more than sitting or kneeling.
+HEIGHT_BONUS, STANDING_STARTS = 0.5, 0.5
 GOT_UP = 0.9
 save = trainer.save
 
@@ -121,21 +124,22 @@ def build_parser():
                         f"(default: HumanoidMaze's, {humanoid_env.LS_ITERATIONS} {humanoid_env.SOLVER_ITERATIONS}; "
                         "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error); "
                         'a value other than the default must be given again on --resume')
-    p.add_argument('--getup-shaping', type=float, default=GETUP_SHAPING, metavar='W',
-                   help='weight w of the potential-based shaping w * min(head z, 1.4) added to the training reward '
-                        '(HumanoidDirection; 0 = the task reward alone, as in OGBench; default %(default)s); a value '
-                        'other than the default must be given again on --resume')
+    p.add_argument('--height-bonus', type=float, default=HEIGHT_BONUS, metavar='C',
+                   help='training aid: C * min(head z, 1.4) / 1.4 added to every step\'s reward (0 = the task reward '
+                        'alone, as in OGBench; default %(default)s)')
+    p.add_argument('--standing-starts', type=float, default=STANDING_STARTS, metavar='F',
+                   help='training aid: the fraction of episodes started upright instead of fallen (0 = all fallen, '
+                        'as in OGBench; default %(default)s); the quality is measured from fallen starts. Both aids, '
+                        'if not the defaults, must be given again on --resume')
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    # the shaping's discount is the PPO discount, which keeps the optimal policy unchanged
-    discount = trainer.load_config(args.resume, PROG, 'humanoid')[0].discount if args.resume else args.discount
-    env = HumanoidDirection(ls_iterations=args.solver[0], solver_iterations=args.solver[1],
-                            getup_shaping=args.getup_shaping, shaping_discount=discount)
-    return trainer.main(parser, env, measure, argv, picture=picture)
+    kw = dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1])
+    env = HumanoidDirection(height_bonus=args.height_bonus, standing_starts=args.standing_starts, **kw)
+    return trainer.main(parser, env, measure, argv, picture=picture, measure_env=HumanoidDirection(**kw))
 
 
 if __name__ == '__main__':

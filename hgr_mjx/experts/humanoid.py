@@ -47,8 +47,9 @@ DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entr
 # HumanoidDirection's training aids. On the task reward alone this PPO did not learn: 36M env steps from
 # scratch left the head at 0.16 m (lying) and the stand term at 0.007; nor did 24M steps with a potential-based
 # head-height shaping (weight 10), which pays only for the rise and charges (1 - discount) * phi for holding it
-# (benchmarks/results/humanoid_expert_train_tanh_*.json). A bonus of 0.5 at most keeps standing (stand term 1)
-# worth more than sitting or kneeling.
+# (benchmarks/results/humanoid_expert_train_{tanh_resumed,potential}_NVIDIA_H200.json). With these aids the
+# head rose from 0.4 to 0.7 m in 14M steps (humanoid_expert_train_aids_*.json). A bonus of at most 0.5 keeps
+# standing (stand term 1) worth more than sitting or kneeling.
 HEIGHT_BONUS, STANDING_STARTS = 0.5, 0.5
 GOT_UP = 0.9
 save = trainer.save

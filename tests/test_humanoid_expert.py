@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import jax
-import mujoco
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -101,7 +102,6 @@ def test_rollout_picture(tmp_path):
 
 def test_frames_render_with_egl():
     """The torso-tracking frames, in a fresh process with MUJOCO_GL=egl (the backend is chosen at import)."""
-    import os
     import subprocess
     import sys
 
@@ -146,8 +146,6 @@ def test_humanoidmaze_dataset_from_a_saved_expert(tmp_path):
 def test_training_in_progress_resumes():
     """experiments/humanoid_expert/ (the last GPU sitting's state) restores into a fresh train state of
     the humanoid's sizes, and its policy loads: the next sitting can `--resume` it."""
-    import os
-
     from hgr_mjx.experts import trainer
 
     path = os.path.join(os.path.dirname(__file__), '..', 'experiments', 'humanoid_expert')
@@ -167,3 +165,24 @@ def test_training_in_progress_resumes():
     assert all(jax.tree_util.tree_leaves(changed))
     a = np.asarray(humanoid.load_policy(path)(jnp.zeros((3, 69)), jnp.tile(jnp.array([1.0, 0.0]), (3, 1))))
     assert a.shape == (3, 21) and np.all(np.abs(a) < 1.0)
+
+
+def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
+    """A sitting records the env settings (solver, training aids) in expert.json['env']; `--resume` builds
+    its env from them whatever the flags say, and measures on the same solver without the aids."""
+    import json
+
+    built, passed = [], {}
+    monkeypatch.setattr(humanoid, 'HumanoidDirection', lambda **kw: built.append(kw) or kw)
+    monkeypatch.setattr(humanoid.trainer, 'main', lambda parser, env, measure, argv, **kw: passed.update(kw) or 0)
+    humanoid.main(['--height-bonus', '0.25', '--solver', '8', '8', '--out', str(tmp_path)])
+    fresh = dict(ls_iterations=8, solver_iterations=8, height_bonus=0.25, standing_starts=humanoid.STANDING_STARTS)
+    assert built == [fresh, dict(ls_iterations=8, solver_iterations=8)] and passed['env_settings'] == fresh
+    saved = dict(ls_iterations=16, solver_iterations=16, height_bonus=0.5, standing_starts=0.125)
+    (tmp_path / 'expert.json').write_text(json.dumps(dict(config=dataclasses.asdict(humanoid.DEFAULTS), env=saved)))
+    built.clear()
+    humanoid.main(['--resume', str(tmp_path), '--height-bonus', '0.0'])
+    assert built == [saved, dict(ls_iterations=16, solver_iterations=16)] and passed['env_settings'] == saved
+    meta = json.loads(open(os.path.join(os.path.dirname(__file__), '..', 'experiments', 'humanoid_expert',
+                                        'expert.json')).read())
+    assert set(meta['env']) == set(saved)  # the sitting in progress resumes on its own env

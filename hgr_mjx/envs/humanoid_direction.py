@@ -94,9 +94,10 @@ class HumanoidDirection(OnlineEnv):
         data = humanoid.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
         if self.standing_starts > 0:
             jitter = jax.random.uniform(k_jitter, (self.mj_model.nq - 7,), minval=-0.05, maxval=0.05)
-            upright = humanoid.state_pass(self.model, self.standing_qpos.at[7:].add(jitter), jnp.zeros(self.mj_model.nv))
-            data = jax.tree_util.tree_map(lambda u, f: jnp.where(jax.random.uniform(k_stand) < self.standing_starts,
-                                                                 u, f), upright, data)
+            upright = humanoid.state_pass(self.model, self.standing_qpos.at[7:].add(jitter),
+                                          jnp.zeros(self.mj_model.nv))
+            stand = jax.random.uniform(k_stand) < self.standing_starts
+            data = jax.tree_util.tree_map(lambda u, f: jnp.where(stand, u, f), upright, data)
         z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
@@ -116,11 +117,11 @@ class HumanoidDirection(OnlineEnv):
         z_next = jnp.where(steps % self.resample_interval == 0, random_unit_direction(k_dir), z)
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
-        # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
         task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
         # OGBench trains its expert with the task reward alone (SAC); the bonus is a training aid for PPO, in
         # whose updates the task reward held no signal to get up (see the module docstring)
         bonus = self.height_bonus * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT) / STAND_HEIGHT
+        # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=data.xpos[humanoid.HEAD, 2],
                        upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32), task_reward=task)
         reward = jnp.where(finite, task + bonus, 0.0)

@@ -123,24 +123,27 @@ def build_parser():
                    metavar=('LS', 'ITERS'),
                    help="cap the training env's solver at LS line-search steps and ITERS Newton iterations "
                         f"(default: HumanoidMaze's, {humanoid_env.LS_ITERATIONS} {humanoid_env.SOLVER_ITERATIONS}; "
-                        "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error); "
-                        'a value other than the default must be given again on --resume')
+                        "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error)")
     p.add_argument('--height-bonus', type=float, default=HEIGHT_BONUS, metavar='C',
                    help='training aid: C * min(head z, 1.4) / 1.4 added to every step\'s reward (0 = the task reward '
                         'alone, as in OGBench; default %(default)s)')
     p.add_argument('--standing-starts', type=float, default=STANDING_STARTS, metavar='F',
                    help='training aid: the fraction of episodes started upright instead of fallen (0 = all fallen, '
-                        'as in OGBench; default %(default)s); the quality is measured from fallen starts. Both aids, '
-                        'if not the defaults, must be given again on --resume')
+                        'as in OGBench; default %(default)s); the quality is measured from fallen starts. With '
+                        '--resume, the solver and the aids saved in its expert.json replace these three flags')
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    kw = dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1])
-    env = HumanoidDirection(height_bonus=args.height_bonus, standing_starts=args.standing_starts, **kw)
-    return trainer.main(parser, env, measure, argv, picture=picture, measure_env=HumanoidDirection(**kw))
+    settings = dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1], height_bonus=args.height_bonus,
+                    standing_starts=args.standing_starts)
+    if args.resume:  # the env the saved state was trained on, as its PPO config replaces the PPO flags
+        settings = trainer.load_config(args.resume, PROG, 'humanoid')[1].get('env', settings)
+    env = HumanoidDirection(**settings)
+    plain = HumanoidDirection(ls_iterations=settings['ls_iterations'], solver_iterations=settings['solver_iterations'])
+    return trainer.main(parser, env, measure, argv, picture=picture, measure_env=plain, env_settings=settings)
 
 
 if __name__ == '__main__':

@@ -120,10 +120,11 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
 
 
 def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None,
-         picture: Callable | None = None, measure_env=None) -> int:
+         picture: Callable | None = None, measure_env=None, env_settings: dict | None = None) -> int:
     """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict;
     `picture(env, act, key, path)`, if given, draws rollouts of the policy into OUT/rollouts.png. Both run
-    on `measure_env` if given (an env without training aids), else on `env`."""
+    on `measure_env` if given (an env without training aids), else on `env`. `env_settings` (what `env` was
+    built with) is recorded in expert.json as 'env', for a resumed sitting to build the same env."""
     from hgr_mjx.records import git_revision
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
@@ -159,7 +160,8 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
                     env_steps_this_run=run_steps,
                     env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
                     env_steps=int(state.env_steps), resumed_from_env_steps=steps_before if args.resume else None,
-                    git_revision=git_revision(), versions=versions(), command=command)
+                    git_revision=git_revision(), versions=versions(), command=command,
+                    **({} if env_settings is None else dict(env=env_settings)))
 
     def checkpoint(state: ppo.TrainState, seconds: float) -> dict:
         meta = record(state, seconds, None)
@@ -190,11 +192,12 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     meta = checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
     if args.measure:
         act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
-        meta['quality'] = measure(measure_env or env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
+        eval_env = measure_env or env
+        meta['quality'] = measure(eval_env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
                                   steps=cfg.episode_length)
         write_json(os.path.join(args.out, 'expert.json'), meta)
         if picture is not None:
-            picture(measure_env or env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
+            picture(eval_env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
         print(json.dumps(meta['quality']))
     print(f'saved the expert{"" if args.measure else " (not measured)"} to {args.out} after {seconds / 60:.1f} min '
           f'of training ({meta["env_steps_per_second"]:,} env steps/s; set-up {init_seconds:.0f} s, compile '

@@ -215,3 +215,27 @@ def plot_walks(path: str, xy: np.ndarray, head_z: np.ndarray, directions: np.nda
             ax.set_title(f'episode 1, {dt * frame_steps[j]:.1f} s', fontsize=7)
     fig.suptitle(title, fontsize=9)
     return save_figure(fig, path, dpi=110)
+
+
+def plot_curve(path: str, curve: list[dict], title: str, x: str = 'env_steps',
+               skip: tuple[str, ...] = ('iteration', 'seconds', 'env_steps_per_second')) -> str:
+    """A training curve: one panel per logged metric against `x`, for a list of progress rows (dicts of
+    numbers, as in an expert's expert.json). Rows missing a metric (logged by an older sitting) are gaps."""
+    names = sorted({k for row in curve for k in row} - {x} - set(skip))
+    if not curve or not names:
+        raise ValueError(f'no curve to plot: {len(curve)} rows, metrics {names}')
+    cols = min(4, len(names))
+    rows = -(-len(names) // cols)
+    fig, axes = figure(rows, cols, size=(3.2, 2.4))
+    xs = np.array([row[x] for row in curve], float)
+    for ax, name in zip(axes.flat, names):
+        ys = np.array([row.get(name, np.nan) for row in curve], float)
+        ax.plot(xs, ys, marker='.', lw=1.0)
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel(x.replace('_', ' '), fontsize=7)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_axis_off()
+    fig.suptitle(title, fontsize=9)
+    return save_figure(fig, path)

@@ -131,6 +131,8 @@ def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     with open(f'{out}/expert.json') as f:
         saved = json.load(f)
     assert saved['env_steps'] == 6 * 64 and saved['quality'] is None and len(saved['curve']) == 6
+    with open(f'{out}/curve.png', 'rb') as f:
+        assert f.read(8) == b'\x89PNG\r\n\x1a\n'  # the curve, drawn at every save
     out2 = str(tmp_path / 'expert2')
     assert trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out, '--out', out2, '--env-steps', '128',
                                                                '--log-every', '1']) == 0
@@ -221,3 +223,32 @@ def test_packaged_ant_expert_walks_where_it_is_told():
 
     quality = ant.measure(AntDirection(), follow, jax.random.PRNGKey(6), num_envs=4, steps=60)
     assert quality['mean_speed_along_direction'] > 1.0 and quality['healthy_fraction'] == 1.0, quality
+
+
+def test_curve_plot_has_a_panel_per_metric(tmp_path, monkeypatch):
+    """plot_curve draws each logged metric (not the bookkeeping) against env steps; a metric that an
+    older sitting did not log is a gap; an empty curve is an error that says so."""
+    from hgr_mjx import plots
+
+    curve = [dict(iteration=1, env_steps=10, seconds=1.0, env_steps_per_second=10, entropy=2.0),
+             dict(iteration=2, env_steps=20, seconds=2.0, env_steps_per_second=10, entropy=1.5,
+                  **{'env/head_height': 0.4})]
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    seen = {}
+    real_save = plots.save_figure
+
+    def spy(fig, path):
+        seen['titles'] = sorted(ax.get_title() for ax in fig.axes if ax.axison)
+        return real_save(fig, path)
+
+    monkeypatch.setattr(plots, 'save_figure', spy)
+    path = str(tmp_path / 'curve.png')
+    plots.plot_curve(path, curve, 'toy')
+    assert seen['titles'] == ['entropy', 'env/head_height'] and open(path, 'rb').read(4) == b'\x89PNG'
+    assert not plt.get_fignums()  # closed after saving
+    with pytest.raises(ValueError, match='no curve to plot'):
+        plots.plot_curve(path, [], 'toy')

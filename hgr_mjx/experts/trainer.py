@@ -1,7 +1,8 @@
 """What every PPO expert shares: its command line, its training sittings, and its files.
 
 An expert directory holds the policy (orbax, `policy/`), `expert.json` (the PPO config, the
-training curve, the wall time, the measured quality, the command and revision) and, with
+training curve, the wall time, the measured quality, the command and revision), `curve.png` (that
+curve drawn, one panel per metric) and, with
 `--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
 `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
 `--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
@@ -25,6 +26,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
+from hgr_mjx import plots
 from hgr_mjx.experts import ppo
 from hgr_mjx.files import write_json
 
@@ -166,6 +168,9 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     def checkpoint(state: ppo.TrainState, seconds: float) -> dict:
         meta = record(state, seconds, None)
         save(args.out, state.params, state.obs_norm, meta, train_state=state if args.keep_train_state else None)
+        if curve:
+            plots.plot_curve(os.path.join(args.out, 'curve.png'), curve,
+                             f'{parser.prog}: {int(state.env_steps):,} env steps, {cfg.num_envs} envs')
         return meta
 
     saved_at, saving = 0.0, 0.0  # training seconds at the last save; seconds spent saving (not training)

@@ -57,11 +57,12 @@ def standing_pose(mj_model: mujoco.MjModel, clearance: float = 0.02) -> np.ndarr
     data = mujoco.MjData(mj_model)
     qpos = mj_model.qpos0.copy()
     for _ in range(int(qpos[2] / 1e-3)):
-        data.qpos[:] = qpos - np.eye(mj_model.nq)[2] * 1e-3
+        data.qpos[:] = qpos
+        data.qpos[2] -= 1e-3
         mujoco.mj_forward(mj_model, data)
         if data.ncon:
             break
-        qpos = data.qpos.copy()
+        qpos[2] -= 1e-3
     qpos[2] += clearance
     return qpos
 

@@ -137,10 +137,9 @@ def build_parser():
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    settings = dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1], height_bonus=args.height_bonus,
-                    standing_starts=args.standing_starts)
-    if args.resume:  # the env the saved state was trained on, as its PPO config replaces the PPO flags
-        settings = trainer.load_config(args.resume, PROG, 'humanoid')[1].get('env', settings)
+    settings = trainer.env_settings(args, PROG, dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1],
+                                                     height_bonus=args.height_bonus,
+                                                     standing_starts=args.standing_starts))
     env = HumanoidDirection(**settings)
     plain = HumanoidDirection(ls_iterations=settings['ls_iterations'], solver_iterations=settings['solver_iterations'])
     return trainer.main(parser, env, measure, argv, picture=picture, measure_env=plain, env_settings=settings)

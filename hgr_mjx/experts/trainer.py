@@ -73,6 +73,14 @@ def load_config(path: str, prog: str, what: str = 'an') -> tuple[ppo.Config, dic
     return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
 
 
+def env_settings(args: argparse.Namespace, prog: str, settings: dict) -> dict:
+    """The settings to build a sitting's env from: on `--resume`, those its expert.json recorded under 'env'
+    (as its PPO config replaces the PPO flags), where it has them; else `settings`, from the flags."""
+    if not args.resume:
+        return settings
+    return load_config(args.resume, prog)[1].get('env', settings)
+
+
 def load_policy(path: str, obs_size: int, action_size: int, prog: str,
                 what: str = 'an') -> Callable[[jax.Array], jax.Array]:
     """act(expert input) -> action in [-1, 1] (the clipped mean) of a saved expert."""
@@ -126,7 +134,7 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict;
     `picture(env, act, key, path)`, if given, draws rollouts of the policy into OUT/rollouts.png. Both run
     on `measure_env` if given (an env without training aids), else on `env`. `env_settings` (what `env` was
-    built with) is recorded in expert.json as 'env', for a resumed sitting to build the same env."""
+    built with) is recorded in expert.json as 'env', where `env_settings()` finds it on --resume."""
     from hgr_mjx.records import git_revision
     from hgr_mjx.runtime import enable_compilation_cache, versions
 

@@ -17,7 +17,10 @@ Two training aids for PPO, off by default (OGBench trains its expert with SAC an
   * `standing_starts` f > 0 starts a fraction f of episodes upright (the model's pose, lowered onto its
     feet, with hinges jittered by U(-0.05, 0.05) rad) instead of fallen, so that standing and walking,
     where the stand term pays, are seen from the first iteration.
-`metrics['task_reward']` is the reward without the bonus.
+`metrics['task_reward']` is the reward without the bonus; `metrics['upright_from_fallen']` and
+`metrics['head_height_from_fallen']` estimate the upright fraction and the head height of the episodes
+that started fallen (the metric times the fallen-start indicator, divided by 1 - f), which the plain
+averages, over upright starts too, do not show.
 """
 
 from __future__ import annotations
@@ -99,12 +102,15 @@ class HumanoidDirection(OnlineEnv):
                                           jnp.zeros(self.mj_model.nv))
             stand = jax.random.uniform(k_stand) < self.standing_starts
             data = jax.tree_util.tree_map(lambda u, f: jnp.where(stand, u, f), upright, data)
+            fallen = 1.0 - stand.astype(jnp.float32)
+        else:
+            fallen = jnp.ones(())
         z = random_unit_direction(k_dir)
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
                      metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero,
-                                  task_reward=zero),
-                     info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next))
+                                  task_reward=zero, upright_from_fallen=zero, head_height_from_fallen=zero),
+                     info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next, fallen_start=fallen))
 
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
@@ -123,8 +129,10 @@ class HumanoidDirection(OnlineEnv):
         # whose updates the task reward held no signal to get up (see the module docstring)
         bonus = self.height_bonus * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT) / STAND_HEIGHT
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
-        metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=data.xpos[humanoid.HEAD, 2],
-                       upright=(data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32), task_reward=task)
+        head_z, upright = data.xpos[humanoid.HEAD, 2], (data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
+        weight = state.info['fallen_start'] / (1.0 - self.standing_starts) if self.standing_starts < 1 else 0.0
+        metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=head_z, upright=upright,
+                       task_reward=task, upright_from_fallen=upright * weight, head_height_from_fallen=head_z * weight)
         reward = jnp.where(finite, task + bonus, 0.0)
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,
                              done=1.0 - finite.astype(jnp.float32), metrics=metrics, info=info)

@@ -153,6 +153,17 @@ def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     with open(f'{out3}/expert.json') as f:
         meta = json.load(f)
     assert meta['quality'] is None and meta['env_steps'] == 7 * 64
+    # --measure-only: the saved expert measured later, as its sitting's end would have; nothing else changes
+    for path, quality in ((out3, None), (out2, dict(json.load(open(f'{out2}/expert.json')))['quality'])):
+        before = json.load(open(f'{path}/expert.json'))
+        assert trainer.main(parser, ToyDirection(), _toy_measure, ['--measure-only', '--out', path]) == 0
+        after = json.load(open(f'{path}/expert.json'))
+        assert set(after['quality']) == {'alignment', 'steps'} and after['quality_measured']['command'] == (
+            f'toy --measure-only --out {path}')
+        assert {k: v for k, v in after.items() if k not in ('quality', 'quality_measured')} == {
+            k: v for k, v in before.items() if k not in ('quality', 'quality_measured')}
+        if quality is not None:
+            assert after['quality'] == quality  # the same keys and policy: the same numbers
 
 
 def test_ant_expert_save_load_and_observation_contract(tmp_path):

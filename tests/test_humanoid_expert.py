@@ -92,6 +92,19 @@ def test_humanoid_expert_contract(tmp_path):
         humanoid.load_policy(str(tmp_path / 'missing'))
 
 
+def test_get_up_needs_the_stand_term_held():
+    """Getting up is the first window of `hold` steps above the threshold: the high stand term of a
+    start's fall does not count, a window that runs past the episode's end does not either."""
+    T, hold = 12, 4
+    stand = np.zeros((T, 5), np.float32)
+    stand[:3, 0] = 0.95                      # the fall from the start pose: 3 steps high, then down
+    stand[:3, 1], stand[5:, 1] = 0.95, 0.95  # the same, then up at step 5 for good
+    stand[9:, 2] = 0.95                      # up at step 9: 3 steps left, too few to count
+    stand[8:, 3] = 0.95                      # up at step 8: exactly `hold` steps
+    stand[:, 4] = 0.9                        # at the threshold, not above
+    np.testing.assert_array_equal(humanoid.get_up_steps(jnp.asarray(stand), hold), [-1, 5, -1, 8, -1])
+
+
 def test_rollout_picture(tmp_path):
     """`rollouts.png` of a (zero-action) policy: paths, head heights and, where a GL backend starts,
     rendered frames of the first episode (here without one: the picture is drawn all the same)."""
@@ -188,6 +201,9 @@ def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
     built.clear()
     humanoid.main(['--resume', str(tmp_path), '--height-bonus', '0.0'])
     assert built == [saved, dict(ls_iterations=16, solver_iterations=16)] and passed['env_settings'] == saved
+    built.clear()  # --measure-only measures the expert in --out on its own solver
+    humanoid.main(['--measure-only', '--out', str(tmp_path), '--solver', '8', '8'])
+    assert built[1] == dict(ls_iterations=16, solver_iterations=16)
     meta = json.loads(open(os.path.join(os.path.dirname(__file__), '..', 'experiments', 'humanoid_expert',
                                         'expert.json')).read())
     assert set(meta['env']) == set(saved)  # the sitting in progress resumes on its own env

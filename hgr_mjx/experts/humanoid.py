@@ -15,7 +15,8 @@ unit direction (2), output = 21 actions in [-1, 1], deterministic. `load_policy(
 act(obs_69, direction) for HumanoidMaze observations, batched over leading axes.
 Quality (`measure`, deterministic 1000-step episodes): the mean speed along the commanded
 direction once up, the upright fraction (torso z axis within 26 degrees of vertical), and the time
-to get up (the first step whose stand term exceeds 0.9), with the fraction of episodes that do.
+to get up (the first step from which the stand term stays above 0.9 for a second), with the fraction
+of episodes that do.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from __future__ import annotations
 import os
 import sys
 
+import chex
 import jax
 import jax.numpy as jnp
 
@@ -51,8 +53,20 @@ DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entr
 # head rose from 0.4 to 0.7 m in 14M steps (humanoid_expert_train_aids_*.json). A bonus of at most 0.5 keeps
 # standing (stand term 1) worth more than sitting or kneeling.
 HEIGHT_BONUS, STANDING_STARTS = 0.5, 0.5
-GOT_UP = 0.9
+# Got up: the stand term above GOT_UP for GOT_UP_SECONDS on end. A reset drops the humanoid from a root
+# height of 1.5 m, and in 45 % of 128 measured fallen starts the stand term passed 0.9 within the first 10
+# steps of the fall (head still high, torso near vertical): a one-step threshold counted those as got up.
+GOT_UP, GOT_UP_SECONDS = 0.9, 1.0
 save = trainer.save
+
+
+def get_up_steps(stand: jax.Array, hold: int, threshold: float = GOT_UP) -> jax.Array:
+    """stand (T, n) -> (n,) int32: the first step t (0-based) with stand[t:t + hold] all above threshold, or
+    -1 where no such window lies inside the T steps."""
+    chex.assert_rank(stand, 2)
+    above = jnp.cumsum(jnp.concatenate([jnp.zeros_like(stand[:1]), stand > threshold]), axis=0)
+    held = (above[hold:] - above[:-hold]) == hold  # held[t]: steps t .. t + hold - 1 all above
+    return jnp.where(held.any(axis=0), jnp.argmax(held, axis=0), -1).astype(jnp.int32)
 
 
 def load_policy(path: str = PACKAGE_DIR):
@@ -64,21 +78,22 @@ def load_policy(path: str = PACKAGE_DIR):
 def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128, steps: int = 1000) -> dict:
     """Deterministic episodes on the training env (see the module docstring)."""
     dt = humanoid_env.SUBSTEPS * float(env.mj_model.opt.timestep)
+    hold = round(GOT_UP_SECONDS / dt)
 
     @jax.jit
     def rollout(k):
         state = jax.vmap(env.reset)(jax.random.split(k, num_envs))
 
-        def body(carry, _):
-            s, up_at, t = carry
+        def body(s, _):
             s = jax.vmap(env.step)(s, act_fn(s.obs))
-            up_at = jnp.where((up_at < 0) & (s.metrics['stand'] > GOT_UP), t, up_at)
-            return (s, up_at, t + 1), (s.metrics['speed_along_direction'], s.metrics['upright'], up_at >= 0)
+            return s, (s.metrics['speed_along_direction'], s.metrics['upright'], s.metrics['stand'])
 
-        (_, up_at, _), (speed, upright, up) = jax.lax.scan(
-            body, (state, -jnp.ones(num_envs, jnp.int32), jnp.int32(1)), None, length=steps)
-        return (jnp.sum(speed * up) / jnp.maximum(up.sum(), 1), upright.mean(), (up_at >= 0).mean(),
-                jnp.sum(jnp.where(up_at >= 0, up_at, 0)) / jnp.maximum((up_at >= 0).sum(), 1))
+        _, (speed, upright, stand) = jax.lax.scan(body, state, None, length=steps)
+        up_at = get_up_steps(stand, hold)  # stand[t] follows step t + 1: getting up took up_at + 1 steps
+        got_up = up_at >= 0
+        up = got_up & (jnp.arange(steps)[:, None] >= up_at)  # (T, n): from the get-up on
+        return (jnp.sum(speed * up) / jnp.maximum(up.sum(), 1), upright.mean(), got_up.mean(),
+                jnp.sum(jnp.where(got_up, up_at + 1, 0)) / jnp.maximum(got_up.sum(), 1))
 
     speed, upright, got_up, up_steps = (float(x) for x in rollout(key))
     return dict(mean_speed_along_direction=speed, upright_fraction=upright, got_up_fraction=got_up,

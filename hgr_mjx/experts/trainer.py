@@ -75,10 +75,12 @@ def load_config(path: str, prog: str, what: str = 'an') -> tuple[ppo.Config, dic
 
 def env_settings(args: argparse.Namespace, prog: str, settings: dict) -> dict:
     """The settings to build a sitting's env from: on `--resume`, those its expert.json recorded under 'env'
-    (as its PPO config replaces the PPO flags), where it has them; else `settings`, from the flags."""
-    if not args.resume:
+    (as its PPO config replaces the PPO flags), where it has them (with `--measure-only`, those of the expert
+    in `--out`); else `settings`, from the flags."""
+    source = args.out if args.measure_only else args.resume
+    if not source:
         return settings
-    return load_config(args.resume, prog)[1].get('env', settings)
+    return load_config(source, prog)[1].get('env', settings)
 
 
 def load_policy(path: str, obs_size: int, action_size: int, prog: str,
@@ -91,6 +93,26 @@ def load_policy(path: str, obs_size: int, action_size: int, prog: str,
     like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, obs_size))), obs_norm=ppo.ObsNorm.init(obs_size))
     saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)
     return lambda x: ppo.deterministic_action(dict(policy=saved['policy']), saved['obs_norm'], x, cfg, action_size)
+
+
+def measure_saved(path: str, prog: str, env, measure: Callable, picture: Callable | None, num_envs: int,
+                  seed: int, command: str) -> dict:
+    """Measure the deterministic policy of the expert saved at path (`measure` on env, `picture` into
+    path/rollouts.png, with the seed's keys) and record the quality in its expert.json, with
+    `quality_measured` saying by which command, revision and device. The end of a sitting and
+    `--measure-only` both measure this way."""
+    from hgr_mjx.records import git_revision
+    from hgr_mjx.runtime import versions
+
+    cfg, meta = load_config(path, prog)
+    act = load_policy(path, env.observation_size, env.action_size, prog)
+    meta['quality'] = measure(env, act, jax.random.PRNGKey(seed + 1), num_envs=num_envs, steps=cfg.episode_length)
+    meta['quality_measured'] = dict(command=command, git_revision=git_revision(), versions=versions())
+    write_json(os.path.join(path, 'expert.json'), meta)
+    if picture is not None:
+        picture(env, act, jax.random.PRNGKey(seed + 2), os.path.join(path, 'rollouts.png'))
+    print(json.dumps(meta['quality']))
+    return meta
 
 
 def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Config,
@@ -122,6 +144,9 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
     p.add_argument('--measure', action=argparse.BooleanOptionalAction, default=True,
                    help='measure the policy (and draw its rollouts) at the end of the sitting; --no-measure saves '
                         'its compile and run time in the sittings before the last (default %(default)s)')
+    p.add_argument('--measure-only', action='store_true',
+                   help="train nothing: measure the expert saved in --out (and draw its rollouts) on this "
+                        "machine, and write the quality into its expert.json with where it was measured")
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--out', default=package_dir, help='where the expert is saved (default: inside the package)')
     p.add_argument('--keep-train-state', action='store_true',
@@ -140,6 +165,11 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
 
     args = parser.parse_args(argv)
     enable_compilation_cache()
+    command = ' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))
+    if args.measure_only:
+        measure_saved(args.out, parser.prog, measure_env or env, measure, picture, args.measure_envs, args.seed,
+                      command)
+        return 0
     t_init = time.time()
     key, curve = jax.random.PRNGKey(args.seed), []
     if args.resume:
@@ -161,7 +191,6 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     steps_before, start = int(state.env_steps), time.time()
     budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
     wall_budget = float('inf') if args.wall_minutes is None else 60.0 * args.wall_minutes
-    command = ' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))
 
     def record(state: ppo.TrainState, seconds: float, quality: dict | None) -> dict:
         run_steps = int(state.env_steps) - steps_before
@@ -204,14 +233,8 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     seconds = time.time() - start - saving
     meta = checkpoint(state, seconds)  # before measuring: a kill from here on loses no training
     if args.measure:
-        act = lambda obs: ppo.deterministic_action(state.params, state.obs_norm, obs, cfg, env.action_size)  # noqa: E731
-        eval_env = measure_env or env
-        meta['quality'] = measure(eval_env, act, jax.random.PRNGKey(args.seed + 1), num_envs=args.measure_envs,
-                                  steps=cfg.episode_length)
-        write_json(os.path.join(args.out, 'expert.json'), meta)
-        if picture is not None:
-            picture(eval_env, act, jax.random.PRNGKey(args.seed + 2), os.path.join(args.out, 'rollouts.png'))
-        print(json.dumps(meta['quality']))
+        measure_saved(args.out, parser.prog, measure_env or env, measure, picture, args.measure_envs, args.seed,
+                      command)
     print(f'saved the expert{"" if args.measure else " (not measured)"} to {args.out} after {seconds / 60:.1f} min '
           f'of training ({meta["env_steps_per_second"]:,} env steps/s; set-up {init_seconds:.0f} s, compile '
           f'{compile_seconds:.0f} s)')

@@ -153,6 +153,20 @@ def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     with open(f'{out3}/expert.json') as f:
         meta = json.load(f)
     assert meta['quality'] is None and meta['env_steps'] == 7 * 64
+    # --override: a resumed sitting changes saved PPO settings (recorded), never the networks' shapes
+    out4 = str(tmp_path / 'expert4')
+    assert trainer.main(parser, ToyDirection(), _toy_measure, ['--resume', out, '--out', out4, '--env-steps', '64',
+                                                               '--override', 'entropy_coef=0.5', '--override',
+                                                               'update_epochs=2', '--no-measure']) == 0
+    cfg4 = json.load(open(f'{out4}/expert.json'))['config']
+    assert (cfg4['entropy_coef'], cfg4['update_epochs'], cfg4['num_envs']) == (0.5, 2, 16)
+    for bad, match in ((['--override', 'entropy=0.5'], 'unknown setting'), (['--override', 'policy_hidden=4'], 'unknown'),
+                       (['--override', 'update_epochs=0.5'], 'takes an integer'),
+                       (['--override', 'stagger_starts=maybe'], 'true or false'), (['--override', 'clip_eps'], 'VALUE')):
+        with pytest.raises(ValueError, match=match):
+            trainer.main(parser, ToyDirection(), killed, ['--resume', out, '--out', out4] + bad)
+    with pytest.raises(ValueError, match='a fresh sitting takes the flags'):
+        trainer.main(parser, ToyDirection(), killed, ['--out', out4, '--override', 'entropy_coef=0.5'])
     # --measure-only: the saved expert measured later, as its sitting's end would have; nothing else changes
     for path, quality in ((out3, None), (out2, dict(json.load(open(f'{out2}/expert.json')))['quality'])):
         before = json.load(open(f'{path}/expert.json'))

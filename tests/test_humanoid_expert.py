@@ -201,6 +201,9 @@ def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
     built.clear()
     humanoid.main(['--resume', str(tmp_path), '--height-bonus', '0.0'])
     assert built == [saved, dict(ls_iterations=16, solver_iterations=16)] and passed['env_settings'] == saved
+    built.clear()  # --override changes a saved env setting for the resumed sitting
+    humanoid.main(['--resume', str(tmp_path), '--override', 'standing_starts=0.75'])
+    assert built[0] == dict(saved, standing_starts=0.75) and passed['env_settings'] == built[0]
     built.clear()  # --measure-only measures the expert in --out on its own solver
     humanoid.main(['--measure-only', '--out', str(tmp_path), '--solver', '8', '8'])
     assert built[1] == dict(ls_iterations=16, solver_iterations=16)

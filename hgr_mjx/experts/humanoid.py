@@ -14,9 +14,9 @@ Contract (OGBench's humanoid expert): input = the HumanoidMaze observation witho
 unit direction (2), output = 21 actions in [-1, 1], deterministic. `load_policy()` returns
 act(obs_69, direction) for HumanoidMaze observations, batched over leading axes.
 Quality (`measure`, deterministic 1000-step episodes): the mean speed along the commanded
-direction once up, the upright fraction (torso z axis within 26 degrees of vertical), and the time
-to get up (the first step from which the stand term stays above 0.9 for a second), with the fraction
-of episodes that do.
+direction once up, the upright fraction (torso z axis within 26 degrees of vertical, which sitting up
+also is), and the time to get up (the first step from which the stand term stays above 0.9 for a
+second), with the fraction of episodes that do (speed and time None where none does).
 """
 
 from __future__ import annotations
@@ -96,8 +96,10 @@ def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128,
                 jnp.sum(jnp.where(got_up, up_at + 1, 0)) / jnp.maximum(got_up.sum(), 1))
 
     speed, upright, got_up, up_steps = (float(x) for x in rollout(key))
+    if got_up == 0:  # no episode got up: no speed once up, no time to get up
+        speed, up_steps = None, None
     return dict(mean_speed_along_direction=speed, upright_fraction=upright, got_up_fraction=got_up,
-                seconds_to_get_up=up_steps * dt, episodes=num_envs, steps=steps)
+                seconds_to_get_up=None if up_steps is None else up_steps * dt, episodes=num_envs, steps=steps)
 
 
 def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs: int = 4, steps: int = 1000,

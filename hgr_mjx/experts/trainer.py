@@ -73,14 +73,49 @@ def load_config(path: str, prog: str, what: str = 'an') -> tuple[ppo.Config, dic
     return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
 
 
+# PPO fields an --override may not change: the saved networks' shapes and their action distribution
+FIXED_ON_RESUME = ('policy_hidden', 'value_hidden', 'tanh_squash')
+
+
+def overrides(items: list[str], current: dict) -> dict:
+    """The `--override FIELD=VALUE` items whose FIELD is in `current` (name -> its value now), each VALUE
+    read as the type of the value it replaces (a number, or true/false); ValueError naming the item."""
+    out = {}
+    for item in items:
+        name, eq, text = item.partition('=')
+        if name not in current:
+            continue
+        old = current[name]
+        if not eq or isinstance(old, bool) and text.lower() not in ('true', 'false'):
+            raise ValueError(f'--override {item}: expected {name}=VALUE' + (' with true or false' * isinstance(old, bool)))
+        if isinstance(old, bool):
+            out[name] = text.lower() == 'true'
+        elif isinstance(old, (int, float)):
+            try:
+                out[name] = type(old)(text)
+            except ValueError:
+                kind = 'an integer' if isinstance(old, int) else 'a number'
+                raise ValueError(f'--override {item}: {name} takes {kind}') from None
+        else:
+            raise ValueError(f'--override {item}: {name} (now {old!r}) cannot be overridden')
+    return out
+
+
+def _check_overrides(items: list[str], known: set[str]) -> None:
+    for item in items:
+        if item.partition('=')[0] not in known:
+            raise ValueError(f'--override {item}: unknown setting; one of {", ".join(sorted(known))}')
+
+
 def env_settings(args: argparse.Namespace, prog: str, settings: dict) -> dict:
     """The settings to build a sitting's env from: on `--resume`, those its expert.json recorded under 'env'
-    (as its PPO config replaces the PPO flags), where it has them (with `--measure-only`, those of the expert
-    in `--out`); else `settings`, from the flags."""
+    (as its PPO config replaces the PPO flags), where it has them, changed by any `--override` of theirs
+    (with `--measure-only`, those of the expert in `--out`); else `settings`, from the flags."""
     source = args.out if args.measure_only else args.resume
     if not source:
         return settings
-    return load_config(source, prog)[1].get('env', settings)
+    saved = load_config(source, prog)[1].get('env', settings)
+    return {**saved, **overrides(args.override, saved)}
 
 
 def load_policy(path: str, obs_size: int, action_size: int, prog: str,
@@ -135,6 +170,10 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
                         'compile included; the save and the measurement come after), for a sitting in a fixed slot')
     p.add_argument('--resume', default=None,
                    help='a saved expert directory to continue training from; its PPO config replaces the flags')
+    p.add_argument('--override', action='append', default=[], metavar='FIELD=VALUE',
+                   help='with --resume: change one saved setting from this sitting on (repeatable): a PPO field '
+                        '(e.g. entropy_coef=0.001; not ' + ', '.join(FIXED_ON_RESUME) + ') or an env setting '
+                        "recorded in expert.json['env'] (e.g. standing_starts=0.8); expert.json records the result")
     p.add_argument('--checkpoint-minutes', type=float, default=10.0,
                    help='minutes of training between saves into --out (with the train state if '
                         '--keep-train-state), so a killed sitting can --resume from there; 0 = every iteration '
@@ -166,6 +205,8 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     args = parser.parse_args(argv)
     enable_compilation_cache()
     command = ' '.join([parser.prog] + (argv if argv is not None else sys.argv[1:]))
+    if args.override and (not args.resume or args.measure_only):
+        raise ValueError('--override changes the saved settings of a --resume; a fresh sitting takes the flags')
     if args.measure_only:
         measure_saved(args.out, parser.prog, measure_env or env, measure, picture, args.measure_envs, args.seed,
                       command)
@@ -174,6 +215,9 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
     key, curve = jax.random.PRNGKey(args.seed), []
     if args.resume:
         cfg, prior = load_config(args.resume, parser.prog)
+        fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in FIXED_ON_RESUME}
+        _check_overrides(args.override, set(fields) | set(env_settings or {}))
+        cfg = dataclasses.replace(cfg, **overrides(args.override, fields))
         curve = list(prior.get('curve', []))
         key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))  # new envs and noise, not a replay
         state = restore_train_state(args.resume, ppo.init(key, env, cfg), parser.prog)

@@ -152,12 +152,12 @@ def main():
         no_solver_caps = dict(ls_iterations=None, solver_iterations=None)  # MuJoCo's limits
         variants = {'humanoid-uncapped': HumanoidMaze(maze, terminate_at_goal=False, max_geom_pairs=None,
                                                       max_contact_points=None, **no_solver_caps),
-                    'humanoid': HumanoidMaze(maze, terminate_at_goal=False),
-                    'humanoid-mujoco-solver': HumanoidMaze(maze, terminate_at_goal=False, **no_solver_caps)}
-        for spec in args.humanoid_solver:
+                    'humanoid': HumanoidMaze(maze, terminate_at_goal=False)}
+        for spec in args.humanoid_solver:  # timed before MuJoCo's limits, the slowest
             ls, iters = (int(x) for x in spec.split(':'))
             variants[f'humanoid-ls{ls}-it{iters}'] = HumanoidMaze(maze, terminate_at_goal=False, ls_iterations=ls,
                                                                  solver_iterations=iters)
+        variants['humanoid-mujoco-solver'] = HumanoidMaze(maze, terminate_at_goal=False, **no_solver_caps)
         time_variants(f'humanoidmaze-{maze}', variants, tuple(n for n in variants if n != 'humanoid-uncapped'),
                       args, rows)
     for maze in args.soccer_mazes:

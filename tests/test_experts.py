@@ -114,6 +114,31 @@ def _toy_measure(env, act, key, num_envs, steps):
     return {'alignment': float(jnp.mean(jnp.sum(act(obs) * obs[:, :2], -1))), 'steps': steps}
 
 
+class ToyTimeout(ToyDirection):
+    """ToyDirection that never terminates but ends an episode as a time-out itself (Brax's
+    info['truncation']) once |x| > 0.5."""
+
+    def reset(self, rng):
+        return super().reset(rng).replace(info={'truncation': jnp.zeros(())})
+
+    def step(self, state, action):
+        s = super().step(state, action)
+        return s.replace(done=jnp.zeros(()), info={'truncation': (jnp.abs(s.obs[2]) > 0.5).astype(jnp.float32)})
+
+
+def test_env_time_outs_end_episodes():
+    """An env's own time-out (info['truncation']) ends the episode as the episode_length limit does: the
+    env restarts from a reset draw and its step count from 0."""
+    env = ToyTimeout()
+    cfg = ppo.Config(num_envs=64, unroll_length=1, num_minibatches=2, update_epochs=1, episode_length=100,
+                     policy_hidden=(8,), value_hidden=(8,))
+    state, _ = jax.jit(lambda s: ppo.iteration(s, env, cfg))(ppo.init(jax.random.PRNGKey(0), env, cfg))
+    x, t = np.abs(np.asarray(state.env_state.obs[:, 2])), np.asarray(state.episode_t)
+    restarted = t == 0
+    assert np.all(x[restarted] == 0) and np.all((x[~restarted] > 0) & (x[~restarted] <= 0.5) & (t[~restarted] == 1))
+    assert 0 < restarted.mean() < 1
+
+
 def test_trainer_sittings_checkpoint_and_resume(tmp_path):
     """A sitting saves before it measures and every --checkpoint-minutes, so one killed while
     measuring resumes from --out; a resumed sitting continues the step count and the curve."""

@@ -49,7 +49,7 @@ def test_direction_env_follows_ogbench_online_humanoid():
 def test_training_aids():
     """height_bonus c adds c * min(head z, 1.4) / 1.4 to the task reward, on the same physics and metrics;
     standing_starts 1 starts upright just above the floor, standing_starts 0 fallen (OGBench's reset)."""
-    plain, aided = HumanoidDirection(), HumanoidDirection(height_bonus=0.5, standing_starts=1.0)
+    plain, aided = HumanoidDirection(), HumanoidDirection(height_bonus=0.5, standing_starts=1.0, fall_restart_height=2.0)
     s0 = jax.jit(plain.reset)(jax.random.PRNGKey(3))
     a = jnp.asarray(np.random.default_rng(1).uniform(-1, 1, 21), jnp.float32)
     p1, q1 = jax.jit(plain.step)(s0, a), jax.jit(aided.step)(s0, a)
@@ -62,6 +62,10 @@ def test_training_aids():
         assert float(p1.metrics[f'{k}_from_fallen']) == float(p1.metrics[k]) and float(q1.metrics[f'{k}_from_fallen']) == 0.0
     up_state = jax.jit(aided.reset)(jax.random.PRNGKey(4))
     assert float(up_state.info['fallen_start']) == 0.0 and float(s0.info['fallen_start']) == 1.0
+    # fall_restart_height 2 m: an upright start with its head below 2 m ends as a time-out, a fallen start never
+    assert float(q1.info['truncation']) == 0.0 and float(p1.info['truncation']) == 0.0
+    q2 = jax.jit(aided.step)(s0.replace(info=dict(s0.info, fallen_start=jnp.zeros(()))), a)
+    assert float(q2.info['truncation']) == 1.0 and float(q2.done) == 0.0
     up = up_state.pipeline_state
     assert float(up.xpos[2, 2]) > 1.4 and float(up.xmat[1, 2, 2]) > 0.99  # head up, torso vertical
     data = mujoco.MjData(plain.mj_model)
@@ -194,16 +198,20 @@ def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
     monkeypatch.setattr(humanoid, 'HumanoidDirection', lambda **kw: built.append(kw) or kw)
     monkeypatch.setattr(humanoid.trainer, 'main', lambda parser, env, measure, argv, **kw: passed.update(kw) or 0)
     humanoid.main(['--height-bonus', '0.25', '--solver', '8', '8', '--out', str(tmp_path)])
-    fresh = dict(ls_iterations=8, solver_iterations=8, height_bonus=0.25, standing_starts=humanoid.STANDING_STARTS)
+    fresh = dict(ls_iterations=8, solver_iterations=8, height_bonus=0.25, standing_starts=humanoid.STANDING_STARTS,
+                 fall_restart_height=0.0)
     assert built == [fresh, dict(ls_iterations=8, solver_iterations=8)] and passed['env_settings'] == fresh
     saved = dict(ls_iterations=16, solver_iterations=16, height_bonus=0.5, standing_starts=0.125)
     (tmp_path / 'expert.json').write_text(json.dumps(dict(config=dataclasses.asdict(humanoid.DEFAULTS), env=saved)))
     built.clear()
-    humanoid.main(['--resume', str(tmp_path), '--height-bonus', '0.0'])
-    assert built == [saved, dict(ls_iterations=16, solver_iterations=16)] and passed['env_settings'] == saved
+    humanoid.main(['--resume', str(tmp_path), '--height-bonus', '0.0', '--fall-restart-height', '0.9'])
+    # the saved settings win over the flags; one the expert predates takes its flag
+    assert built == [dict(saved, fall_restart_height=0.9), dict(ls_iterations=16, solver_iterations=16)]
+    assert passed['env_settings'] == built[0]
     built.clear()  # --override changes a saved env setting for the resumed sitting
-    humanoid.main(['--resume', str(tmp_path), '--override', 'standing_starts=0.75'])
-    assert built[0] == dict(saved, standing_starts=0.75) and passed['env_settings'] == built[0]
+    humanoid.main(['--resume', str(tmp_path), '--override', 'standing_starts=0.75', '--override',
+                   'fall_restart_height=1.0'])
+    assert built[0] == dict(saved, standing_starts=0.75, fall_restart_height=1.0) and passed['env_settings'] == built[0]
     built.clear()  # --measure-only measures the expert in --out on its own solver
     humanoid.main(['--measure-only', '--out', str(tmp_path), '--solver', '8', '8'])
     assert built[1] == dict(ls_iterations=16, solver_iterations=16)

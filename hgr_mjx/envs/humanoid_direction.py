@@ -17,6 +17,10 @@ Two training aids for PPO, off by default (OGBench trains its expert with SAC an
   * `standing_starts` f > 0 starts a fraction f of episodes upright (the model's pose, lowered onto its
     feet, with hinges jittered by U(-0.05, 0.05) rad) instead of fallen, so that standing and walking,
     where the stand term pays, are seen from the first iteration.
+A third, `fall_restart_height` h > 0, changes only which states are seen: an episode that started upright
+ends as a time-out (Brax's `info['truncation']`, so PPO bootstraps from the state reached) once its head
+drops below h, and a new one starts. Unlike the first second of a 1000-step episode, most of whose steps
+are spent on the floor once the policy falls, the upright starts then keep their share of the samples.
 `metrics['task_reward']` is the reward without the bonus; `metrics['upright_from_fallen']` and
 `metrics['head_height_from_fallen']` estimate the upright fraction and the head height of the episodes
 that started fallen (the metric times the fallen-start indicator, divided by 1 - f), which the plain
@@ -76,12 +80,13 @@ class HumanoidDirection(OnlineEnv):
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
                  max_contact_points: int | None = None, ls_iterations: int | None = humanoid.LS_ITERATIONS,
                  solver_iterations: int | None = humanoid.SOLVER_ITERATIONS, height_bonus: float = 0.0,
-                 standing_starts: float = 0.0):
-        if height_bonus < 0 or not 0 <= standing_starts <= 1:
-            raise ValueError(f'height_bonus must be >= 0 and standing_starts in [0, 1], got {height_bonus}, '
-                             f'{standing_starts}')
+                 standing_starts: float = 0.0, fall_restart_height: float = 0.0):
+        if height_bonus < 0 or not 0 <= standing_starts <= 1 or fall_restart_height < 0:
+            raise ValueError(f'height_bonus and fall_restart_height must be >= 0 and standing_starts in [0, 1], got '
+                             f'{height_bonus}, {fall_restart_height}, {standing_starts}')
         self.resample_interval = resample_interval
         self.height_bonus, self.standing_starts = height_bonus, standing_starts
+        self.fall_restart_height = fall_restart_height
         super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
                                                  solver_iterations))
         self.standing_qpos = jnp.asarray(standing_pose(self.mj_model), jnp.float32)
@@ -110,7 +115,8 @@ class HumanoidDirection(OnlineEnv):
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
                      metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero,
                                   task_reward=zero, upright_from_fallen=zero, head_height_from_fallen=zero),
-                     info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next, fallen_start=fallen))
+                     info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next, fallen_start=fallen,
+                               truncation=zero))
 
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
@@ -122,7 +128,9 @@ class HumanoidDirection(OnlineEnv):
         steps = state.info['direction_steps'] + 1
         key, k_dir = jax.random.split(state.info['key'])
         z_next = jnp.where(steps % self.resample_interval == 0, random_unit_direction(k_dir), z)
-        info = dict(state.info, direction=z_next, direction_steps=steps, key=key)
+        # fall_restart_height: an upright start that has fallen ends as a time-out (the module docstring)
+        fell = (state.info['fallen_start'] == 0) & (data.xpos[humanoid.HEAD, 2] < self.fall_restart_height)
+        info = dict(state.info, direction=z_next, direction_steps=steps, key=key, truncation=fell.astype(jnp.float32))
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
         task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
         # OGBench trains its expert with the task reward alone (SAC); the bonus is a training aid for PPO, in

@@ -146,8 +146,11 @@ def build_parser():
                         'alone, as in OGBench; default %(default)s)')
     p.add_argument('--standing-starts', type=float, default=STANDING_STARTS, metavar='F',
                    help='training aid: the fraction of episodes started upright instead of fallen (0 = all fallen, '
-                        'as in OGBench; default %(default)s); the quality is measured from fallen starts. With '
-                        '--resume, the solver and the aids saved in its expert.json replace these three flags')
+                        'as in OGBench; default %(default)s); the quality is measured from fallen starts')
+    p.add_argument('--fall-restart-height', type=float, default=0.0, metavar='H',
+                   help='training aid: an episode started upright ends as a time-out once the head is below H m, '
+                        'and a new one starts (0 = off; default %(default)s). With --resume, the solver and the aids '
+                        "saved in its expert.json replace these four flags (--override changes them)")
     return p
 
 
@@ -156,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     settings = trainer.env_settings(args, PROG, dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1],
                                                      height_bonus=args.height_bonus,
-                                                     standing_starts=args.standing_starts))
+                                                     standing_starts=args.standing_starts,
+                                                     fall_restart_height=args.fall_restart_height))
     env = HumanoidDirection(**settings)
     plain = HumanoidDirection(ls_iterations=settings['ls_iterations'], solver_iterations=settings['solver_iterations'])
     return trainer.main(parser, env, measure, argv, picture=picture, measure_env=plain, env_settings=settings)

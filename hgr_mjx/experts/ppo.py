@@ -3,8 +3,9 @@
 Brax 0.14.2's own trainers (PPO, SAC, APG) call `jax.device_put_replicated`, which jax 0.10 and
 0.11 removed, so hgr_mjx trains its experts with this one. One `iteration` is a single jitted
 function: `num_envs` environments step `unroll_length` times (auto-reset at termination and at
-`episode_length`; time-outs bootstrap from the value of the last state unless
-`bootstrap_timeouts` is off), GAE(lambda) advantages,
+`episode_length` or where the env ends an episode as a time-out itself, Brax's `info['truncation']`;
+time-outs bootstrap from the value of the last state unless `bootstrap_timeouts` is off), GAE(lambda)
+advantages,
 then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
 gradient clipping. Reset states are drawn once per iteration, one per env; an env that ends
 during the rollout restarts from its draw (from the same one twice only if it ends twice within
@@ -185,7 +186,8 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
         nxt = jax.vmap(env.step)(s, squash(a, cfg))  # a stays unsquashed: its log-prob is the Gaussian's
         t = t + 1
         terminated = nxt.done > 0
-        truncated = (t >= cfg.episode_length) & ~terminated
+        env_truncated = nxt.info['truncation'] > 0 if 'truncation' in nxt.info else False
+        truncated = ((t >= cfg.episode_length) | env_truncated) & ~terminated
         # time-outs bootstrap from the value of the state reached before the reset (unless they are terminal)
         v_last = value.apply(state.params['value'], state.obs_norm(nxt.obs))[..., 0]
         reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * (truncated & cfg.bootstrap_timeouts)

@@ -109,12 +109,13 @@ def _check_overrides(items: list[str], known: set[str]) -> None:
 
 def env_settings(args: argparse.Namespace, prog: str, settings: dict) -> dict:
     """The settings to build a sitting's env from: on `--resume`, those its expert.json recorded under 'env'
-    (as its PPO config replaces the PPO flags), where it has them, changed by any `--override` of theirs
+    (as its PPO config replaces the PPO flags), those it lacks from `settings`, changed by any `--override`
     (with `--measure-only`, those of the expert in `--out`); else `settings`, from the flags."""
     source = args.out if args.measure_only else args.resume
     if not source:
         return settings
-    saved = load_config(source, prog)[1].get('env', settings)
+    # a setting newer than the saved expert takes its flag's value (its default: the aid off)
+    saved = {**settings, **load_config(source, prog)[1].get('env', {})}
     return {**saved, **overrides(args.override, saved)}
 
 

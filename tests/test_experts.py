@@ -126,6 +126,14 @@ class ToyTimeout(ToyDirection):
         return s.replace(done=jnp.zeros(()), info={'truncation': (jnp.abs(s.obs[2]) > 0.5).astype(jnp.float32)})
 
 
+def test_env_metrics_honour_weights():
+    """`x_weight` turns env/x into a mean over the weighted steps only; the weight itself is not logged."""
+    m = ppo.env_metrics({'a': jnp.array([1.0, 2.0, 3.0, 4.0]), 'b': jnp.array([1.0, 2.0, 3.0, 4.0]),
+                         'b_weight': jnp.array([1.0, 0.0, 1.0, 0.0]), 'c': jnp.ones(4), 'c_weight': jnp.zeros(4)})
+    assert set(m) == {'env/a', 'env/b', 'env/c'}
+    assert (float(m['env/a']), float(m['env/b']), float(m['env/c'])) == (2.5, 2.0, 0.0)
+
+
 def test_env_time_outs_end_episodes():
     """An env's own time-out (info['truncation']) ends the episode as the episode_length limit does: the
     env restarts from a reset draw and its step count from 0."""

@@ -57,9 +57,9 @@ def test_training_aids():
     head = float(q1.pipeline_state.xpos[2, 2])
     np.testing.assert_allclose(float(q1.reward), float(p1.reward) + 0.5 * min(head, 1.4) / 1.4, rtol=1e-5, atol=1e-6)
     assert float(q1.metrics['task_reward']) == float(p1.reward) == float(p1.metrics['task_reward'])
-    # the fallen-start estimates: all episodes start fallen at f = 0 (the plain averages), none at f = 1
+    # the fallen-start means: the metric, weighted by the fallen-start indicator (1 here: s0 started fallen)
     for k in ('upright', 'head_height'):
-        assert float(p1.metrics[f'{k}_from_fallen']) == float(p1.metrics[k]) and float(q1.metrics[f'{k}_from_fallen']) == 0.0
+        assert float(q1.metrics[f'{k}_from_fallen']) == float(q1.metrics[k]) and float(q1.metrics[f'{k}_from_fallen_weight']) == 1.0
     up_state = jax.jit(aided.reset)(jax.random.PRNGKey(4))
     assert float(up_state.info['fallen_start']) == 0.0 and float(s0.info['fallen_start']) == 1.0
     # fall_restart_height 2 m: an upright start with its head below 2 m ends as a time-out, a fallen start never

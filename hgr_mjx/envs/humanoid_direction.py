@@ -22,9 +22,9 @@ ends as a time-out (Brax's `info['truncation']`, so PPO bootstraps from the stat
 drops below h, and a new one starts. Unlike the first second of a 1000-step episode, most of whose steps
 are spent on the floor once the policy falls, the upright starts then keep their share of the samples.
 `metrics['task_reward']` is the reward without the bonus; `metrics['upright_from_fallen']` and
-`metrics['head_height_from_fallen']` estimate the upright fraction and the head height of the episodes
-that started fallen (the metric times the fallen-start indicator, divided by 1 - f), which the plain
-averages, over upright starts too, do not show.
+`metrics['head_height_from_fallen']` are the upright fraction and the head height weighted by the
+fallen-start indicator (`*_weight`, which PPO's logged means honour): those of the episodes that started
+fallen, which the plain averages, over upright starts too, do not show.
 """
 
 from __future__ import annotations
@@ -114,7 +114,8 @@ class HumanoidDirection(OnlineEnv):
         zero = jnp.zeros(())
         return State(pipeline_state=data, obs=self._obs(data, z), reward=zero, done=zero,
                      metrics=dict(speed_along_direction=zero, stand=zero, upright=zero, head_height=zero,
-                                  task_reward=zero, upright_from_fallen=zero, head_height_from_fallen=zero),
+                                  task_reward=zero, upright_from_fallen=zero, head_height_from_fallen=zero,
+                                  upright_from_fallen_weight=zero, head_height_from_fallen_weight=zero),
                      info=dict(direction=z, direction_steps=jnp.zeros((), jnp.int32), key=k_next, fallen_start=fallen,
                                truncation=zero))
 
@@ -138,9 +139,10 @@ class HumanoidDirection(OnlineEnv):
         bonus = self.height_bonus * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT) / STAND_HEIGHT
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
         head_z, upright = data.xpos[humanoid.HEAD, 2], (data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
-        weight = state.info['fallen_start'] / (1.0 - self.standing_starts) if self.standing_starts < 1 else 0.0
+        fallen = state.info['fallen_start']
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=head_z, upright=upright,
-                       task_reward=task, upright_from_fallen=upright * weight, head_height_from_fallen=head_z * weight)
+                       task_reward=task, upright_from_fallen=upright, head_height_from_fallen=head_z,
+                       upright_from_fallen_weight=fallen, head_height_from_fallen_weight=fallen)
         reward = jnp.where(finite, task + bonus, 0.0)
         return state.replace(pipeline_state=data, obs=self._obs(data, z_next), reward=reward,
                              done=1.0 - finite.astype(jnp.float32), metrics=metrics, info=info)

@@ -169,6 +169,21 @@ def deterministic_action(params, obs_norm: ObsNorm, obs: jax.Array, cfg: Config,
     return squash(mean, cfg)
 
 
+WEIGHT = '_weight'  # an env metric `x_weight` makes `env/x` the mean of x over the steps it weights
+
+
+def env_metrics(metrics: dict) -> dict:
+    """The env's per-step metrics averaged over a rollout as `env/<name>`; a metric `x` with a companion
+    `x_weight` is averaged with those weights (a mean over some steps only: 0 where they have no weight)."""
+    out = {}
+    for k, v in metrics.items():
+        if k.endswith(WEIGHT):
+            continue
+        w = metrics.get(k + WEIGHT)
+        out[f'env/{k}'] = v.mean() if w is None else jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1e-9)
+    return out
+
+
 def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
     """One PPO iteration: a rollout of unroll_length x num_envs steps, then the updates."""
     policy, value = _nets(cfg, env.action_size)
@@ -249,7 +264,7 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
                                                jax.random.split(k_perm, cfg.update_epochs))
     metrics = {k: v.mean() for k, v in losses.items()}
     metrics['reward_per_step'] = traj['env_reward'].mean()
-    metrics.update({f'env/{k}': v.mean() for k, v in traj['metrics'].items()})
+    metrics.update(env_metrics(traj['metrics']))
     new = state.replace(params=params, opt_state=opt_state, obs_norm=obs_norm, env_state=env_state,
                         episode_t=episode_t, key=key,
                         env_steps=state.env_steps + cfg.num_envs * cfg.unroll_length)

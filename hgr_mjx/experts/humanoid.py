@@ -3,9 +3,10 @@
 OGBench records its HumanoidMaze datasets with a direction-following humanoid whose SAC checkpoint
 (40M steps) cannot be downloaded here, so hgr_mjx trains its own with `experts.ppo` on
 `envs.humanoid_direction.HumanoidDirection` (OGBench's online-humanoid-xy recipe: random fallen
-starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps), with two
-training aids for PPO: a dense head-height bonus and a share of upright starts (`--height-bonus`,
-`--standing-starts`; HumanoidDirection's docstring).
+starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps), with
+training aids for PPO: a dense head-height bonus, a share of upright starts and, off by default, restarts
+of upright starts that fall (`--height-bonus`, `--standing-starts`, `--fall-restart-height`;
+HumanoidDirection's docstring).
 Humanoid walking is slow to learn: train in sittings (`--max-minutes`, `--keep-train-state`,
 `--resume DIR`). Files, sittings and flags are `experts.trainer`'s; the policy goes into `--out`
 (default: `hgr_mjx/experts/humanoid/` inside the package).

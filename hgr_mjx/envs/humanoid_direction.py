@@ -124,22 +124,22 @@ class HumanoidDirection(OnlineEnv):
         data = humanoid.physics_step(self.model, data0, action)
         z = state.info['direction']
         moved = jnp.dot(data.qpos[:2] - data0.qpos[:2], z)
-        stand = stand_reward(data.xpos[humanoid.HEAD, 2], data.xmat[humanoid.TORSO, 2, 2])
+        head_z, fallen = data.xpos[humanoid.HEAD, 2], state.info['fallen_start']
+        stand = stand_reward(head_z, data.xmat[humanoid.TORSO, 2, 2])
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         steps = state.info['direction_steps'] + 1
         key, k_dir = jax.random.split(state.info['key'])
         z_next = jnp.where(steps % self.resample_interval == 0, random_unit_direction(k_dir), z)
         # fall_restart_height: an upright start that has fallen ends as a time-out (the module docstring)
-        fell = (state.info['fallen_start'] == 0) & (data.xpos[humanoid.HEAD, 2] < self.fall_restart_height)
+        fell = (fallen == 0) & (head_z < self.fall_restart_height)
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key, truncation=fell.astype(jnp.float32))
         dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
         task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
         # OGBench trains its expert with the task reward alone (SAC); the bonus is a training aid for PPO, in
         # whose updates the task reward held no signal to get up (see the module docstring)
-        bonus = self.height_bonus * jnp.minimum(data.xpos[humanoid.HEAD, 2], STAND_HEIGHT) / STAND_HEIGHT
+        bonus = self.height_bonus * jnp.minimum(head_z, STAND_HEIGHT) / STAND_HEIGHT
+        upright = (data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
-        head_z, upright = data.xpos[humanoid.HEAD, 2], (data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
-        fallen = state.info['fallen_start']
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=head_z, upright=upright,
                        task_reward=task, upright_from_fallen=upright, head_height_from_fallen=head_z,
                        upright_from_fallen_weight=fallen, head_height_from_fallen_weight=fallen)

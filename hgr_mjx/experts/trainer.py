@@ -86,9 +86,11 @@ def overrides(items: list[str], current: dict) -> dict:
         if name not in current:
             continue
         old = current[name]
-        if not eq or isinstance(old, bool) and text.lower() not in ('true', 'false'):
-            raise ValueError(f'--override {item}: expected {name}=VALUE' + (' with true or false' * isinstance(old, bool)))
+        if not eq:
+            raise ValueError(f'--override {item}: expected {name}=VALUE')
         if isinstance(old, bool):
+            if text.lower() not in ('true', 'false'):
+                raise ValueError(f'--override {item}: expected {name}=VALUE with true or false')
             out[name] = text.lower() == 'true'
         elif isinstance(old, (int, float)):
             try:

@@ -92,7 +92,7 @@ def test_antball_expert_contract(tmp_path):
     assert not cfg.bootstrap_timeouts and cfg.episode_length == 200
     params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(0), jnp.zeros((1, 42)))}
     norm = ppo.ObsNorm.init(42).update(jax.random.normal(jax.random.PRNGKey(1), (64, 42)))
-    antball.save(str(tmp_path), params, norm, dict(config=dataclasses.asdict(cfg)))
+    antball.save(str(tmp_path), ppo.policy_checkpoint(params, norm), dict(config=dataclasses.asdict(cfg)))
     act = antball.load_policy(str(tmp_path))
     obs = jax.random.normal(jax.random.PRNGKey(2), (5, 42)) * 3
     goal = jax.random.normal(jax.random.PRNGKey(3), (5, 2)) * 5

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from brax.envs.base import Env, State
 
-from hgr_mjx.experts import ant, ppo, trainer
+from hgr_mjx.experts import ant, envloop, ppo, trainer
 
 
 class ToyDirection(Env):
@@ -128,7 +128,7 @@ class ToyTimeout(ToyDirection):
 
 def test_env_metrics_honour_weights():
     """`x_weight` turns env/x into a mean over the weighted steps only; the weight itself is not logged."""
-    m = ppo.env_metrics({'a': jnp.array([1.0, 2.0, 3.0, 4.0]), 'b': jnp.array([1.0, 2.0, 3.0, 4.0]),
+    m = envloop.env_metrics({'a': jnp.array([1.0, 2.0, 3.0, 4.0]), 'b': jnp.array([1.0, 2.0, 3.0, 4.0]),
                          'b_weight': jnp.array([1.0, 0.0, 1.0, 0.0]), 'c': jnp.ones(4), 'c_weight': jnp.zeros(4)})
     assert set(m) == {'env/a', 'env/b', 'env/c'}
     assert (float(m['env/a']), float(m['env/b']), float(m['env/c'])) == (2.5, 2.0, 0.0)
@@ -219,7 +219,7 @@ def test_ant_expert_save_load_and_observation_contract(tmp_path):
     policy = ppo.Policy(cfg.policy_hidden, ant.ACTION_SIZE)
     params = {'policy': policy.init(jax.random.PRNGKey(0), jnp.zeros((1, ant.OBS_SIZE)))}
     norm = ppo.ObsNorm.init(ant.OBS_SIZE).update(jax.random.normal(jax.random.PRNGKey(1), (64, ant.OBS_SIZE)))
-    ant.save(str(tmp_path), params, norm, dict(config=dataclasses.asdict(cfg)))
+    ant.save(str(tmp_path), ppo.policy_checkpoint(params, norm), dict(config=dataclasses.asdict(cfg)))
     act = ant.load_policy(str(tmp_path))
     obs = jax.random.normal(jax.random.PRNGKey(2), (5, 29)) * 3
     z = jnp.tile(jnp.array([0.6, 0.8]), (5, 1))
@@ -240,7 +240,7 @@ def test_ant_collector_records_the_stored_format(tmp_path):
 
     cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
     params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(0), jnp.zeros((1, 29)))}
-    ant.save(str(tmp_path), params, ppo.ObsNorm.init(29), dict(config=dataclasses.asdict(cfg)))
+    ant.save(str(tmp_path), ppo.policy_checkpoint(params, ppo.ObsNorm.init(29)), dict(config=dataclasses.asdict(cfg)))
     expert = ant.load_policy(str(tmp_path))
     recipe = dataclasses.replace(recipes.get('antmaze-medium-stitch'), episode_length=12)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 from hgr_mjx.envs import humanoid as humanoid_env
 from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation
-from hgr_mjx.experts import ppo, trainer
+from hgr_mjx.experts import ppo, sac, trainer
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
 OBS_SIZE, ACTION_SIZE = 69, 21
@@ -54,6 +54,12 @@ DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entr
 # head rose from 0.4 to 0.7 m in 14M steps (humanoid_expert_train_aids_*.json). A bonus of at most 0.5 keeps
 # standing (stand term 1) worth more than sitting or kneeling.
 HEIGHT_BONUS, STANDING_STARTS = 0.5, 0.5
+# `--algorithm sac`: OGBench's humanoid SAC (LayerNorm critics of (1024,) x 3, the mean of the two Qs, one update
+# per 4 env steps, here 32 per round of 128 envs) on the task reward alone, as OGBench trains it: no aids
+SAC_DEFAULTS = sac.Config(num_envs=128, updates_per_step=32, critic_hidden=(1024, 1024, 1024), critic_layer_norm=True,
+                          q_aggregate='mean')
+AIDS = {ppo.NAME: dict(height_bonus=HEIGHT_BONUS, standing_starts=STANDING_STARTS),
+        sac.NAME: dict(height_bonus=0.0, standing_starts=0.0)}
 # Got up: the stand term above GOT_UP for GOT_UP_SECONDS on end. A reset drops the humanoid from a root
 # height of 1.5 m, and in 45 % of 128 measured fallen starts the stand term passed 0.9 within the first 10
 # steps of the fall (head still high, torso near vertical): a one-step threshold counted those as got up.
@@ -136,18 +142,20 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
 
 
 def build_parser():
-    p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, DEFAULTS, env_steps=1_000_000_000)
+    p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, {ppo.NAME: DEFAULTS, sac.NAME: SAC_DEFAULTS},
+                             env_steps=1_000_000_000)
     p.add_argument('--solver', nargs=2, type=int, default=[humanoid_env.LS_ITERATIONS, humanoid_env.SOLVER_ITERATIONS],
                    metavar=('LS', 'ITERS'),
                    help="cap the training env's solver at LS line-search steps and ITERS Newton iterations "
                         f"(default: HumanoidMaze's, {humanoid_env.LS_ITERATIONS} {humanoid_env.SOLVER_ITERATIONS}; "
                         "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error)")
-    p.add_argument('--height-bonus', type=float, default=HEIGHT_BONUS, metavar='C',
+    p.add_argument('--height-bonus', type=float, default=None, metavar='C',
                    help='training aid: C * min(head z, 1.4) / 1.4 added to every step\'s reward (0 = the task reward '
-                        'alone, as in OGBench; default %(default)s)')
-    p.add_argument('--standing-starts', type=float, default=STANDING_STARTS, metavar='F',
+                        f'alone, as in OGBench; default ppo: {HEIGHT_BONUS}, sac: 0)')
+    p.add_argument('--standing-starts', type=float, default=None, metavar='F',
                    help='training aid: the fraction of episodes started upright instead of fallen (0 = all fallen, '
-                        'as in OGBench; default %(default)s); the quality is measured from fallen starts')
+                        f'as in OGBench; default ppo: {STANDING_STARTS}, sac: 0); the quality is measured from fallen '
+                        'starts')
     p.add_argument('--fall-restart-height', type=float, default=0.0, metavar='H',
                    help='training aid: an episode started upright ends as a time-out once the head is below H m, '
                         'and a new one starts (0 = off; default %(default)s). With --resume, the solver and the aids '
@@ -158,10 +166,10 @@ def build_parser():
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    aids = {k: v if getattr(args, k) is None else getattr(args, k)
+            for k, v in AIDS[trainer.algorithm_name(args, parser)].items()}
     settings = trainer.env_settings(args, PROG, dict(ls_iterations=args.solver[0], solver_iterations=args.solver[1],
-                                                     height_bonus=args.height_bonus,
-                                                     standing_starts=args.standing_starts,
-                                                     fall_restart_height=args.fall_restart_height))
+                                                     **aids, fall_restart_height=args.fall_restart_height))
     env = HumanoidDirection(**settings)
     plain = HumanoidDirection(ls_iterations=settings['ls_iterations'], solver_iterations=settings['solver_iterations'])
     return trainer.main(parser, env, measure, argv, picture=picture, measure_env=plain, env_settings=settings)

@@ -2,15 +2,10 @@
 
 Brax 0.14.2's own trainers (PPO, SAC, APG) call `jax.device_put_replicated`, which jax 0.10 and
 0.11 removed, so hgr_mjx trains its experts with this one. One `iteration` is a single jitted
-function: `num_envs` environments step `unroll_length` times (auto-reset at termination and at
-`episode_length` or where the env ends an episode as a time-out itself, Brax's `info['truncation']`;
-time-outs bootstrap from the value of the last state unless `bootstrap_timeouts` is off), GAE(lambda)
-advantages,
+function: `num_envs` environments step `unroll_length` times (with `envloop`'s auto-reset; time-outs
+bootstrap from the value of the last state unless `bootstrap_timeouts` is off), GAE(lambda) advantages,
 then `update_epochs` passes of `num_minibatches` clipped-surrogate updates with Adam and global
-gradient clipping. Reset states are drawn once per iteration, one per env; an env that ends
-during the rollout restarts from its draw (from the same one twice only if it ends twice within
-`unroll_length` steps), since the humanoid's reset, a rejection sampler over 16 poses, is too
-costly to run for every env at every step. Observations are normalised by running statistics
+gradient clipping. Observations are normalised by running statistics
 kept in the state. The policy is a Gaussian with a learned state-independent log-std; the
 environment receives the sample clipped to [-1, 1] and the deterministic policy is the clipped
 mean; or, with `tanh_squash`, tanh of the sample and of the mean (Brax's PPO).
@@ -28,33 +23,43 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from hgr_mjx.experts import envloop
+from hgr_mjx.experts.fields import setting
+
+NAME = 'ppo'
+# fields a resumed sitting's --override may not change: the saved networks' shapes and their action distribution
+FIXED_ON_RESUME = ('policy_hidden', 'value_hidden', 'tanh_squash')
+
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    num_envs: int = 8192  # an H100 steps MJX ants ~6x more per second at 8k envs than at 1k
-    unroll_length: int = 10
-    num_minibatches: int = 16
-    update_epochs: int = 4
-    episode_length: int = 1000
-    learning_rate: float = 3e-4
-    discount: float = 0.97
-    gae_lambda: float = 0.95
-    clip_eps: float = 0.3
-    entropy_coef: float = 1e-2
-    value_coef: float = 0.5
-    max_grad_norm: float = 1.0
-    reward_scale: float = 10.0
-    policy_hidden: tuple[int, ...] = (256, 256)
-    value_hidden: tuple[int, ...] = (256, 256, 256)
-    bootstrap_timeouts: bool = True  # False: a time-out is terminal (OGBench's online-antball recipe)
-    # True: each env's first episode is cut at a random length in [1, episode_length], so that time-outs
-    # (and the starts after them) are spread over iterations instead of all envs resetting together
-    stagger_starts: bool = False
+    num_envs: int = setting(8192, 'envs stepped side by side (an H100 steps MJX ants ~6x more per second at 8k '
+                                  'envs than at 1k)')
+    unroll_length: int = setting(10, 'env steps per env in one iteration\'s rollout')
+    num_minibatches: int = setting(16, 'minibatches per pass over the rollout')
+    update_epochs: int = setting(4, 'passes over the rollout per iteration')
+    episode_length: int = setting(1000, 'steps after which an episode times out')
+    learning_rate: float = setting(3e-4, 'Adam learning rate')
+    discount: float = setting(0.97, 'discount factor gamma')
+    gae_lambda: float = setting(0.95, 'GAE lambda')
+    clip_eps: float = setting(0.3, 'clip range of the probability ratio')
+    entropy_coef: float = setting(1e-2, 'weight of the entropy bonus')
+    value_coef: float = setting(0.5, 'weight of the value loss')
+    max_grad_norm: float = setting(1.0, 'global gradient-norm clip')
+    reward_scale: float = setting(10.0, 'rewards are multiplied by this before the advantages')
+    policy_hidden: tuple[int, ...] = setting((256, 256), 'hidden sizes of the policy MLP (swish)')
+    value_hidden: tuple[int, ...] = setting((256, 256, 256), 'hidden sizes of the value MLP (swish)')
+    bootstrap_timeouts: bool = setting(True, 'time-outs bootstrap from the value of the state reached; off: a '
+                                             'time-out is terminal (OGBench\'s online-antball recipe)')
+    stagger_starts: bool = setting(False, 'cut each env\'s first episode at a random length in [1, episode_length], '
+                                          'so that time-outs (and the starts after them) spread over iterations '
+                                          'instead of all envs resetting together')
     # True: the env receives tanh of the Gaussian sample (Brax's PPO, for which MuJoCo Playground's settings
     # are tuned) and the entropy bonus is the squashed distribution's (a one-sample estimate). That entropy
     # is bounded (at most log 2 per action dimension), so a flat reward cannot drive the std up without
     # limit, as it does with the clipped sample's Gaussian entropy. False: the sample clipped to [-1, 1].
-    tanh_squash: bool = False
+    tanh_squash: bool = setting(False, 'the env receives tanh of the Gaussian sample, and the entropy bonus is the '
+                                       'squashed distribution\'s (bounded); off: the sample clipped to [-1, 1]')
 
     def __post_init__(self):
         if (self.num_envs * self.unroll_length) % self.num_minibatches:
@@ -134,14 +139,40 @@ def init(key: jax.Array, env, cfg: Config) -> TrainState:
     k_pi, k_v, k_env, k_next = jax.random.split(key, 4)
     x = jnp.zeros((1, env.observation_size))
     params = {'policy': policy.init(k_pi, x), 'value': value.init(k_v, x)}
-    # jitted: eagerly, the humanoid's reset (16 candidate poses, each with a collision pass) runs op by op; a
-    # GPU sitting that ran it so for 8192 envs spent about 2.5 min before its compile
-    env_state = jax.jit(jax.vmap(env.reset))(jax.random.split(k_env, cfg.num_envs))
-    episode_t = jnp.zeros(cfg.num_envs, jnp.int32)
-    if cfg.stagger_starts:  # as if each env were already t steps into its episode
-        episode_t = jax.random.randint(jax.random.fold_in(k_env, 1), (cfg.num_envs,), 0, cfg.episode_length)
+    env_state, episode_t = envloop.start(k_env, env, cfg.num_envs, cfg.episode_length, cfg.stagger_starts)
     return TrainState(params=params, opt_state=_optimizer(cfg).init(params), obs_norm=ObsNorm.init(env.observation_size),
                       env_state=env_state, episode_t=episode_t, key=k_next, env_steps=jnp.zeros((), jnp.int32))
+
+
+def steps_per_iteration(cfg: Config) -> int:
+    return cfg.num_envs * cfg.unroll_length
+
+
+def resumable(state: TrainState) -> dict:
+    """The TrainState fields a later sitting resumes from (`trainer`'s train_state/; new envs and key)."""
+    return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
+
+
+def policy_checkpoint(params, obs_norm: ObsNorm) -> dict:
+    """What a saved expert's policy/ holds: the policy network and the observation statistics."""
+    return dict(policy=params['policy'], obs_norm=obs_norm)
+
+
+def policy_of(state: TrainState) -> dict:
+    """The `policy_checkpoint` of a train state."""
+    return policy_checkpoint(state.params, state.obs_norm)
+
+
+def policy_like(cfg: Config, obs_size: int, action_size: int) -> dict:
+    """A `policy_checkpoint` of the right shapes, to restore one into."""
+    policy = _nets(cfg, action_size)[0]
+    return policy_checkpoint(dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, obs_size)))),
+                             ObsNorm.init(obs_size))
+
+
+def act(checkpoint: dict, obs: jax.Array, cfg: Config, action_size: int) -> jax.Array:
+    """The deterministic action of a `policy_checkpoint`."""
+    return deterministic_action(dict(policy=checkpoint['policy']), checkpoint['obs_norm'], obs, cfg, action_size)
 
 
 def _log_prob(mean, log_std, a):
@@ -169,21 +200,6 @@ def deterministic_action(params, obs_norm: ObsNorm, obs: jax.Array, cfg: Config,
     return squash(mean, cfg)
 
 
-WEIGHT = '_weight'  # an env metric `x_weight` makes `env/x` the mean of x over the steps it weights
-
-
-def env_metrics(metrics: dict) -> dict:
-    """The env's per-step metrics averaged over a rollout as `env/<name>`; a metric `x` with a companion
-    `x_weight` is averaged with those weights (a mean over some steps only: 0 where they have no weight)."""
-    out = {}
-    for k, v in metrics.items():
-        if k.endswith(WEIGHT):
-            continue
-        w = metrics.get(k + WEIGHT)
-        out[f'env/{k}'] = v.mean() if w is None else jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1e-9)
-    return out
-
-
 def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
     """One PPO iteration: a rollout of unroll_length x num_envs steps, then the updates."""
     policy, value = _nets(cfg, env.action_size)
@@ -198,20 +214,15 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
         obs = state.obs_norm(s.obs)
         mean, log_std = policy.apply(state.params['policy'], obs)
         a = mean + jnp.exp(log_std) * jax.random.normal(k_act, mean.shape)
-        nxt = jax.vmap(env.step)(s, squash(a, cfg))  # a stays unsquashed: its log-prob is the Gaussian's
-        t = t + 1
-        terminated = nxt.done > 0
-        env_truncated = nxt.info['truncation'] > 0 if 'truncation' in nxt.info else False
-        truncated = ((t >= cfg.episode_length) | env_truncated) & ~terminated
-        # time-outs bootstrap from the value of the state reached before the reset (unless they are terminal)
+        out = envloop.step(env, s, t, squash(a, cfg), fresh, cfg.episode_length)  # a stays unsquashed: its
+        # log-prob is the Gaussian's; time-outs bootstrap from the value of the state reached (unless terminal)
+        nxt = out.reached
         v_last = value.apply(state.params['value'], state.obs_norm(nxt.obs))[..., 0]
-        reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * (truncated & cfg.bootstrap_timeouts)
-        ended = terminated | truncated
-        after = jax.tree_util.tree_map(
-            lambda f, n: jnp.where(jnp.reshape(ended, ended.shape + (1,) * (n.ndim - 1)), f, n), fresh, nxt)
+        reward = cfg.reward_scale * nxt.reward + cfg.discount * v_last * (out.truncated & cfg.bootstrap_timeouts)
+        ended = out.terminated | out.truncated
         step = dict(obs=s.obs, action=a, log_prob=_log_prob(mean, log_std, a), reward=reward,
                     done=ended.astype(jnp.float32), env_reward=nxt.reward, metrics=nxt.metrics)
-        return (after, jnp.where(ended, 0, t), key), step
+        return (out.after, out.episode_t, key), step
 
     (env_state, episode_t, _), traj = jax.lax.scan(env_step, (state.env_state, state.episode_t, k_roll), None,
                                                     length=cfg.unroll_length)
@@ -264,7 +275,7 @@ def iteration(state: TrainState, env, cfg: Config) -> tuple[TrainState, dict]:
                                                jax.random.split(k_perm, cfg.update_epochs))
     metrics = {k: v.mean() for k, v in losses.items()}
     metrics['reward_per_step'] = traj['env_reward'].mean()
-    metrics.update(env_metrics(traj['metrics']))
+    metrics.update(envloop.env_metrics(traj['metrics']))
     new = state.replace(params=params, opt_state=opt_state, obs_norm=obs_norm, env_state=env_state,
                         episode_t=episode_t, key=key,
                         env_steps=state.env_steps + cfg.num_envs * cfg.unroll_length)

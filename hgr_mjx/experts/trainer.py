@@ -1,10 +1,12 @@
-"""What every PPO expert shares: its command line, its training sittings, and its files.
+"""What every expert shares: its command line, its training sittings, and its files.
 
-An expert directory holds the policy (orbax, `policy/`), `expert.json` (the PPO config, the
-training curve, the wall time, the measured quality, the command and revision), `curve.png` (that
-curve drawn, one panel per metric) and, with
-`--keep-train-state`, `train_state/` (both networks, the optimiser state, the step count) so that
-`--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
+An expert is trained by one of the learners in `ALGORITHMS` (`ppo`, `sac`), each a module with a
+`Config`, `init`, `iteration`, `steps_per_iteration`, `resumable`, `policy_of`, `policy_like`
+and `act`. An expert directory holds the policy (orbax, `policy/`), `expert.json` (the learner's name
+and config, the training curve, the wall time, the measured quality, the command and revision),
+`curve.png` (that curve drawn, one panel per metric) and, with
+`--keep-train-state`, `train_state/` (the networks, the optimiser state, the step count; the learner's
+`resumable`) so that `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
 `--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
 saves, measures the deterministic policy with the expert's own `measure` (unless
 `--no-measure`), and records the quality in `expert.json`. Every
@@ -24,62 +26,67 @@ import time
 from typing import Callable
 
 import jax
-import jax.numpy as jnp
 
 from hgr_mjx import plots
-from hgr_mjx.experts import ppo
+from hgr_mjx.experts import ppo, sac
 from hgr_mjx.files import write_json
 
+ALGORITHMS = {ppo.NAME: ppo, sac.NAME: sac}
 
-def save(out_dir: str, params, obs_norm: ppo.ObsNorm, meta: dict, train_state: ppo.TrainState | None = None) -> None:
-    """The policy (orbax) and `expert.json` into out_dir; with train_state, also what `--resume`
-    needs under train_state/."""
+
+def algorithm(x):
+    """The learner module of a config or train state (one of `ALGORITHMS`)."""
+    for module in ALGORITHMS.values():
+        if isinstance(x, (module.Config, module.TrainState)):
+            return module
+    raise TypeError(f'not the config or train state of a learner in {sorted(ALGORITHMS)}: {type(x).__name__}')
+
+
+def save(out_dir: str, policy: dict, meta: dict, train_state: dict | None = None) -> None:
+    """The policy (a learner's `policy_checkpoint`, orbax) and `expert.json` into out_dir; with train_state
+    (its `resumable`), also what `--resume` needs under train_state/."""
     import orbax.checkpoint as ocp
 
     os.makedirs(out_dir, exist_ok=True)
     root = os.path.abspath(out_dir)
     ckpt = ocp.StandardCheckpointer()
-    ckpt.save(os.path.join(root, 'policy'), dict(policy=params['policy'], obs_norm=obs_norm), force=True)
+    ckpt.save(os.path.join(root, 'policy'), policy, force=True)
     if train_state is not None:
-        ckpt.save(os.path.join(root, 'train_state'), _resumable(train_state), force=True)
+        ckpt.save(os.path.join(root, 'train_state'), train_state, force=True)
     ckpt.wait_until_finished()
     write_json(os.path.join(out_dir, 'expert.json'), meta)
 
 
-def _resumable(state: ppo.TrainState) -> dict:
-    return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
-
-
-def restore_train_state(path: str, fresh: ppo.TrainState, prog: str) -> ppo.TrainState:
-    """`fresh` (new environments and key) with the networks, optimiser and statistics saved in path."""
+def restore_train_state(path: str, fresh, prog: str):
+    """`fresh` (a learner's new train state: environments and key) with what its `resumable` saved in path."""
     import orbax.checkpoint as ocp
 
     where = os.path.join(os.path.abspath(path), 'train_state')
     if not os.path.isdir(where):
         raise FileNotFoundError(f'no train state to resume at {where} (saved by `{prog} --keep-train-state`; '
                                 f'the package ships the policy only)')
-    saved = ocp.StandardCheckpointer().restore(where, _resumable(fresh))
+    saved = ocp.StandardCheckpointer().restore(where, algorithm(fresh).resumable(fresh))
     return fresh.replace(**saved)
 
 
-def load_config(path: str, prog: str, what: str = 'an') -> tuple[ppo.Config, dict]:
-    """(PPO config, expert.json) of a saved expert; FileNotFoundError naming the expert (`what`, e.g.
-    'ant') and the command that trains one."""
+def load_config(path: str, prog: str, what: str = 'an') -> tuple:
+    """(learner config, expert.json) of a saved expert (one without 'algorithm' is PPO's, which came
+    first); FileNotFoundError naming the expert (`what`, e.g. 'ant') and the command that trains one."""
     meta_path = os.path.join(path, 'expert.json')
     if not os.path.exists(meta_path):
         raise FileNotFoundError(f'no {what} expert at {path}: train one with `{prog}`')
     with open(meta_path) as f:
         meta = json.load(f)
-    return ppo.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
-
-
-# PPO fields an --override may not change: the saved networks' shapes and their action distribution
-FIXED_ON_RESUME = ('policy_hidden', 'value_hidden', 'tanh_squash')
+    name = meta.get('algorithm', ppo.NAME)
+    if name not in ALGORITHMS:
+        raise ValueError(f'{meta_path}: unknown algorithm {name!r}; one of {sorted(ALGORITHMS)}')
+    config = ALGORITHMS[name].Config
+    return config(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta['config'].items()}), meta
 
 
 def overrides(items: list[str], current: dict) -> dict:
     """The `--override FIELD=VALUE` items whose FIELD is in `current` (name -> its value now), each VALUE
-    read as the type of the value it replaces (a number, or true/false); ValueError naming the item."""
+    read as the type of the value it replaces (a number, true/false, or text); ValueError naming the item."""
     out = {}
     for item in items:
         name, eq, text = item.partition('=')
@@ -98,6 +105,8 @@ def overrides(items: list[str], current: dict) -> dict:
             except ValueError:
                 kind = 'an integer' if isinstance(old, int) else 'a number'
                 raise ValueError(f'--override {item}: {name} takes {kind}') from None
+        elif isinstance(old, str):
+            out[name] = text
         else:
             raise ValueError(f'--override {item}: {name} (now {old!r}) cannot be overridden')
     return out
@@ -123,14 +132,14 @@ def env_settings(args: argparse.Namespace, prog: str, settings: dict) -> dict:
 
 def load_policy(path: str, obs_size: int, action_size: int, prog: str,
                 what: str = 'an') -> Callable[[jax.Array], jax.Array]:
-    """act(expert input) -> action in [-1, 1] (the clipped mean) of a saved expert."""
+    """act(expert input) -> action in [-1, 1] (its learner's deterministic action) of a saved expert."""
     import orbax.checkpoint as ocp
 
     cfg, _ = load_config(path, prog, what)
-    policy = ppo.Policy(cfg.policy_hidden, action_size)
-    like = dict(policy=policy.init(jax.random.PRNGKey(0), jnp.zeros((1, obs_size))), obs_norm=ppo.ObsNorm.init(obs_size))
+    learner = algorithm(cfg)
+    like = learner.policy_like(cfg, obs_size, action_size)
     saved = ocp.StandardCheckpointer().restore(os.path.join(os.path.abspath(path), 'policy'), like)
-    return lambda x: ppo.deterministic_action(dict(policy=saved['policy']), saved['obs_norm'], x, cfg, action_size)
+    return lambda x: learner.act(saved, x, cfg, action_size)
 
 
 def measure_saved(path: str, prog: str, env, measure: Callable, picture: Callable | None, num_envs: int,
@@ -153,18 +162,38 @@ def measure_saved(path: str, prog: str, env, measure: Callable, picture: Callabl
     return meta
 
 
-def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Config,
-                 env_steps: int) -> argparse.ArgumentParser:
-    """The expert command line: the PPO fields (with this expert's defaults) and the sitting's flags."""
+def build_parser(prog: str, description: str, package_dir: str, defaults, env_steps: int) -> argparse.ArgumentParser:
+    """The expert command line: the learner's config fields and the sitting's flags. `defaults` is a
+    learner config (this expert's defaults) or a dict of them by learner name, the first the default, with
+    `--algorithm` to choose; a config flag then takes the chosen learner's default (`config_from_args`)."""
+    algos = defaults if isinstance(defaults, dict) else {algorithm(defaults).NAME: defaults}
     p = argparse.ArgumentParser(prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.expert_defaults = algos  # read by config_from_args and main
     p.add_argument('--env-steps', type=int, default=env_steps, help='environment steps to train for (default %(default)s)')
-    for f in dataclasses.fields(ppo.Config):
-        flag, default = f'--{f.name.replace("_", "-")}', getattr(defaults, f.name)
-        if isinstance(default, bool):
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default,
-                           help=f'PPO {f.name} (default %(default)s)')
-        elif isinstance(default, (int, float)):
-            p.add_argument(flag, type=type(default), default=default, help=f'PPO {f.name} (default %(default)s)')
+    if len(algos) > 1:
+        p.add_argument('--algorithm', choices=list(algos), default=None,
+                       help=f'the learner (default {next(iter(algos))}; with --resume, the saved expert\'s)')
+    fields: dict[str, dict] = {}  # field -> {learner name: its default}
+    helps: dict[str, dict] = {}  # field -> {learner name: its help}
+    for name, cfg in algos.items():
+        for f in dataclasses.fields(cfg):
+            fields.setdefault(f.name, {})[name] = getattr(cfg, f.name)
+            helps.setdefault(f.name, {})[name] = f.metadata.get('help', f.name)
+    for field, by_algo in fields.items():
+        flag, example = f'--{field.replace("_", "-")}', next(iter(by_algo.values()))
+        shown = {a: ' '.join(map(str, v)) if isinstance(v, tuple) else v for a, v in by_algo.items()}
+        where = ', '.join(f'{a}: {v}' for a, v in shown.items()) if len(algos) > 1 else f'{next(iter(shown.values()))}'
+        who = '' if len(by_algo) == len(algos) else f'{"/".join(by_algo).upper()} only: '
+        texts = helps[field]
+        text = next(iter(texts.values())) if len(set(texts.values())) == 1 else '; '.join(
+            f'{a}: {t}' for a, t in texts.items())
+        help_ = f'{who}{text} (default {where})'.replace('%', '%%')
+        if isinstance(example, bool):
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=help_)
+        elif isinstance(example, (int, float, str)):
+            p.add_argument(flag, type=type(example), default=None, help=help_)
+        elif isinstance(example, tuple):
+            p.add_argument(flag, type=int, nargs='+', default=None, metavar='N', help=help_)
     p.add_argument('--max-minutes', type=float, default=None,
                    help='end training after this much training time (set-up and compile excluded), then save '
                         'and measure')
@@ -172,10 +201,10 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
                    help='end training once this much wall time has passed since the sitting began (set-up and '
                         'compile included; the save and the measurement come after), for a sitting in a fixed slot')
     p.add_argument('--resume', default=None,
-                   help='a saved expert directory to continue training from; its PPO config replaces the flags')
+                   help='a saved expert directory to continue training from; its learner and config replace the flags')
     p.add_argument('--override', action='append', default=[], metavar='FIELD=VALUE',
-                   help='with --resume: change one saved setting from this sitting on (repeatable): a PPO field '
-                        '(e.g. entropy_coef=0.001; not ' + ', '.join(FIXED_ON_RESUME) + ') or an env setting '
+                   help='with --resume: change one saved setting from this sitting on (repeatable): a config field '
+                        '(e.g. entropy_coef=0.001; not the networks\' sizes) or an env setting '
                         "recorded in expert.json['env'] (e.g. standing_starts=0.8); expert.json records the result")
     p.add_argument('--checkpoint-minutes', type=float, default=10.0,
                    help='minutes of training between saves into --out (with the train state if '
@@ -196,9 +225,35 @@ def build_parser(prog: str, description: str, package_dir: str, defaults: ppo.Co
     return p
 
 
+def algorithm_name(args: argparse.Namespace, parser: argparse.ArgumentParser) -> str:
+    """The learner of this sitting: the saved expert's with --resume (or --measure-only, of --out), else
+    --algorithm, else the expert's first; ValueError where --algorithm contradicts the saved expert."""
+    chosen = getattr(args, 'algorithm', None)
+    source = args.out if args.measure_only else args.resume
+    if source:
+        saved = algorithm(load_config(source, parser.prog)[0]).NAME
+        if chosen not in (None, saved):
+            raise ValueError(f'--algorithm {chosen}: the expert at {source} was trained with {saved}')
+        return saved
+    return chosen or next(iter(parser.expert_defaults))
+
+
+def config_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser, name: str):
+    """The config of learner `name` for a fresh sitting: its expert defaults, changed by the config flags
+    given; ValueError naming a flag given that is another learner's."""
+    default = parser.expert_defaults[name]
+    own = {f.name for f in dataclasses.fields(default)}
+    given = {f.name: getattr(args, f.name) for cfg in parser.expert_defaults.values()
+             for f in dataclasses.fields(cfg) if getattr(args, f.name, None) is not None}
+    foreign = sorted(set(given) - own)
+    if foreign:
+        raise ValueError(f'--{foreign[0].replace("_", "-")} is not a setting of {name}')
+    return dataclasses.replace(default, **{k: tuple(v) if isinstance(v, list) else v for k, v in given.items()})
+
+
 def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None,
          picture: Callable | None = None, measure_env=None, env_settings: dict | None = None) -> int:
-    """One training sitting of PPO on `env`; `measure(env, act, key, num_envs, steps)` -> quality dict;
+    """One training sitting on `env` of the learner `algorithm_name` picks; `measure(env, act, key, num_envs, steps)` -> quality dict;
     `picture(env, act, key, path)`, if given, draws rollouts of the policy into OUT/rollouts.png. Both run
     on `measure_env` if given (an env without training aids), else on `env`. `env_settings` (what `env` was
     built with) is recorded in expert.json as 'env', where `env_settings()` finds it on --resume."""
@@ -216,32 +271,34 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
         return 0
     t_init = time.time()
     key, curve = jax.random.PRNGKey(args.seed), []
+    name = algorithm_name(args, parser)
+    learner = ALGORITHMS[name]
     if args.resume:
         cfg, prior = load_config(args.resume, parser.prog)
-        fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name not in FIXED_ON_RESUME}
+        fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)
+                  if f.name not in learner.FIXED_ON_RESUME}
         _check_overrides(args.override, set(fields) | set(env_settings or {}))
         cfg = dataclasses.replace(cfg, **overrides(args.override, fields))
         curve = list(prior.get('curve', []))
         key = jax.random.fold_in(key, int(prior.get('env_steps', 0)))  # new envs and noise, not a replay
-        state = restore_train_state(args.resume, ppo.init(key, env, cfg), parser.prog)
+        state = restore_train_state(args.resume, learner.init(key, env, cfg), parser.prog)
     else:
-        cfg = ppo.Config(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ppo.Config)
-                            if hasattr(args, f.name)})
-        state = ppo.init(key, env, cfg)
+        cfg = config_from_args(args, parser, name)
+        state = learner.init(key, env, cfg)
     jax.block_until_ready(state)
     t0 = time.time()
     init_seconds = t0 - t_init
-    print(f'{cfg.num_envs} envs set up in {init_seconds:.0f} s; compiling the PPO iteration', flush=True)
-    step = jax.jit(lambda s: ppo.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
+    print(f'{cfg.num_envs} envs set up in {init_seconds:.0f} s; compiling the {name.upper()} iteration', flush=True)
+    step = jax.jit(lambda s: learner.iteration(s, env, cfg), donate_argnums=0).lower(state).compile()
     compile_seconds = time.time() - t0
-    iters = max(1, args.env_steps // (cfg.num_envs * cfg.unroll_length))
+    iters = max(1, args.env_steps // learner.steps_per_iteration(cfg))
     steps_before, start = int(state.env_steps), time.time()
     budget = float('inf') if args.max_minutes is None else 60.0 * args.max_minutes
     wall_budget = float('inf') if args.wall_minutes is None else 60.0 * args.wall_minutes
 
-    def record(state: ppo.TrainState, seconds: float, quality: dict | None) -> dict:
+    def record(state, seconds: float, quality: dict | None) -> dict:
         run_steps = int(state.env_steps) - steps_before
-        return dict(config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
+        return dict(algorithm=name, config=dataclasses.asdict(cfg), curve=curve, train_seconds=round(seconds, 1),
                     init_seconds=round(init_seconds, 1), compile_seconds=round(compile_seconds, 1),
                     env_steps_this_run=run_steps,
                     env_steps_per_second=round(run_steps / max(seconds, 1e-9)), quality=quality,
@@ -249,9 +306,10 @@ def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str
                     git_revision=git_revision(), versions=versions(), command=command,
                     **({} if env_settings is None else dict(env=env_settings)))
 
-    def checkpoint(state: ppo.TrainState, seconds: float) -> dict:
+    def checkpoint(state, seconds: float) -> dict:
         meta = record(state, seconds, None)
-        save(args.out, state.params, state.obs_norm, meta, train_state=state if args.keep_train_state else None)
+        save(args.out, learner.policy_of(state), meta,
+             train_state=learner.resumable(state) if args.keep_train_state else None)
         if curve:
             plots.plot_curve(os.path.join(args.out, 'curve.png'), curve,
                              f'{parser.prog}: {int(state.env_steps):,} env steps, {cfg.num_envs} envs')

@@ -218,3 +218,22 @@ def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
     meta = json.loads(open(os.path.join(os.path.dirname(__file__), '..', 'experiments', 'humanoid_expert',
                                         'expert.json')).read())
     assert set(meta['env']) == set(saved)  # the sitting in progress resumes on its own env
+
+
+def test_sac_humanoid_is_ogbench_recipe(tmp_path, monkeypatch):
+    """`--algorithm sac`: OGBench's humanoid SAC settings, on the task reward alone unless an aid is asked for."""
+    from hgr_mjx.experts import trainer
+
+    built = []
+    monkeypatch.setattr(humanoid, 'HumanoidDirection', lambda **kw: built.append(kw) or kw)
+    monkeypatch.setattr(humanoid.trainer, 'main', lambda parser, env, measure, argv, **kw: 0)
+    humanoid.main(['--algorithm', 'sac', '--out', str(tmp_path)])
+    humanoid.main(['--algorithm', 'sac', '--standing-starts', '0.3', '--out', str(tmp_path)])
+    humanoid.main(['--out', str(tmp_path)])
+    assert [(b['height_bonus'], b['standing_starts']) for b in built[::2]] == [
+        (0.0, 0.0), (0.0, 0.3), (humanoid.HEIGHT_BONUS, humanoid.STANDING_STARTS)]
+    parser = humanoid.build_parser()
+    cfg = trainer.config_from_args(parser.parse_args(['--algorithm', 'sac']), parser, 'sac')
+    assert cfg == humanoid.SAC_DEFAULTS and cfg.critic_hidden == (1024,) * 3 and cfg.critic_layer_norm
+    assert cfg.q_aggregate == 'mean' and cfg.num_envs // cfg.updates_per_step == 4  # one update per 4 env steps
+    assert (cfg.learning_rate, cfg.batch_size, cfg.discount, cfg.replay_size) == (1e-4, 256, 0.99, 1_000_000)

@@ -6,7 +6,8 @@ OGBench records its HumanoidMaze datasets with a direction-following humanoid wh
 starts, so the policy learns to get up, then to walk along a direction redrawn every 200 steps), with
 training aids for PPO: a dense head-height bonus, a share of upright starts and, off by default, restarts
 of upright starts that fall (`--height-bonus`, `--standing-starts`, `--fall-restart-height`;
-HumanoidDirection's docstring).
+HumanoidDirection's docstring). `--algorithm sac` trains it with `experts.sac` instead, on OGBench's
+humanoid SAC recipe and the task reward alone (`SAC_DEFAULTS`).
 Humanoid walking is slow to learn: train in sittings (`--max-minutes`, `--keep-train-state`,
 `--resume DIR`). Files, sittings and flags are `experts.trainer`'s; the policy goes into `--out`
 (default: `hgr_mjx/experts/humanoid/` inside the package).

@@ -151,7 +151,8 @@ def test_humanoidmaze_dataset_from_a_saved_expert(tmp_path):
     cfg = dataclasses.replace(humanoid.DEFAULTS, num_envs=8, unroll_length=2, num_minibatches=2,
                               policy_hidden=(16,), value_hidden=(16,))
     params = {'policy': ppo.Policy(cfg.policy_hidden, 21).init(jax.random.PRNGKey(0), jnp.zeros((1, 69)))}
-    humanoid.save(str(tmp_path / 'expert'), ppo.policy_checkpoint(params, ppo.ObsNorm.init(69)), dict(config=dataclasses.asdict(cfg)))
+    humanoid.save(str(tmp_path / 'expert'), ppo.policy_checkpoint(params, ppo.ObsNorm.init(69)),
+                  dict(config=dataclasses.asdict(cfg)))
     path = str(tmp_path / 'humanoidmaze-medium-navigate-v0.npz')
     meta = generate.generate_dataset('humanoidmaze-medium-navigate-v0', path, num_episodes=1, episode_length=6,
                                      chunk_steps=3, expert_dir=str(tmp_path / 'expert'), compress=False)

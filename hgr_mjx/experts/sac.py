@@ -12,9 +12,10 @@ once every `steps_per_update` steps (1 for the ant, 4 for the humanoid); here `u
 round's steps are taken with the same policy; see docs/deviations.md).
 
 An update (one Adam step on the sum of the three losses, each reaching only its own network):
-  * critic_loss: mean over the batch and both Q heads of (Q(s, a) - y)^2, y = r + gamma m (Q'(s', a') - alpha log pi(a'|s')),
-    a' ~ pi(s'), Q' the target critic (the min of its two heads, or their mean with `q_aggregate='mean'`),
-    m = 0 at a termination and 1 at a time-out (time-outs bootstrap, OGBench's `terminate_at_end=0`);
+  * critic_loss: mean over the batch and both Q heads of (Q(s, a) - y)^2,
+    y = r + gamma m (Q'(s', a') - alpha log pi(a'|s')), a' ~ pi(s'), Q' the target critic (the min of its
+    two heads, or their mean with `q_aggregate='mean'`), m = 0 at a termination and 1 at a time-out
+    (time-outs bootstrap, OGBench's `terminate_at_end=0`);
   * actor_loss: mean (alpha log pi(a|s) - Q(s, a)), a ~ pi(s) reparameterised, Q aggregated as above;
   * temperature_loss: alpha (H - target entropy), H the batch's entropy estimate -mean log pi, held fixed;
 then the target critic moves towards the critic by `tau`. The deterministic policy is tanh of the mean.

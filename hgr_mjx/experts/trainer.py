@@ -6,8 +6,8 @@ and `act`. An expert directory holds the policy (orbax, `policy/`), `expert.json
 and config, the training curve, the wall time, the measured quality, the command and revision),
 `curve.png` (that curve drawn, one panel per metric) and, with
 `--keep-train-state`, `train_state/` (the networks, the optimiser state, the step count; the learner's
-`resumable`) so that `--resume DIR` continues training in a later sitting. `main` runs one sitting: it trains until
-`--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
+`resumable`) so that `--resume DIR` continues training in a later sitting. `main` runs one sitting: it
+trains until `--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
 saves, measures the deterministic policy with the expert's own `measure` (unless
 `--no-measure`), and records the quality in `expert.json`. Every
 `--checkpoint-minutes` of training, and once more before the measurement, it saves into `--out`
@@ -253,7 +253,8 @@ def config_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser, 
 
 def main(parser: argparse.ArgumentParser, env, measure: Callable, argv: list[str] | None = None,
          picture: Callable | None = None, measure_env=None, env_settings: dict | None = None) -> int:
-    """One training sitting on `env` of the learner `algorithm_name` picks; `measure(env, act, key, num_envs, steps)` -> quality dict;
+    """One training sitting on `env` of the learner `algorithm_name` picks; `measure(env, act, key, num_envs,
+    steps)` -> quality dict;
     `picture(env, act, key, path)`, if given, draws rollouts of the policy into OUT/rollouts.png. Both run
     on `measure_env` if given (an env without training aids), else on `env`. `env_settings` (what `env` was
     built with) is recorded in expert.json as 'env', where `env_settings()` finds it on --resume."""

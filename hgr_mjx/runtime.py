@@ -7,6 +7,23 @@ import os
 import jax
 
 
+# XLA_FLAGS for the CPU backend (they change how XLA emits and schedules CPU code, not the maths; GPU code
+# ignores them): the fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
+# compile on jaxlib 0.10 (docs/benchmarks.md); with the concurrency-optimised scheduler, XLA's CPU runtime
+# deadlocks on the humanoid's batched MJX step at 128 envs (every worker parked, the step never returns; 64
+# envs run), so a 128-episode humanoid measurement or SAC's 128 envs hung on a 2-core CPU.
+CPU_XLA_FLAGS = ('--xla_cpu_use_fusion_emitters=false', '--xla_cpu_enable_concurrency_optimized_scheduler=false')
+
+
+def use_cpu_xla_flags() -> str:
+    """Append the `CPU_XLA_FLAGS` not yet in $XLA_FLAGS to it, and return it. XLA reads it once, when JAX
+    starts its backends (the first array), so entry points call this first."""
+    flags = os.environ.get('XLA_FLAGS', '').split()
+    os.environ['XLA_FLAGS'] = ' '.join(flags + [f for f in CPU_XLA_FLAGS if f.split('=')[0] not in
+                                                {g.split('=')[0] for g in flags}])
+    return os.environ['XLA_FLAGS']
+
+
 def enable_compilation_cache(path: str | None = None) -> str:
     """Turn on JAX's persistent compilation cache ($HGR_MJX_JAX_CACHE or ~/.cache/hgr_mjx/jax)."""
     path = path or os.path.expanduser(os.environ.get('HGR_MJX_JAX_CACHE', os.path.join('~', '.cache', 'hgr_mjx', 'jax')))

@@ -127,6 +127,9 @@ def resolve(args, extra: list[str]):
 
 
 def main(argv: list[str] | None = None) -> int:
+    from hgr_mjx.runtime import use_cpu_xla_flags
+
+    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     t_start = time.perf_counter()  # --stop-after counts from here
     args, extra = build_parser().parse_known_args(argv)
     try:

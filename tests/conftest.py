@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import os
 
-# XLA's CPU fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
-# compile on jaxlib 0.10 (docs/benchmarks.md); set before JAX starts.
-_CPU_FLAG = '--xla_cpu_use_fusion_emitters=false'
-if _CPU_FLAG not in os.environ.get('XLA_FLAGS', ''):
-    os.environ['XLA_FLAGS'] = f"{os.environ.get('XLA_FLAGS', '')} {_CPU_FLAG}".strip()
+from hgr_mjx.runtime import use_cpu_xla_flags
+
+use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS says why)
 
 import jax  # noqa: E402
-import pytest
+import pytest  # noqa: E402
 
-from hgr_mjx import tasks
+from hgr_mjx import tasks  # noqa: E402
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.runtime import enable_compilation_cache
 

@@ -244,3 +244,15 @@ def test_default_chunk_divides_the_eval_interval():
                                                          '--eval-interval', '25000', '--chunk-steps', '10000'])
     with pytest.raises(ValueError, match='10000, 25000'):
         train.resolve(args, extra)
+
+
+def test_cpu_xla_flags_are_added_once_and_yield_to_the_users(monkeypatch):
+    from hgr_mjx.runtime import CPU_XLA_FLAGS, use_cpu_xla_flags
+
+    monkeypatch.setenv('XLA_FLAGS', '--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2')
+    once = use_cpu_xla_flags()
+    assert use_cpu_xla_flags() == once == os.environ['XLA_FLAGS']
+    assert once.split() == ['--xla_cpu_use_fusion_emitters=true', '--xla_force_host_platform_device_count=2',
+                            CPU_XLA_FLAGS[1]]  # the user's own setting of a flag stays
+    monkeypatch.delenv('XLA_FLAGS')
+    assert use_cpu_xla_flags().split() == list(CPU_XLA_FLAGS)

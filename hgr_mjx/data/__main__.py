@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from hgr_mjx.runtime import use_cpu_xla_flags
+
+    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     args = _parser().parse_args(argv)
     if args.command == 'list':
         for r in recipes.DATASETS.values():

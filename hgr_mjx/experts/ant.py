@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
 from hgr_mjx.experts import ppo, trainer
+from hgr_mjx.runtime import use_cpu_xla_flags
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
 OBS_SIZE, ACTION_SIZE = 29, 8
@@ -64,6 +65,7 @@ def build_parser():
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     return trainer.main(build_parser(), AntDirection(), measure, argv)
 
 

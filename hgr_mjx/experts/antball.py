@@ -27,6 +27,7 @@ import numpy as np
 from hgr_mjx.envs.ant_ball import EPISODE_LENGTH, AntBall, expert_observation
 from hgr_mjx.envs.antsoccer import BALL_QPOS
 from hgr_mjx.experts import ppo, trainer
+from hgr_mjx.runtime import use_cpu_xla_flags
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'antball')
 OBS_SIZE, ACTION_SIZE = 42, 8
@@ -92,6 +93,7 @@ def build_parser():
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     return trainer.main(build_parser(), AntBall(), measure, argv, picture=picture)
 
 

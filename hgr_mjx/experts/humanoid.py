@@ -33,6 +33,7 @@ import jax.numpy as jnp
 from hgr_mjx.envs import humanoid as humanoid_env
 from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation
 from hgr_mjx.experts import ppo, sac, trainer
+from hgr_mjx.runtime import use_cpu_xla_flags
 
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
 OBS_SIZE, ACTION_SIZE = 69, 21
@@ -165,6 +166,7 @@ def build_parser():
 
 
 def main(argv: list[str] | None = None) -> int:
+    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     parser = build_parser()
     args = parser.parse_args(argv)
     aids = {k: v if getattr(args, k) is None else getattr(args, k)

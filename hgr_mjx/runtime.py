@@ -8,18 +8,23 @@ import jax
 
 
 # XLA_FLAGS for the CPU backend (they change how XLA emits and schedules CPU code, not the maths; GPU code
-# ignores them): the fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
-# compile on jaxlib 0.10 (docs/benchmarks.md); with the concurrency-optimised scheduler, XLA's CPU runtime
-# deadlocks on the humanoid's batched MJX step at 128 envs (every worker parked, the step never returns; 64
-# envs run), so a 128-episode humanoid measurement or SAC's 128 envs hung on a 2-core CPU.
-CPU_XLA_FLAGS = ('--xla_cpu_use_fusion_emitters=false', '--xla_cpu_enable_concurrency_optimized_scheduler=false')
+# ignores them). The fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
+# compile on jaxlib 0.10 (docs/benchmarks.md): off everywhere.
+CPU_XLA_FLAGS = ('--xla_cpu_use_fusion_emitters=false',)
+# With the concurrency-optimised scheduler, XLA's CPU runtime deadlocks on the humanoid's batched MJX step at
+# 128 envs (every worker parked, the step never returns; 64 envs run), so a 128-episode humanoid measurement
+# or SAC's 128 envs hung on a 2-core CPU. Off for the humanoid expert only: the test suite ran about 2x slower
+# without that scheduler.
+SERIAL_SCHEDULER = '--xla_cpu_enable_concurrency_optimized_scheduler=false'
 
 
-def use_cpu_xla_flags() -> str:
-    """Append the `CPU_XLA_FLAGS` not yet in $XLA_FLAGS to it, and return it. XLA reads it once, when JAX
-    starts its backends (the first array), so entry points call this first."""
+def use_cpu_xla_flags(serial_scheduler: bool = False) -> str:
+    """Append the `CPU_XLA_FLAGS` (and, if asked, `SERIAL_SCHEDULER`) not yet in $XLA_FLAGS to it, and return
+    it; a flag the user set stays as set. XLA reads it once, when JAX starts its backends (the first array),
+    so entry points call this first."""
     flags = os.environ.get('XLA_FLAGS', '').split()
-    os.environ['XLA_FLAGS'] = ' '.join(flags + [f for f in CPU_XLA_FLAGS if f.split('=')[0] not in
+    wanted = CPU_XLA_FLAGS + ((SERIAL_SCHEDULER,) if serial_scheduler else ())
+    os.environ['XLA_FLAGS'] = ' '.join(flags + [f for f in wanted if f.split('=')[0] not in
                                                 {g.split('=')[0] for g in flags}])
     return os.environ['XLA_FLAGS']
 

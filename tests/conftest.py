@@ -6,7 +6,8 @@ import os
 
 from hgr_mjx.runtime import use_cpu_xla_flags
 
-use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS says why)
+use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS says why; its test batches are
+# too small for the deadlock that runtime.SERIAL_SCHEDULER avoids)
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -247,12 +247,12 @@ def test_default_chunk_divides_the_eval_interval():
 
 
 def test_cpu_xla_flags_are_added_once_and_yield_to_the_users(monkeypatch):
-    from hgr_mjx.runtime import CPU_XLA_FLAGS, use_cpu_xla_flags
+    from hgr_mjx.runtime import CPU_XLA_FLAGS, SERIAL_SCHEDULER, use_cpu_xla_flags
 
     monkeypatch.setenv('XLA_FLAGS', '--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2')
-    once = use_cpu_xla_flags()
-    assert use_cpu_xla_flags() == once == os.environ['XLA_FLAGS']
+    once = use_cpu_xla_flags(serial_scheduler=True)
+    assert use_cpu_xla_flags(serial_scheduler=True) == once == os.environ['XLA_FLAGS']
     assert once.split() == ['--xla_cpu_use_fusion_emitters=true', '--xla_force_host_platform_device_count=2',
-                            CPU_XLA_FLAGS[1]]  # the user's own setting of a flag stays
+                            SERIAL_SCHEDULER]  # the user's own setting of a flag stays
     monkeypatch.delenv('XLA_FLAGS')
     assert use_cpu_xla_flags().split() == list(CPU_XLA_FLAGS)

@@ -166,7 +166,7 @@ def build_parser():
 
 
 def main(argv: list[str] | None = None) -> int:
-    use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
+    use_cpu_xla_flags(serial_scheduler=True)  # before JAX starts its backends (runtime.SERIAL_SCHEDULER)
     parser = build_parser()
     args = parser.parse_args(argv)
     aids = {k: v if getattr(args, k) is None else getattr(args, k)

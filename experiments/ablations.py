@@ -21,12 +21,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from hgr_mjx import diagnostics, pipeline, sharding, study
-from hgr_mjx.records import compile_seconds, print_table, timed, write_result
+from hgr_mjx import pipeline, study
+from hgr_mjx.records import print_table, write_result
 
 # cross-trajectory positives joined on the agent's xy (obs[:2] in both mazes): on the ant's full
 # 29-D state the median step (the radius) is set by the joint velocities, 7.5 against 0.08 m in xy,
@@ -49,26 +47,6 @@ VARIANTS = {
     'pretrain 5k steps': dict(pretrain_steps=5_000),
     'pretrain 100k steps': dict(pretrain_steps=100_000),
 }
-# fields that change only the pre-training, not the graph that trains and evaluates with its encoders
-PRETRAIN_ONLY = ('horizon', 'temperature', 'negatives', 'no_negative', 'pretrain_steps', 'pretrain_lr',
-                 'pretrain_batch_size', 'cross_trajectory', 'p_cross', 'join_stride', 'join_neighbours',
-                 'join_radius_scale', 'join_dims')
-
-
-def group_key(cfg) -> tuple:
-    """Variants with equal keys share one training graph."""
-    return tuple((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in PRETRAIN_ONLY)
-
-
-def prepare(spec, keys, env, ds, rc):
-    """Pre-train and initialise one variant for every seed: (states, pre-training metrics with the
-    encoders' diagnostic)."""
-
-    def one(k, d):
-        pretrained, metrics = pipeline.pretrain(k, spec, d, rc, diagnostics.maze_probe(env, d))
-        return pipeline.agent_init(k, spec, d.obs_dim, d.action_dim, pretrained), metrics
-
-    return jax.jit(jax.vmap(one, in_axes=(0, None)))(keys, ds)
 
 
 def main():
@@ -82,42 +60,28 @@ def main():
     overrides = study.start(args)
     task, env, ds, source = study.load(args.dataset, args.max_episode_steps)
     rc = study.run_config(task, args)
-    keys = pipeline.seed_keys(args.seed, args.seeds)
 
     specs = {n: study.agent_spec(task, 'hiql-contrastive', {**overrides, **VARIANTS[n]}) for n in args.variants}
     groups: dict[tuple, list[str]] = {}
     for name, spec in specs.items():
-        groups.setdefault(group_key(spec.config), []).append(name)
+        groups.setdefault(study.training_key(spec), []).append(name)
 
     records, rows = [], []
     for names in groups.values():
-        prepared = [prepare(specs[n], keys, env, ds, rc) for n in names]
-        spec, v = specs[names[0]], len(names)
-        # variants x seeds flattened into one lane axis, which the mesh splits over its devices
-        flat = lambda t: jax.tree_util.tree_map(lambda *x: jnp.concatenate(x), *t)  # noqa: E731
-        mesh = sharding.make_mesh(v * args.seeds, args.devices)
-        with jax.set_mesh(mesh):
-            lane_keys = sharding.shard_lanes(jnp.tile(keys, (v, 1)), mesh)
-            lane_states = sharding.shard_lanes(flat([q[0] for q in prepared]), mesh)
-            data = sharding.replicate(ds, mesh)
-            fn = jax.jit(sharding.vmap_lanes(
-                lambda k, s, d: pipeline.train_and_evaluate(k, s, spec, env, d, rc, diagnostics.maze_probe(env, d)),
-                in_axes=(0, 0, None)))
-            compiled, c_s = compile_seconds(fn, lane_keys, lane_states, data)
-            result, wall = timed(compiled, lane_keys, lane_states, data)
-        result = jax.tree_util.tree_map(lambda x: x.reshape((v, args.seeds) + x.shape[1:]), result)
-        reported = np.asarray(pipeline.reported_success(result.eval_success, rc))  # (V, S)
-        curves = np.asarray(result.eval_success, np.float64).mean(-1)  # (V, S, P, T)
-        for i, n in enumerate(names):
-            rec = dict(variant=n, overrides=VARIANTS[n], group=names, reported_per_seed=reported[i].tolist(),
-                       reported_mean=float(reported[i].mean()), reported_std=float(reported[i].std()),
-                       overall_success=curves[i].mean(-1).tolist(), task_success=curves[i].tolist(),
-                       pretrain_metrics={k: np.asarray(x).tolist() for k, x in prepared[i][1].items()},
-                       diagnostic={k: np.asarray(x)[i].tolist() for k, x in result.diagnostic.items()},
+        run = study.run_variants([specs[n] for n in names], env, ds, rc, args.seeds, args.seed, args.devices)
+        c_s, wall = run.compile_s, run.wall_s
+        for n, result in zip(names, run.results):
+            reported = np.asarray(pipeline.reported_success(result.eval_success, rc))  # (S,)
+            curves = np.asarray(result.eval_success, np.float64).mean(-1)  # (S, P, T)
+            rec = dict(variant=n, overrides=VARIANTS[n], group=names, reported_per_seed=reported.tolist(),
+                       reported_mean=float(reported.mean()), reported_std=float(reported.std()),
+                       overall_success=curves.mean(-1).tolist(), task_success=curves.tolist(),
+                       pretrain_metrics={k: np.asarray(x).tolist() for k, x in result.pretrain_metrics.items()},
+                       diagnostic={k: np.asarray(x).tolist() for k, x in result.diagnostic.items()},
                        agent_config=dataclasses.asdict(specs[n].config), group_compile_s=round(c_s, 2),
-                       group_wall_s=round(wall, 2))
+                       group_wall_s=round(wall, 2), group_pretrain_s=round(run.pretrain_s, 2))
             if result.final_success is not None:
-                fin = np.asarray(result.final_success[i], np.float64).mean(-1)  # (S, T)
+                fin = np.asarray(result.final_success, np.float64).mean(-1)  # (S, T)
                 rec.update(final_per_seed=fin.mean(-1).tolist(), final_mean=float(fin.mean()),
                            final_std=float(fin.mean(-1).std()))
             records.append(rec)

@@ -21,10 +21,9 @@ process with the same flags on the same machine then loads the program instead o
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from hgr_mjx import sharding, study
-from hgr_mjx.records import print_table, protocol_label, write_result
+from hgr_mjx.records import print_table, write_result
 
 
 def main():
@@ -55,28 +54,16 @@ def main():
             if args.compile_only:
                 print(dict(dataset=dataset, agent=agent, compiled_into_cache_s=round(c_s, 1)), flush=True)
                 continue
-            total_steps = rc.steps + (spec.pretrain[1].steps if spec.pretrain else 0)
-            summary = study.summarise(result, rc)
-            label = protocol_label(rc.steps, args.seeds, rc.report_steps, rc.eval_episodes, spec.config.compute_dtype)
-            record = dict(dataset=dataset, dataset_file=dict(name=task.dataset.name, source=source), agent=agent,
-                          variant=args.variant, protocol=label, seeds=args.seeds, base_seed=args.seed,
-                          agent_config=dataclasses.asdict(spec.config), run_config=dataclasses.asdict(rc),
-                          env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
-                          matmul_precision=args.matmul_precision, devices=int(mesh.devices.size),
-                          mesh=dict(mesh.shape), compile_s=round(c_s, 2), wall_s=round(wall, 2),
-                          seed_steps_per_s=round(args.seeds * total_steps / wall, 1), **summary)
+            record = study.paper_record(task, study.dataset_file(task, source), spec, args.variant, rc, args.seeds,
+                                        args.seed, args.matmul_precision, env, mesh, result, c_s, wall)
             name = f'paper_{dataset}_{agent}' + (f'_{args.variant}' if args.variant else '')
             write_result(name, [], extra=record, out_dir=args.out)
-            row = dict(dataset=dataset, agent=agent + (f' ({args.variant})' if args.variant else ''), protocol=label,
-                       reported=f'{100 * summary["reported_mean"]:.1f} ± {100 * summary["reported_std"]:.1f}',
-                       final=(f'{100 * summary["final_mean"]:.1f} ± {100 * summary["final_std"]:.1f}'
-                              if 'final_mean' in summary else '-'),
-                       compile_s=round(c_s, 1), wall_s=round(wall, 1))
+            row = study.record_row(record)
             rows.append(row)
             print(row, flush=True)
     if rows:
         print()
-        print_table(rows, ['dataset', 'agent', 'protocol', 'reported', 'final', 'compile_s', 'wall_s'])
+        print_table(rows, study.ROW_COLUMNS)
 
 
 if __name__ == '__main__':

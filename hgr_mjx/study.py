@@ -1,21 +1,26 @@
-"""What the paper runs, the ablations and the scaling benchmark share: a task's env and data, the
-common flags, and seeds run side by side as one compiled `pipeline.run` on a device mesh."""
+"""What the paper runs, the ablations, the campaign and the scaling benchmark share: a task's env and
+data, the common flags, seeds run side by side as one compiled `pipeline.run` on a device mesh,
+variants that share a training graph run as one vmapped sweep, and the paper-row record."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
+import os
 import re
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from hgr_mjx import pipeline, sharding, tasks
+from hgr_mjx import diagnostics, pipeline, sharding, tasks
 from hgr_mjx.agents import registry
 from hgr_mjx.data import store
 from hgr_mjx.data.dataset import Dataset, stand_in
-from hgr_mjx.records import compile_seconds, timed
+from hgr_mjx.records import compile_seconds, protocol_label, timed
 from hgr_mjx.runtime import add_precision_flags, enable_compilation_cache, set_matmul_precision
 
 
@@ -120,3 +125,110 @@ def summarise(result: pipeline.RunResult, rc: pipeline.RunConfig) -> dict:
     out['pretrain_metrics'] = {k: np.asarray(v).tolist() for k, v in result.pretrain_metrics.items()}
     out['diagnostic'] = {k: np.asarray(v).tolist() for k, v in result.diagnostic.items()}
     return out
+
+
+def training_key(spec: registry.AgentSpec) -> tuple:
+    """Specs with equal keys train in the same graph: the same agent, with configs that differ only in
+    the fields that change its pre-training alone (the module's `PRETRAIN_ONLY`)."""
+    skip = getattr(spec.module, 'PRETRAIN_ONLY', ())
+    return (spec.name,) + tuple((f.name, getattr(spec.config, f.name)) for f in dataclasses.fields(spec.config)
+                                if f.name not in skip)
+
+
+def prepare(spec: registry.AgentSpec, keys: jax.Array, env, ds: Dataset, rc: pipeline.RunConfig):
+    """Pre-train and initialise one variant for every seed key: (agent states, pre-training metrics with
+    the encoders' diagnostic), as `pipeline.run` does before it trains."""
+
+    def one(k, d):
+        pretrained, metrics = pipeline.pretrain(k, spec, d, rc, diagnostics.maze_probe(env, d))
+        return pipeline.agent_init(k, spec, d.obs_dim, d.action_dim, pretrained), metrics
+
+    return jax.jit(jax.vmap(one, in_axes=(0, None)))(keys, ds)
+
+
+@dataclasses.dataclass(frozen=True)
+class GroupRun:
+    """What `run_variants` returns: one RunResult per spec (leading axis: seeds), the seconds spent
+    compiling and running the training graph, the seconds of the variants' pre-training (compile
+    included; 0 where it ran inside the one graph), and the mesh it ran on."""
+
+    results: list
+    compile_s: float
+    wall_s: float
+    pretrain_s: float
+    mesh: object
+
+
+def run_variants(specs: list[registry.AgentSpec], env, ds: Dataset, rc: pipeline.RunConfig, seeds: int,
+                 base_seed: int, devices: int | None = None) -> GroupRun:
+    """`seeds` seeds of each spec, the same seed keys for every spec. One spec is one jitted
+    `pipeline.run` (`run_seeds`). Several specs must share a training graph (`training_key`): each
+    is pre-trained on its own (its sampler and step count are static), then all (specs x seeds lanes,
+    each with its own frozen encoders) train and evaluate in one vmapped `train_and_evaluate`."""
+    if len({training_key(s) for s in specs}) != 1:
+        raise ValueError(f'variants {[s.name for s in specs]} differ in more than their pre-training, so they '
+                         'cannot share one training graph; run them as separate groups')
+    if len(specs) == 1:
+        mesh = sharding.make_mesh(seeds, devices)
+        result, c_s, wall = run_seeds(specs[0], env, ds, rc, seeds, base_seed, mesh)
+        return GroupRun([result], c_s, wall, 0.0, mesh)
+    keys = pipeline.seed_keys(base_seed, seeds)
+    prepared, pre_s = timed(lambda: [prepare(s, keys, env, ds, rc) for s in specs])
+    v = len(specs)
+    mesh = sharding.make_mesh(v * seeds, devices)
+    flat = lambda t: jax.tree_util.tree_map(lambda *x: jnp.concatenate(x), *t)  # noqa: E731
+    with jax.set_mesh(mesh):  # variants x seeds flattened into one lane axis, which the mesh splits
+        lane_keys = sharding.shard_lanes(jnp.tile(keys, (v, 1)), mesh)
+        lane_states = sharding.shard_lanes(flat([q[0] for q in prepared]), mesh)
+        data = sharding.replicate(ds, mesh)
+        fn = jax.jit(sharding.vmap_lanes(
+            lambda k, s, d: pipeline.train_and_evaluate(k, s, specs[0], env, d, rc, diagnostics.maze_probe(env, d)),
+            in_axes=(0, 0, None)))
+        compiled, c_s = compile_seconds(fn, lane_keys, lane_states, data)
+        result, wall = timed(compiled, lane_keys, lane_states, data)
+    results = [jax.tree_util.tree_map(lambda x: x[i * seeds:(i + 1) * seeds], result).replace(
+        pretrain_metrics=prepared[i][1]) for i in range(v)]
+    return GroupRun(results, c_s, wall, pre_s, mesh)
+
+
+def dataset_file(task: tasks.Task, source: str, path: str | None = None) -> dict:
+    """What a record says of its dataset: the name, where it came from, and the statistics of its
+    JSON sidecar (the recipe, the experts and their measured quality, goals per episode, the dribbling
+    fraction; `data/generate.py`) where the file has one (OGBench's own files have none)."""
+    out = dict(name=task.dataset.name, source=source)
+    if source == 'stand-in':
+        return out
+    found, _ = store.find(task.dataset.name, path)
+    sidecar = None if found is None else found[: -len('.npz')] + '.json'
+    if sidecar is not None and os.path.exists(sidecar):
+        with open(sidecar) as f:
+            out['sidecar'] = {k: v for k, v in json.load(f).items() if k not in ('files', 'compressed')}
+    return out
+
+
+def paper_record(task: tasks.Task, data: dict, spec: registry.AgentSpec, variant: str | None,
+                 rc: pipeline.RunConfig, seeds: int, base_seed: int, matmul_precision: str, env, mesh,
+                 result: pipeline.RunResult, compile_s: float, wall_s: float) -> dict:
+    """The paper-row record of one (dataset, agent[, variant]) run of `seeds` seeds (`write_result`'s
+    extra): the protocol, the configs, the timings and `summarise`'s success numbers."""
+    total_steps = rc.steps + (spec.pretrain[1].steps if spec.pretrain else 0)
+    return dict(dataset=task.name, dataset_file=data, agent=spec.name, variant=variant,
+                protocol=protocol_label(rc.steps, seeds, rc.report_steps, rc.eval_episodes, spec.config.compute_dtype),
+                seeds=seeds, base_seed=base_seed, agent_config=dataclasses.asdict(spec.config),
+                run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
+                matmul_precision=matmul_precision, devices=int(mesh.devices.size), mesh=dict(mesh.shape),
+                compile_s=round(compile_s, 2), wall_s=round(wall_s, 2),
+                seed_steps_per_s=round(seeds * total_steps / wall_s, 1), **summarise(result, rc))
+
+
+ROW_COLUMNS = ['dataset', 'agent', 'protocol', 'reported', 'final', 'compile_s', 'wall_s']
+
+
+def record_row(record: dict) -> dict:
+    """A paper record's line in a printed table (`ROW_COLUMNS`): success as mean ± std % over seeds."""
+    pct = lambda m, s: f'{100 * m:.1f} ± {100 * s:.1f}'  # noqa: E731
+    variant = record.get('variant')
+    return dict(dataset=record['dataset'], agent=record['agent'] + (f' ({variant})' if variant else ''),
+                protocol=record['protocol'], reported=pct(record['reported_mean'], record['reported_std']),
+                final=pct(record['final_mean'], record['final_std']) if 'final_mean' in record else '-',
+                compile_s=round(record['compile_s'], 1), wall_s=round(record['wall_s'], 1))

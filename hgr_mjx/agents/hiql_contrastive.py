@@ -59,6 +59,11 @@ class Config(hiql.Config):
 
 INPUTS = ('literal', 'drop-in')
 FROZEN = ('target_value', 'phi', 'psi')
+# Config fields that change only the pre-training, not the graph that trains and evaluates with its
+# encoders: variants that differ in these alone share one vmapped training graph (study.training_key)
+PRETRAIN_ONLY = ('horizon', 'temperature', 'negatives', 'no_negative', 'pretrain_steps', 'pretrain_lr',
+                 'pretrain_batch_size', 'cross_trajectory', 'p_cross', 'join_stride', 'join_neighbours',
+                 'join_radius_scale', 'join_dims')
 
 
 def pretraining(cfg: Config) -> tuple[ModuleType, contrastive.Config]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 from typing import Callable
@@ -50,6 +51,27 @@ def collection_stats(recipe: recipes.DatasetRecipe, rows: dict[str, np.ndarray],
     return out
 
 
+def expert_records(recipe: recipes.DatasetRecipe, expert_dir: str | None = None,
+                   ball_expert_dir: str | None = None) -> dict[str, dict]:
+    """What a sidecar says of each expert that a recipe's collector drives (the package's, unless
+    `expert_dir` / `ball_expert_dir` name others): whether it is the shipped one, and its measured
+    quality, training steps, learner and revision from its expert.json. {} for the point's scripted
+    direction."""
+    from hgr_mjx.experts import ant, antball, humanoid
+
+    package = dict(ant=ant.PACKAGE_DIR, antball=antball.PACKAGE_DIR, humanoid=humanoid.PACKAGE_DIR)
+    chosen = dict(ant=expert_dir, humanoid=expert_dir, antball=ball_expert_dir)
+    out = {}
+    for name in recipe.experts:
+        path = chosen[name] or package[name]
+        with open(os.path.join(path, 'expert.json')) as f:
+            meta = json.load(f)
+        out[name] = dict(shipped=os.path.abspath(path) == os.path.abspath(package[name]), quality=meta.get('quality'),
+                         env_steps=meta.get('env_steps'), algorithm=meta.get('algorithm', 'ppo'),
+                         git_revision=meta.get('git_revision'))
+    return out
+
+
 def load_experts(recipe: recipes.DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None):
     """The policy argument of `collect.collect` for a recipe: the point's direction, the ant or the
     humanoid expert (`expert_dir`), or the soccer pair (walk, dribble). FileNotFoundError, naming
@@ -88,6 +110,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     if episode_length is not None:
         recipe = dataclasses.replace(recipe, episode_length=int(episode_length))
     policy = load_experts(recipe, expert_dir, ball_expert_dir)
+    experts = expert_records(recipe, expert_dir, ball_expert_dir)
     n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
     n_val = max(n_train // 10, 1)
     env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
@@ -124,6 +147,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
         # play, plans that ended with their cube on target.
         success_steps_per_episode=float(np.mean(goals[:n_train])),
         **stats,
+        experts=experts,
         files=[os.path.basename(out_path), os.path.basename(vpath)],
         compressed=compress,
     )

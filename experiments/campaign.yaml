@@ -1,0 +1,86 @@
+# The paper's table as one GPU campaign (experiments/campaign.py; issue "Measure the paper's table").
+#
+# `defaults` is the protocol of every cell; a cell may set any of its keys itself. A cell is a dataset
+# (configs/<task>.yaml), an agent, its variants (names of experiments/ablations.py VARIANTS, trained as
+# one vmapped group; none: the agent's defaults) and the protocol. It is done when a paper record in
+# benchmarks/results/ (or --out) has the same dataset, agent, variant, protocol and agent config.
+# Cells run in this order; cells of one dataset stand together so that the dataset is loaded once.
+# `waits_for` says why a cell may not run yet (it is listed, never run); `requires` names a file of the
+# repository without which it waits. A command cell runs `python -m <command> --out DIR` and keeps its
+# record as <result>_<device>.json; it is done when such a record has the same command.
+defaults:
+  seeds: 4
+  steps: 100000
+  eval_interval: 50000
+  eval_episodes: 50
+  final_eval_episodes: 200
+  compute_dtype: bfloat16
+  matmul_precision: default
+  base_seed: 0
+
+cells:
+  # 1. the restructured code against the recorded HIQL 87.1 ± 1.6 (float32 activations, bf16 matmuls,
+  #    as that record), which it must meet within the seed spread
+  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql, compute_dtype: float32,
+     matmul_precision: BF16_BF16_F32}
+
+  # 2. the method's two readings and cross-trajectory positives where the paper claims its gains
+  #    (the literal base is recorded already)
+  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
+  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
+  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
+  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
+
+  # 3. cube: evaluation dominates these cells, so no final episodes (the record's run_config says 0)
+  - {stage: 3, dataset: cube-single-play, agent: gcbc, final_eval_episodes: 0, waits_for: &cube
+       "issue 52 (cube physics): its replay test must pass first"}
+  - {stage: 3, dataset: cube-single-play, agent: hiql, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 3, dataset: cube-single-play, agent: hiql-contrastive, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 3, dataset: cube-double-play, agent: gcbc, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 3, dataset: cube-double-play, agent: hiql, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 3, dataset: cube-double-play, agent: hiql-contrastive, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192,
+     result: env_throughput_cube, estimate_s: 420, waits_for: *cube}
+
+  # 4. antsoccer, on the data of the project's own experts (the record keeps their quality); evaluation
+  #    dominates, so no final episodes
+  - {stage: 4, dataset: antsoccer-arena-stitch, agent: gcbc, final_eval_episodes: 0}
+  - {stage: 4, dataset: antsoccer-arena-stitch, agent: hiql, final_eval_episodes: 0}
+  - {stage: 4, dataset: antsoccer-arena-stitch, agent: hiql-contrastive, final_eval_episodes: 0}
+  - {stage: 4, dataset: antsoccer-medium-navigate, agent: gcbc, final_eval_episodes: 0}
+  - {stage: 4, dataset: antsoccer-medium-navigate, agent: hiql, final_eval_episodes: 0}
+  - {stage: 4, dataset: antsoccer-medium-navigate, agent: hiql-contrastive, final_eval_episodes: 0}
+
+  # 5. the six-agent table
+  - {stage: 5, dataset: pointmaze-medium-navigate, agent: gcivl}
+  - {stage: 5, dataset: pointmaze-large-stitch, agent: gcivl}
+  - {stage: 5, dataset: pointmaze-large-stitch, agent: gciql}
+  - {stage: 5, dataset: pointmaze-large-stitch, agent: qrl}
+  - {stage: 5, dataset: pointmaze-large-stitch, agent: crl}
+  - {stage: 5, dataset: antmaze-large-navigate, agent: gcivl}
+  - {stage: 5, dataset: antmaze-large-navigate, agent: gciql}
+  - {stage: 5, dataset: antmaze-large-navigate, agent: qrl}
+  - {stage: 5, dataset: antmaze-large-navigate, agent: crl}
+  - {stage: 5, dataset: antmaze-large-navigate, agent: gcbc}
+  - {stage: 5, command: benchmarks.train_throughput --agents hiql qrl --seeds 4 --obs-dim 29 --act-dim 8
+       --compute-dtype bfloat16 --repeats 2, result: train_throughput_qrl, estimate_s: 240}
+  - {stage: 5, dataset: cube-single-play, agent: gcivl, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 5, dataset: cube-double-play, agent: gcivl, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 5, dataset: antsoccer-arena-stitch, agent: gcivl, final_eval_episodes: 0}
+  - {stage: 5, dataset: antsoccer-medium-navigate, agent: gcivl, final_eval_episodes: 0}
+
+  # 6. humanoidmaze, once a humanoid expert meets its bar and is shipped (issue 55)
+  - {stage: 6, dataset: humanoidmaze-medium-navigate, agent: gcbc, final_eval_episodes: 0,
+     requires: &humanoid hgr_mjx/experts/humanoid/expert.json}
+  - {stage: 6, dataset: humanoidmaze-medium-navigate, agent: gcivl, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-medium-navigate, agent: hiql, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-medium-navigate, agent: hiql-contrastive, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-giant-stitch, agent: gcbc, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-giant-stitch, agent: gcivl, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-giant-stitch, agent: hiql, final_eval_episodes: 0, requires: *humanoid}
+  - {stage: 6, dataset: humanoidmaze-giant-stitch, agent: hiql-contrastive, final_eval_episodes: 0, requires: *humanoid}

@@ -1,0 +1,221 @@
+"""experiments/campaign.py: the cells file, which cells are done, the estimates, the budget rule, and
+a smoke campaign end to end (a training cell and a command cell, kept at once, skipped when rerun)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import pytest
+
+from experiments import campaign, report
+from hgr_mjx import study, tasks
+from hgr_mjx.data import recipes
+from hgr_mjx.data.generate import expert_records
+
+TINY = {'actor_hidden_dims': [16], 'batch_size': 32}  # GCBC's networks and batch, tiny
+
+
+def _cells(tmp_path, body: str, defaults: str = 'seeds: 4') -> list[campaign.Cell]:
+    path = tmp_path / 'cells.yaml'
+    path.write_text(f'defaults: {{{defaults}}}\ncells:\n{body}')
+    return campaign.load_cells(str(path))
+
+
+def _record(cell: campaign.Cell, variant=None, compile_s=50.0, wall_s=100.0, device='NVIDIA H100 80GB HBM3',
+            **changes) -> dict:
+    """A paper record of `cell` (or of its variant) as study.paper_record writes it, with `changes`."""
+    p = dataclasses.replace(cell.protocol, **{k: v for k, v in changes.items() if k in campaign.PROTOCOL_KEYS})
+    spec = dict(campaign.cell_specs(cell, tasks.get(cell.dataset)))[variant]
+    config = json.loads(json.dumps(dataclasses.asdict(spec.config)))
+    config.update(changes.get('agent_config', {}), compute_dtype=p.compute_dtype)
+    return dict(benchmark='paper_x', dataset=cell.dataset, agent=cell.agent, variant=variant, seeds=p.seeds,
+                base_seed=p.base_seed, matmul_precision=p.matmul_precision, agent_config=config,
+                run_config=dict(steps=p.steps, eval_interval=p.eval_interval, eval_episodes=p.eval_episodes,
+                                final_eval_episodes=p.final_eval_episodes),
+                compile_s=compile_s, wall_s=wall_s, versions=dict(device=device, platform='gpu'), _file='r.json')
+
+
+def test_the_campaign_file_holds_the_issue_cells_in_order():
+    """The shipped file loads (every task, agent and variant valid); stage 1 is HIQL on
+    pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first;
+    the cube cells wait for the physics issue, the humanoid ones for a shipped expert."""
+    cells = campaign.load_cells()
+    assert [c.stage for c in cells] == sorted(c.stage for c in cells)
+    first = cells[0]
+    assert (first.stage, first.dataset, first.agent, first.protocol.compute_dtype) == (
+        1, 'pointmaze-medium-navigate', 'hiql', 'float32')
+    stage2 = [c for c in cells if c.stage == 2]
+    assert [c.dataset for c in stage2[::3]] == ['pointmaze-large-stitch', 'antmaze-medium-explore',
+                                               'antmaze-large-explore']
+    assert stage2[0].variants == ('drop-in', 'drop-in cross-trajectory')
+    assert all(c.waiting() and 'issue 52' in c.waiting() for c in cells if c.dataset and c.dataset.startswith('cube'))
+    humanoid = [c for c in cells if c.dataset and c.dataset.startswith('humanoidmaze')]
+    assert humanoid and all(c.requires == 'hgr_mjx/experts/humanoid/expert.json' for c in humanoid)
+    for c in cells:
+        assert c.protocol.steps == 100_000 and c.protocol.seeds == 4 and c.protocol.eval_interval == 50_000
+        if c.dataset:  # a group's variants share one training graph
+            assert len({study.training_key(s) for _, s in campaign.cell_specs(c, tasks.get(c.dataset))}) == 1
+
+
+@pytest.mark.parametrize('body, message', [
+    ('  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql, seed: 3}', "unknown keys ['seed']"),
+    ('  - {stage: 1, dataset: pointmaze-tiny-navigate, agent: hiql}', 'pointmaze-tiny-navigate'),
+    ('  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql2}', "Unknown agent 'hiql2'"),
+    ('  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql-contrastive, variants: [H=7]}',
+     "unknown variants ['H=7']"),
+    ('  - {stage: 1, command: benchmarks.env_throughput --mazes, result: x}', 'needs result and estimate_s'),
+    ('  - {dataset: pointmaze-medium-navigate, agent: hiql}', 'needs a stage'),
+    ('  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql, overrides: {alhpa: 1}}', "alhpa"),
+])
+def test_a_bad_cell_is_an_error_that_names_it(tmp_path, body, message):
+    with pytest.raises(ValueError, match=message.replace('[', r'\[').replace(']', r'\]')):
+        _cells(tmp_path, body)
+
+
+def test_a_cell_is_done_only_by_a_record_of_its_protocol_and_config(tmp_path):
+    """Same dataset, agent, variant, protocol and agent config: done, whatever the revision or device;
+    another final episode count, dtype, seed, precision or alpha, or another variant: still pending; a
+    group with one variant recorded has only the other pending; a record of the method's other reading
+    (its default changed) leaves its plain row pending."""
+    hiql, group = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql}\n'
+                                   '  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, '
+                                   'variants: [drop-in, drop-in cross-trajectory]}')
+    assert campaign.pending_variants(hiql, []) == [None]
+    assert campaign.pending_variants(hiql, [_record(hiql)]) == []
+    assert campaign.pending_variants(hiql, [_record(hiql, device='cpu')]) == []
+    for other in (dict(final_eval_episodes=1000), dict(compute_dtype='float32'), dict(base_seed=1),
+                  dict(matmul_precision='BF16_BF16_F32'), dict(agent_config=dict(high_alpha=10.0))):
+        assert campaign.pending_variants(hiql, [_record(hiql, **other)]) == [None], other
+    assert campaign.pending_variants(hiql, [dict(_record(hiql), variant='rep_dim=64')]) == [None]
+    assert campaign.pending_variants(group, [_record(group, 'drop-in')]) == ['drop-in cross-trajectory']
+    # a record of the method under another default reading is not the row of the current default
+    plain = dataclasses.replace(group, variants=())
+    assert campaign.pending_variants(plain, [_record(plain)]) == []
+    assert campaign.pending_variants(plain, [_record(plain, agent_config=dict(inputs='drop-in'))]) == [None]
+
+
+def test_estimates_scale_records_by_lanes_and_steps_and_add_missing_datasets(tmp_path, monkeypatch):
+    """From the same dataset and agent's record: margin x (compile + wall x work ratio); this device's
+    record first; the family default without one; dataset generation only when it is on no disk and
+    no earlier cell generates it."""
+    monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    hiql, group = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql}\n'
+                                   '  - {stage: 2, dataset: pointmaze-medium-navigate, agent: hiql-contrastive, '
+                                   'variants: [base, in-batch negatives]}')
+    recs = [_record(hiql), _record(hiql, compile_s=10.0, wall_s=10.0, device='NVIDIA H200')]
+    s, source = campaign.run_estimate(hiql, 1, recs, 'NVIDIA H100 80GB HBM3')
+    assert s == pytest.approx(campaign.MARGIN * 150.0) and source == 'r.json'
+    s, _ = campaign.run_estimate(hiql, 1, recs, 'NVIDIA H200')
+    assert s == pytest.approx(campaign.MARGIN * 20.0)
+    # no hiql-contrastive record: the same dataset's hiql record, for twice the lanes
+    s, _ = campaign.run_estimate(group, 2, recs, 'NVIDIA H100 80GB HBM3')
+    assert s == pytest.approx(campaign.MARGIN * (50.0 + 200.0))
+    d = campaign.FAMILY_DEFAULTS['pointmaze']
+    s, source = campaign.run_estimate(hiql, 1, [], None)
+    assert s == pytest.approx(campaign.MARGIN * (d['compile_s'] + d['run_s'])) and source == 'pointmaze default'
+    datagen = dict(benchmark='datagen', versions=dict(platform='gpu'),
+                   rows=[dict(dataset='pointmaze-medium-navigate-v0', seconds_total=40.0)])
+    s, source = campaign.estimate(hiql, 1, recs + [datagen], 'NVIDIA H100 80GB HBM3', set())
+    assert s == pytest.approx(campaign.MARGIN * (150.0 + 40.0)) and source.endswith('dataset generation')
+    s, _ = campaign.estimate(hiql, 1, recs, 'NVIDIA H100 80GB HBM3', {'pointmaze-medium-navigate'})
+    assert s == pytest.approx(campaign.MARGIN * 150.0)
+
+
+def test_the_budget_rule_never_starts_a_cell_that_does_not_fit(tmp_path, monkeypatch):
+    """Cells run in order while each estimate fits what is left; the first that does not fit, and
+    every cell after it, stay pending (the order holds); a waiting cell is listed, never run; a
+    failed cell is reported and the campaign goes on."""
+    cells = _cells(tmp_path, '\n'.join([
+        '  - {stage: 1, command: a, result: ra, estimate_s: 100}',
+        '  - {stage: 1, command: b, result: rb, estimate_s: 100, waits_for: issue 1}',
+        '  - {stage: 1, command: c, result: rc, estimate_s: 300}',
+        '  - {stage: 2, command: d, result: rd, estimate_s: 100}',
+        '  - {stage: 2, command: e, result: re, estimate_s: 500}',
+        '  - {stage: 2, command: f, result: rf, estimate_s: 10}']))
+    now, ran = [0.0], []
+
+    def fake_run(cell, out_dir, timeout_s):
+        ran.append(cell.command)
+        now[0] += cell.estimate_s * 0.9  # each cell takes a little less than its estimate
+        if cell.command == 'c':
+            raise RuntimeError('out of memory')
+        return [dict(benchmark=cell.result, _file=f'{cell.result}_cpu.json')]
+
+    monkeypatch.setattr(campaign, 'run_command_cell', fake_run)
+    monkeypatch.setattr(campaign, '_device', lambda: 'cpu')
+    lines = campaign.run_campaign(cells, 600, str(tmp_path / 'out'), [], clock=lambda: now[0])
+    assert ran == ['a', 'c', 'd']  # 90 + 270 + 90 = 450 s used; e (500 s) does not fit, nor f after it
+    status = [ln.status.split(':')[0] for ln in lines]
+    assert status == ['ran', 'waiting', 'failed', 'ran', 'pending', 'pending']
+    assert 'out of memory' in lines[2].status and 'did not fit' in lines[4].status
+    assert 'did not fit' in lines[5].status
+
+
+def test_records_carry_the_dataset_sidecar_and_the_experts_quality(generated, tmp_path):
+    """A generated dataset's record names its source and keeps its sidecar statistics; an ant recipe's
+    sidecar names the shipped ant expert and its measured quality, soccer's the dribbler's too."""
+    path, info = generated('navigate')
+    task = tasks.get('pointmaze-medium-navigate')
+    data = study.dataset_file(task, 'user', path)
+    assert data['source'] == 'user' and data['sidecar']['success_steps_per_episode'] == info[
+        'success_steps_per_episode']
+    assert data['sidecar']['experts'] == {} and 'files' not in data['sidecar']
+    ant = expert_records(recipes.get('antmaze-large-navigate-v0'))
+    assert set(ant) == {'ant'} and ant['ant']['shipped'] and ant['ant']['quality']
+    soccer = expert_records(recipes.get('antsoccer-arena-stitch-v0'))
+    assert set(soccer) == {'ant', 'antball'} and 'success_fraction' in soccer['antball']['quality']
+
+
+def test_a_smoke_campaign_runs_keeps_and_then_skips_its_cells(generated, tmp_path, monkeypatch, capsys):
+    """One training cell (tiny GCBC, 2 seeds) and one command cell: each record is written as its cell
+    ends, with the protocol, the sidecar and the campaign's note; --plan then lists nothing pending,
+    a second sitting runs nothing, and the report tables the row."""
+    path, _ = generated('navigate')
+    cache = tmp_path / 'cache'
+    cache.mkdir()
+    for suffix in ('.npz', '-val.npz', '.json'):
+        shutil.copy(path[: -len('.npz')] + suffix, cache / f'pointmaze-medium-navigate-v0{suffix}')
+    monkeypatch.setenv('HGR_MJX_CACHE', str(cache))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    cells = tmp_path / 'cells.yaml'
+    cells.write_text(
+        'defaults: {seeds: 2, steps: 40, eval_interval: 20, eval_episodes: 2, final_eval_episodes: 4, '
+        'compute_dtype: float32, max_episode_steps: 20}\n'
+        'cells:\n'
+        f'  - {{stage: 1, dataset: pointmaze-medium-navigate, agent: gcbc, overrides: {json.dumps(TINY)}}}\n'
+        '  - {stage: 2, command: benchmarks.train_throughput --small --agents gcbc --seeds 1 --scan-steps 5 '
+        '--repeats 1 --episodes 4, result: train_throughput_smoke, estimate_s: 120}\n')
+    out = tmp_path / 'out'
+    argv = ['--cells', str(cells), '--out', str(out), '--results', str(tmp_path / 'none'), '--budget-s', '3600']
+    campaign.main(argv + ['--summary', str(tmp_path / 'sitting.json')])
+    (rec_path,) = out.glob('paper_pointmaze-medium-navigate_gcbc_40-2s-e20-f4-float32-2ep-T20_*.json')
+    rec = json.loads(rec_path.read_text())
+    assert rec['campaign']['stage'] == 1 and rec['campaign']['max_episode_steps'] == 20
+    assert rec['protocol'] == '40 steps, 2 seeds, report at 40, 2 ep./task, float32'
+    assert len(rec['reported_per_seed']) == 2 and len(rec['final_per_seed']) == 2
+    assert rec['dataset_file']['source'] == 'cache' and 'success_steps_per_episode' in rec['dataset_file']['sidecar']
+    (bench,) = out.glob('train_throughput_smoke_*.json')
+    bench = json.loads(bench.read_text())
+    assert bench['command'].startswith('python -m benchmarks.train_throughput --small') and bench['rows']
+    sitting = json.loads((tmp_path / 'sitting.json').read_text())
+    assert [c['status'] for c in sitting['cells']] == ['ran', 'ran']
+
+    capsys.readouterr()
+    campaign.main(argv + ['--plan'])
+    assert 'every cell is done' in capsys.readouterr().out
+
+    def never(*_, **__):
+        raise AssertionError('a finished cell ran again')
+
+    monkeypatch.setattr(campaign, 'run_training_cell', never)
+    monkeypatch.setattr(campaign, 'run_command_cell', never)
+    assert [ln.status for ln in campaign.run_campaign(campaign.load_cells(str(cells)), 3600, str(out), [])] == [
+        'done', 'done']
+
+    docs = tmp_path / 'docs'
+    monkeypatch.setattr('sys.argv', ['report', '--results', str(out), '--docs', str(docs)])
+    report.main()
+    assert '| pointmaze-medium-navigate | gcbc | ' in (docs / 'results.md').read_text()

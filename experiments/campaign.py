@@ -17,7 +17,9 @@ record exists. A cell starts only if the seconds since the start plus its estima
 written (atomically) the moment its cell ends, so a killed sitting keeps every finished cell, and
 a missing dataset is generated into $HGR_MJX_CACHE, where the next sitting on the same machine
 finds it. Each record carries the dataset's sidecar (the experts and their measured quality, goals
-per episode, the dribbling fraction), so a number on generated data says which data made it.
+per episode, the dribbling fraction), so a number on generated data says which data made it. The
+sitting's table, estimates beside the seconds each cell took, is kept too
+(campaign_sitting_<start>_<device>.json).
 
   python -m experiments.campaign --plan                       # pending cells and estimates
   python -m experiments.campaign --budget-s 540 --out DIR     # run what fits in 9 minutes
@@ -43,7 +45,6 @@ from experiments.ablations import VARIANTS
 from hgr_mjx import study, tasks
 from hgr_mjx.agents import registry
 from hgr_mjx.data import store
-from hgr_mjx.files import atomic_output
 from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, print_table, steps_label, write_result
 from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
 
@@ -369,7 +370,7 @@ def run_training_cell(cell: Cell, variants: list[str | None], loaded: Loaded, ou
     records = []
     for v, spec, result in zip(variants, specs, run.results):
         rec = study.paper_record(loaded.task, loaded.data, spec, v, rc, p.seeds, p.base_seed, p.matmul_precision,
-                                 loaded.env, run.mesh, result, run.compile_s, run.wall_s)
+                                 loaded.env, run.mesh, result, run.compile_s, run.wall_s, len(variants) * p.seeds)
         rec['campaign'] = dict(stage=cell.stage, cell=cell.label, group=list(variants),
                                overrides={**cell.overrides, **(VARIANTS[v] if v else {})},
                                pretrain_s=round(run.pretrain_s, 2), max_episode_steps=p.max_episode_steps)
@@ -486,13 +487,12 @@ def print_lines(lines: list[Line]) -> None:
     print_table(rows, ['stage', 'cell', 'status', 'estimate_s', 'actual_s', 'result', 'source'])
 
 
-def write_summary(lines: list[Line], path: str, budget_s: float) -> None:
-    """The sitting's table as JSON (atomically), for the caller to read back."""
-    body = dict(budget_s=budget_s, time_utc=time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
-                cells=[dict(stage=ln.cell.stage, cell=ln.cell.label, status=ln.status, estimate_s=ln.estimate_s,
-                            source=ln.source, actual_s=ln.actual_s, result=ln.result) for ln in lines])
-    with atomic_output(path) as tmp, open(tmp, 'w') as f:
-        json.dump(body, f, indent=1)
+def write_sitting(lines: list[Line], out_dir: str, budget_s: float, started: str) -> str:
+    """The sitting's table as a record, campaign_sitting_<start time>_<device>.json in `out_dir`: each
+    cell's status, estimate, its source and the seconds it took (how good the estimates are)."""
+    cells = [dict(stage=ln.cell.stage, cell=ln.cell.label, status=ln.status, estimate_s=ln.estimate_s,
+                  source=ln.source, actual_s=ln.actual_s, result=ln.result) for ln in lines]
+    return write_result(f'campaign_sitting_{started}', cells, extra=dict(budget_s=budget_s), out_dir=out_dir)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -506,8 +506,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument('--cells', default=CELLS_FILE, help='the campaign file (default experiments/campaign.yaml)')
     p.add_argument('--stages', nargs='+', type=int, default=None, help='only these stages (default: all)')
     p.add_argument('--plan', action='store_true', help='print the pending cells and their estimates, run nothing')
-    p.add_argument('--summary', default=None, metavar='PATH',
-                   help="also write the sitting's table as JSON to PATH (for a caller that reads it back)")
     args = p.parse_args(argv)
     try:
         cells = load_cells(args.cells)
@@ -527,9 +525,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f'\n{len(rows)} cells not done; the runnable ones need about {runnable / 60:.0f} min')
         return
     enable_compilation_cache()
+    started = time.strftime('%Y%m%dT%H%MZ', time.gmtime())
     lines = run_campaign(cells, args.budget_s, args.out, args.results)
-    if args.summary:
-        write_summary(lines, args.summary, args.budget_s)
+    write_sitting(lines, args.out, args.budget_s, started)
     print()
     print_lines(lines)
 

@@ -129,6 +129,47 @@ def paper_table(runs: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+READINGS = ('drop-in', 'drop-in cross-trajectory', 'cross-trajectory', 'drop-in rep_dim=64')
+READING_DATASETS = ('pointmaze-large-stitch', 'antmaze-medium-explore', 'antmaze-large-explore')
+
+
+def readings_table(runs: list[dict]) -> str:
+    """hiql-contrastive's readings on the datasets where the paper claims its gains: per dataset and
+    protocol the literal default (the plain row) and each variant of `READINGS`, as mean ± std over
+    seeds and its paired per-seed difference from the literal row (the same seed keys); then the mean
+    over the datasets that have both, the number that chooses the default reading."""
+    plain = {(r['dataset'], protocol(r)): r for r in runs if r['agent'] == 'hiql-contrastive' and not r.get('variant')
+             and r['dataset'] in READING_DATASETS and r.get('agent_config', {}).get('inputs') != 'drop-in'}
+    # (before the two readings had a name, `inputs` meant 'observations' or precomputed 'codes': both literal)
+    lines = ['| dataset | protocol | literal | ' + ' | '.join(READINGS) + ' |',
+             '| --- | --- | --- |' + ' --- |' * len(READINGS)]
+    diffs: dict[str, list[np.ndarray]] = {v: [] for v in READINGS}
+    for (d, proto), base in sorted(plain.items()):
+        b = np.asarray(base['reported_per_seed'])
+        cells = []
+        for v in READINGS:
+            mine = [r for r in runs if (r['dataset'], r['agent'], r.get('variant'), protocol(r)) ==
+                    (d, 'hiql-contrastive', v, proto) and len(r['reported_per_seed']) == len(b)]
+            if not mine:
+                cells.append('–')
+                continue
+            diff = 100 * (np.asarray(mine[0]['reported_per_seed']) - b)
+            diffs[v].append(diff)
+            cells.append(f'{pct(mine[0]["reported_mean"], mine[0]["reported_std"])} ({diff.mean():+.1f} ± {diff.std():.1f})')
+        lines.append(f'| {d} | {proto} | {pct(base["reported_mean"], base["reported_std"])} | ' + ' | '.join(cells) + ' |')
+    if len(lines) == 2:
+        return ''
+    mean = []
+    for v in READINGS:
+        if diffs[v]:
+            per_seed = np.mean(diffs[v], axis=0)  # the mean over datasets, seed by seed
+            mean.append(f'{per_seed.mean():+.1f} ± {per_seed.std():.1f} ({len(diffs[v])} of {len(READING_DATASETS)})')
+        else:
+            mean.append('–')
+    lines.append('| mean difference from literal, seeds paired (datasets) | | | ' + ' | '.join(mean) + ' |')
+    return '\n'.join(lines)
+
+
 def six_agents_table(runs: list[dict]) -> str:
     """OGBench's six agents side by side: per dataset and protocol one row, each cell ours (mean ± std
     over seeds) / OGBench's published number; the protocol column says how ours were made."""
@@ -258,6 +299,13 @@ def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[s
         '## OGBench\'s six agents', '', 'Each cell: ours / OGBench\'s published number (its protocol: 1M steps, 8 '
         'seeds). "–": not run yet under that row\'s protocol.', '', six_agents_table(runs) if runs else 'none yet', '',
         '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
+        '## hiql-contrastive\'s readings', '',
+        'The literal reading (the default: phi\'(s) replaces s) against the drop-in reading (s kept, psi\'(g) for g)',
+        'and cross-trajectory positives, on the datasets where the paper claims its gains (campaign stage 2). Each',
+        'cell: success % (mean ± std over seeds) and, in brackets, its per-seed difference from the literal row of',
+        'the same protocol; the last line averages those differences over the datasets seed by seed: the number',
+        'that chooses the default reading once all three datasets have it.', '',
+        readings_table(runs) or 'none yet', '',
         '## Ablations (hiql-contrastive)', ablation_table(ablations) or '\nnone yet', '', retired_note, '',
         '## Pre-trained representations (hiql-contrastive, before any RL)', '',
         'Spearman\'s rank correlation of phi\'(s) . psi\'(g) with minus the maze distance over all pairs of free '

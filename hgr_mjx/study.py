@@ -208,9 +208,10 @@ def dataset_file(task: tasks.Task, source: str, path: str | None = None) -> dict
 
 def paper_record(task: tasks.Task, data: dict, spec: registry.AgentSpec, variant: str | None,
                  rc: pipeline.RunConfig, seeds: int, base_seed: int, matmul_precision: str, env, mesh,
-                 result: pipeline.RunResult, compile_s: float, wall_s: float) -> dict:
+                 result: pipeline.RunResult, compile_s: float, wall_s: float, lanes: int | None = None) -> dict:
     """The paper-row record of one (dataset, agent[, variant]) run of `seeds` seeds (`write_result`'s
-    extra): the protocol, the configs, the timings and `summarise`'s success numbers."""
+    extra): the protocol, the configs, the timings and `summarise`'s success numbers. `lanes`: the
+    lanes that shared those timings (a vmapped group of variants x seeds; default `seeds`)."""
     total_steps = rc.steps + (spec.pretrain[1].steps if spec.pretrain else 0)
     return dict(dataset=task.name, dataset_file=data, agent=spec.name, variant=variant,
                 protocol=protocol_label(rc.steps, seeds, rc.report_steps, rc.eval_episodes, spec.config.compute_dtype),
@@ -218,7 +219,7 @@ def paper_record(task: tasks.Task, data: dict, spec: registry.AgentSpec, variant
                 run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                 matmul_precision=matmul_precision, devices=int(mesh.devices.size), mesh=dict(mesh.shape),
                 compile_s=round(compile_s, 2), wall_s=round(wall_s, 2),
-                seed_steps_per_s=round(seeds * total_steps / wall_s, 1), **summarise(result, rc))
+                seed_steps_per_s=round((lanes or seeds) * total_steps / wall_s, 1), **summarise(result, rc))
 
 
 ROW_COLUMNS = ['dataset', 'agent', 'protocol', 'reported', 'final', 'compile_s', 'wall_s']

@@ -190,7 +190,7 @@ def test_a_smoke_campaign_runs_keeps_and_then_skips_its_cells(generated, tmp_pat
         '--repeats 1 --episodes 4, result: train_throughput_smoke, estimate_s: 120}\n')
     out = tmp_path / 'out'
     argv = ['--cells', str(cells), '--out', str(out), '--results', str(tmp_path / 'none'), '--budget-s', '3600']
-    campaign.main(argv + ['--summary', str(tmp_path / 'sitting.json')])
+    campaign.main(argv)
     (rec_path,) = out.glob('paper_pointmaze-medium-navigate_gcbc_40-2s-e20-f4-float32-2ep-T20_*.json')
     rec = json.loads(rec_path.read_text())
     assert rec['campaign']['stage'] == 1 and rec['campaign']['max_episode_steps'] == 20
@@ -200,8 +200,8 @@ def test_a_smoke_campaign_runs_keeps_and_then_skips_its_cells(generated, tmp_pat
     (bench,) = out.glob('train_throughput_smoke_*.json')
     bench = json.loads(bench.read_text())
     assert bench['command'].startswith('python -m benchmarks.train_throughput --small') and bench['rows']
-    sitting = json.loads((tmp_path / 'sitting.json').read_text())
-    assert [c['status'] for c in sitting['cells']] == ['ran', 'ran']
+    (sitting,) = out.glob('campaign_sitting_*_cpu.json')
+    assert [c['status'] for c in json.loads(sitting.read_text())['rows']] == ['ran', 'ran']
 
     capsys.readouterr()
     campaign.main(argv + ['--plan'])

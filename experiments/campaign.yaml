@@ -36,16 +36,16 @@ cells:
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
 
-  # 3. cube: evaluation dominates these cells, so no final episodes (the record's run_config says 0)
-  - {stage: 3, dataset: cube-single-play, agent: gcbc, final_eval_episodes: 0, waits_for: &cube
-       "issue 52 (cube physics): its replay test must pass first"}
-  - {stage: 3, dataset: cube-single-play, agent: hiql, final_eval_episodes: 0, waits_for: *cube}
-  - {stage: 3, dataset: cube-single-play, agent: hiql-contrastive, final_eval_episodes: 0, waits_for: *cube}
-  - {stage: 3, dataset: cube-double-play, agent: gcbc, final_eval_episodes: 0, waits_for: *cube}
-  - {stage: 3, dataset: cube-double-play, agent: hiql, final_eval_episodes: 0, waits_for: *cube}
-  - {stage: 3, dataset: cube-double-play, agent: hiql-contrastive, final_eval_episodes: 0, waits_for: *cube}
+  # 3. cube (its physics replay-tested over whole plans, tests/test_cube_replay.py): evaluation
+  #    dominates these cells, so no final episodes (the record's run_config says 0)
+  - {stage: 3, dataset: cube-single-play, agent: gcbc, final_eval_episodes: 0}
+  - {stage: 3, dataset: cube-single-play, agent: hiql, final_eval_episodes: 0}
+  - {stage: 3, dataset: cube-single-play, agent: hiql-contrastive, final_eval_episodes: 0}
+  - {stage: 3, dataset: cube-double-play, agent: gcbc, final_eval_episodes: 0}
+  - {stage: 3, dataset: cube-double-play, agent: hiql, final_eval_episodes: 0}
+  - {stage: 3, dataset: cube-double-play, agent: hiql-contrastive, final_eval_episodes: 0}
   - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192,
-     result: env_throughput_cube, estimate_s: 420, waits_for: *cube}
+     result: env_throughput_cube, estimate_s: 420}
 
   # 4. antsoccer, on the data of the project's own experts (the record keeps their quality); evaluation
   #    dominates, so no final episodes
@@ -69,8 +69,8 @@ cells:
   - {stage: 5, dataset: antmaze-large-navigate, agent: gcbc}
   - {stage: 5, command: benchmarks.train_throughput --agents hiql qrl --seeds 4 --obs-dim 29 --act-dim 8
        --compute-dtype bfloat16 --repeats 2, result: train_throughput_qrl, estimate_s: 240}
-  - {stage: 5, dataset: cube-single-play, agent: gcivl, final_eval_episodes: 0, waits_for: *cube}
-  - {stage: 5, dataset: cube-double-play, agent: gcivl, final_eval_episodes: 0, waits_for: *cube}
+  - {stage: 5, dataset: cube-single-play, agent: gcivl, final_eval_episodes: 0}
+  - {stage: 5, dataset: cube-double-play, agent: gcivl, final_eval_episodes: 0}
   - {stage: 5, dataset: antsoccer-arena-stitch, agent: gcivl, final_eval_episodes: 0}
   - {stage: 5, dataset: antsoccer-medium-navigate, agent: gcivl, final_eval_episodes: 0}
 

@@ -40,7 +40,7 @@ def _record(cell: campaign.Cell, variant=None, compile_s=50.0, wall_s=100.0, dev
 def test_the_campaign_file_holds_the_issue_cells_in_order():
     """The shipped file loads (every task, agent and variant valid); stage 1 is HIQL on
     pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first;
-    the cube cells wait for the physics issue, the humanoid ones for a shipped expert."""
+    the cube cells may run, the humanoid ones wait for a shipped expert."""
     cells = campaign.load_cells()
     assert [c.stage for c in cells] == sorted(c.stage for c in cells)
     first = cells[0]
@@ -50,7 +50,8 @@ def test_the_campaign_file_holds_the_issue_cells_in_order():
     assert [c.dataset for c in stage2[::3]] == ['pointmaze-large-stitch', 'antmaze-medium-explore',
                                                'antmaze-large-explore']
     assert stage2[0].variants == ('drop-in', 'drop-in cross-trajectory')
-    assert all(c.waiting() and 'issue 52' in c.waiting() for c in cells if c.dataset and c.dataset.startswith('cube'))
+    cube = [c for c in cells if c.dataset and c.dataset.startswith('cube')]
+    assert len(cube) == 8 and not any(c.waiting() for c in cube)  # the cube physics holds (test_cube_replay)
     humanoid = [c for c in cells if c.dataset and c.dataset.startswith('humanoidmaze')]
     assert humanoid and all(c.requires == 'hgr_mjx/experts/humanoid/expert.json' for c in humanoid)
     for c in cells:

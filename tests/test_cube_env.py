@@ -11,7 +11,7 @@ import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 from mujoco import mjx
 
-from hgr_mjx.envs import cube
+from hgr_mjx.envs import cube, cube_step
 
 
 @pytest.fixture(scope='module', params=['single', 'double'])
@@ -80,15 +80,16 @@ def test_unknown_env_type_is_an_error():
 
 def test_one_mjx_substep_equals_c_mujoco_on_the_primitive_model_with_contacts():
     """From states where the pads press on the floor (OGBench's own steps, 4-6 contacts), one MJX
-    substep of the cube model against one C MuJoCo step of the same model. Measured: arm and cube
-    velocities within 2e-5; the gripper linkage's within 0.13 rad/s at speeds of ~4 rad/s, qpos
-    within 2.6e-4, the same in float64 MJX: MJX's own contact-solver gap on this stiff linkage
-    (pads solref 0.004, impratio 10), not float32 rounding."""
+    substep of the cube model (`cube_step.step`, the env's) against one C MuJoCo step of the same
+    model. Measured: arm and cube velocities within 2e-5; the gripper linkage's within 0.13 rad/s at
+    speeds of ~4 rad/s, qpos within 2.6e-4, the same in float64 MJX and with `mjx.step`: MJX's own
+    contact-solver gap on this stiff linkage (pads solref 0.004, impratio 10), not float32 rounding.
+    Over whole plans it stays small (tests/test_cube_replay.py)."""
     env = cube.CubeEnv('single')
     ref = gymnasium.make('cube-single-v0').unwrapped
     ref.reset(seed=2, options=dict(task_id=2))
     m = env.mj_model
-    step = jax.jit(lambda d: mjx.step(env.model, d))
+    step = jax.jit(lambda d: cube_step.step(env.model, d))
     rng = np.random.default_rng(0)
     worst_q = worst_v = worst_rest = 0.0
     linkage = np.arange(6, 14)  # the gripper's 8 hinge dofs

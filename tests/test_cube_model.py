@@ -1,6 +1,6 @@
 """The cube model against OGBench's compiled one (`pip install ogbench`): every physical field equal
 by name, the same world poses from the same state, and exactly the stated changes
-(hgr_mjx/envs/cube_model.py) left out."""
+(hgr_mjx/envs/cube_model.py) left out, and how often OGBench's play touches what was left out."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 
+from hgr_mjx.data.oracles.reference import ogbench_play_touches
 from hgr_mjx.envs import cube_model
 
 
@@ -115,6 +116,21 @@ def test_colliding_geoms_are_ogbenchs_less_the_gripper_meshes_and_the_wrist_cyli
     (cylinder,) = [g for g in left_out if g[2] != mujoco.mjtGeom.mjGEOM_MESH]
     assert cylinder[:3] == ('ur5e/wrist_3_link', '', mujoco.mjtGeom.mjGEOM_CYLINDER)
     assert mujoco.mjtGeom.mjGEOM_CYLINDER not in m.geom_type and mujoco.mjtGeom.mjGEOM_MESH not in m.geom_type
+
+
+def test_the_left_out_links_touch_the_cubes_of_double_play_only():
+    """What leaving the links out costs, counted on OGBench's play (C MuJoCo, its full model; p_stack at
+    the top of the recipe's range): no link touches the cube in cube-single, and in cube-double a
+    finger link touches a cube (measured: 119 of 20,020 steps, the spring links, followers and the
+    base; 26 of those states in the 3 episodes here). Counting the boxes the same way finds the pads'
+    touches, so the count sees contacts. docs/physics.md says what these touches do."""
+    assert ogbench_play_touches('single', 2, 1001, seed=0) == []
+    double = ogbench_play_touches('double', 3, 1001, seed=0)
+    bodies = {b for _, touches in double for b, _ in touches}
+    assert double and bodies <= {f'ur5e/robotiq/{s}_{link}' for s in ('right', 'left')
+                                 for link in ('driver', 'coupler', 'spring_link', 'follower')} | {'ur5e/robotiq/base'}
+    pads = ogbench_play_touches('double', 1, 200, seed=0, geom_types=('box',), max_states=5)
+    assert len(pads) == 5 and any(b.endswith('_pad') for _, t in pads for b, _ in t)
 
 
 def test_unknown_env_type_is_an_error():

@@ -1,6 +1,9 @@
 """The batched cube play collector (data/play.py) against OGBench's own generator on C MuJoCo: a short
-run of each (3 episodes of 200 steps: two plans each), its file and its statistics. The collector's
-chunk compiles once, in the module fixture; a long comparison is `benchmarks/cube_play.py`."""
+run of each (3 episodes of 200 steps: two plans each), its file and its statistics; and the closed
+loop on both envs: the play oracle in the MJX env puts its cube on target in at least 90 % of its
+plans (OGBench's generator: 96 % on cube-double). The collector's chunk compiles once per env, in
+the module fixtures; a long comparison, enough plans to tell 0.9 from 0.96, is
+`benchmarks/cube_play.py` on a GPU."""
 
 from __future__ import annotations
 
@@ -23,6 +26,13 @@ def generated(tmp_path_factory):
     info = generate_dataset('cube-single-play-v0', path, seed=0, num_episodes=EPISODES, episode_length=LENGTH,
                             chunk_steps=LENGTH)
     return path, info
+
+
+@pytest.fixture(scope='module')
+def generated_double(tmp_path_factory):
+    """cube-double: 2 training episodes of 300 steps (three plans each, both cubes handled)."""
+    path = str(tmp_path_factory.mktemp('cube') / 'cube-double-play-v0.npz')
+    return generate_dataset('cube-double-play-v0', path, seed=0, num_episodes=2, episode_length=300, chunk_steps=300)
 
 
 @pytest.fixture(scope='module')
@@ -70,3 +80,16 @@ def test_play_actions_follow_ogbenchs_action_statistics(generated, reference):
         a, b = np.abs(rows['actions'][:, d]), np.abs(ref[:, d])
         assert abs(a.mean() - b.mean()) < 0.12, (d, a.mean(), b.mean())
         assert abs(np.mean(a > 0.999) - np.mean(b > 0.999)) < 0.12, d
+
+
+def test_the_play_oracle_succeeds_in_the_mjx_env_on_both_cube_envs(generated, generated_double):
+    """The closed loop at CPU size: every plan of cube-single's 4 succeeds, at most one of
+    cube-double's 6 fails (measured: 5 of 6; 11 of 12 over 4 episodes). Six plans cannot tell 0.9
+    from 0.96: at OGBench's 0.96 two or more failures in six have a 2 % chance, and with mjx.step
+    substeps float32 MJX solved 0 of 25. The 90 % bar over hundreds of plans is
+    `benchmarks/cube_play.py`'s, on a GPU."""
+    single, double = generated[1], generated_double
+    assert single['pick_place_cycles_per_episode'] * single['num_train_episodes'] == 2 * EPISODES
+    assert single['oracle_success'] == 1.0, single
+    assert double['pick_place_cycles_per_episode'] * double['num_train_episodes'] == 6, double
+    assert double['oracle_success'] >= 5 / 6 - 1e-3, double

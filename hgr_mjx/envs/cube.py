@@ -2,8 +2,9 @@
 
 A UR5e with a 2F-85 gripper moves 1-4 cubes to their targets. The model is `cube_model`'s; the
 5-D action goes through `arm_control` (IK included) to the arm's position servos and the gripper;
-each env step is 25 MJX substeps of 2 ms, then the contact forces (`rne_postconstraint`), as
-OGBench's `step` runs `mj_step` 25 times and `mj_rnePostConstraint`.
+each env step is 25 substeps of 2 ms, then the contact forces (`rne_postconstraint`), as
+OGBench's `step` runs `mj_step` 25 times and `mj_rnePostConstraint`. A substep is
+`cube_step.step`, not `mjx.step`: in float32, `mjx.step` throws a grasped cube (docs/physics.md).
 
 Observation (19 + 9 per cube): arm angles (6), arm velocities (6), (pinch - c) * 10, cos and sin
 of the pinch yaw, 3 * opening, clip(|cfrc_ext(right_pad)| / 50, 0, 1); per cube (pos - c) * 10,
@@ -25,13 +26,15 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import Callable
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs import arm_control, arm_ik, cube_model
+from hgr_mjx.envs import arm_control, arm_ik, cube_model, cube_step
 from hgr_mjx.envs.core import EnvState, check_action, freeze_done
 
 XYZ_CENTER = (0.425, 0.0, 0.0)
@@ -48,6 +51,8 @@ TOP_RADIUS = 0.02  # a cube with another within this xy distance above it is not
 HIDDEN_TARGET = (0.0, 0.0, -0.3)  # where `new_target` puts the other cubes' targets
 COLLECTION_P_STACK = 0.5  # `new_target`'s p_stack at a data-collection reset (OGBench's default argument)
 INIT_NOISE = 0.01  # U(+-) on each cube's init xy
+TABLE = ((0.22, -0.38), (0.63, 0.38))  # xy inside the arena's walls (floor_wall.xml)
+CUBE_REST_Z = 0.02  # a cube's centre height resting on the floor (its half size)
 GOAL_STEPS = 2  # random steps before the goal observation
 MAX_EPISODE_STEPS = {'single': 200, 'double': 500, 'triple': 1000, 'quadruple': 1000}
 ARM_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint', 'wrist_2_joint',
@@ -126,7 +131,7 @@ class CubeEnv:
         n = cube_model.NUM_CUBES[self.env_type]
         joint = lambda name: int(mj.jnt_qposadr[mj.joint(name).id])  # noqa: E731
         object.__setattr__(self, 'mj_model', mj)
-        object.__setattr__(self, 'model', mjx.put_model(mj))
+        object.__setattr__(self, 'model', cube_step.advance_model(mj))
         object.__setattr__(self, 'control', arm_control.make_control(mj, cube_model.arm_ik_model()))
         object.__setattr__(self, 'num_cubes', n)
         object.__setattr__(self, 'arm_qpos', np.asarray([joint(f'ur5e/{j}') for j in ARM_JOINTS]))
@@ -134,6 +139,8 @@ class CubeEnv:
                                                          for j in ARM_JOINTS]))
         object.__setattr__(self, 'driver_qpos', joint('ur5e/robotiq/right_driver_joint'))
         object.__setattr__(self, 'cube_qpos', np.asarray([joint(f'object_joint_{i}') for i in range(n)]))
+        object.__setattr__(self, 'cube_qvel', np.asarray([int(mj.jnt_dofadr[mj.joint(f'object_joint_{i}').id])
+                                                          for i in range(n)]))
         object.__setattr__(self, 'arm_actuators', np.arange(6))
         object.__setattr__(self, 'gripper_actuator', int(mj.actuator('ur5e/robotiq/fingers_actuator').id))
         object.__setattr__(self, 'pinch', int(mj.site('ur5e/robotiq/pinch').id))
@@ -164,6 +171,12 @@ class CubeEnv:
     def cube_pos(self, data: mjx.Data) -> jax.Array:
         """(n, 3) cube positions."""
         return data.qpos[self.cube_qpos[:, None] + np.arange(3)]
+
+    def cube_rows(self, qpos, qvel) -> tuple[np.ndarray, np.ndarray]:
+        """Per row of qpos (T, nq) and qvel (T, nv): the (T, n, 3) cube positions and (T, n, 6) cube
+        velocities (linear, then angular)."""
+        qpos, qvel = np.asarray(qpos), np.asarray(qvel)
+        return qpos[:, self.cube_qpos[:, None] + np.arange(3)], qvel[:, self.cube_qvel[:, None] + np.arange(6)]
 
     def cube_quat(self, data: mjx.Data) -> jax.Array:
         """(n, 4) cube orientations (wxyz)."""
@@ -199,9 +212,34 @@ class CubeEnv:
                                             data.site_xmat[self.pinch].reshape(3, 3), data.qpos[self.arm_qpos],
                                             data.qpos[self.driver_qpos])
         ctrl = data.ctrl.at[self.arm_actuators].set(arm).at[self.gripper_actuator].set(gripper)
-        data = data.replace(ctrl=ctrl)
-        data = jax.lax.fori_loop(0, self.options.substeps, lambda _, d: mjx.step(self.model, d), data)
+        return self.advance(data.replace(ctrl=ctrl))
+
+    def advance(self, data: mjx.Data, substep: Callable = cube_step.step) -> mjx.Data:
+        """The physics of one env step under the controls in `data`: 25 substeps (`cube_step.step`;
+        `substep(model, data)` replaces it in comparisons), then the contact forces."""
+        data = jax.lax.fori_loop(0, self.options.substeps, lambda _, d: substep(self.model, d), data)
         return mjx.rne_postconstraint(self.model, data)
+
+    def replay(self, qpos: jax.Array, qvel: jax.Array, ctrls: jax.Array,
+               substep: Callable = cube_step.step) -> tuple[jax.Array, jax.Array]:
+        """The physics from state (qpos, qvel) under recorded actuator controls (T, nu), one env step
+        each: the qpos (T, nq) and qvel (T, nv) after every step. Jittable (substep static)."""
+        chex.assert_shape(ctrls, (None, self.mj_model.nu))
+        data = cube_step.forward(self.model, self.reset_data().replace(qpos=jnp.asarray(qpos, jnp.float32),
+                                                                        qvel=jnp.asarray(qvel, jnp.float32)))
+
+        def one(d, ctrl):
+            d = self.advance(d.replace(ctrl=ctrl.astype(d.ctrl.dtype)), substep)
+            return d, (d.qpos, d.qvel)
+
+        return jax.lax.scan(one, data, jnp.asarray(ctrls))[1]
+
+    def on_table(self, data: mjx.Data) -> jax.Array:
+        """(n,) bool: each cube's centre inside the arena's walls and not below the floor's surface."""
+        pos = self.cube_pos(data)
+        (x0, y0), (x1, y1) = TABLE
+        return ((pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
+                & (pos[:, 2] >= CUBE_REST_Z - 0.005))
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One env step with OGBench's post-step success; a finished episode stays frozen."""
@@ -246,7 +284,7 @@ class CubeEnv:
         ident = jnp.broadcast_to(jnp.asarray([1.0, 0.0, 0.0, 0.0]), (self.num_cubes, 4))
         data = data.replace(qpos=qpos, mocap_pos=data.mocap_pos.at[self.mocap].set(goal),
                             mocap_quat=data.mocap_quat.at[self.mocap].set(ident))
-        return mjx.forward(self.model, data)
+        return cube_step.forward(self.model, data)
 
     def top_cubes(self, data: mjx.Data) -> jax.Array:
         """(n,) bool: no other cube higher up within TOP_RADIUS in xy (OGBench's `set_new_target`)."""
@@ -293,7 +331,7 @@ class CubeEnv:
         qpos = qpos.at[self.cube_qpos[:, None] + np.arange(3)].set(pos)
         qpos = qpos.at[self.cube_qpos[:, None] + 3 + np.arange(4)].set(quat)
         data, target = self.new_target(k_target, base.replace(qpos=qpos), COLLECTION_P_STACK)
-        return mjx.forward(self.model, data), target
+        return cube_step.forward(self.model, data), target
 
     def reset(self, key: jax.Array, task_id: jax.Array) -> EnvState:
         """Evaluation reset for task `task_id` in 1..5 (module docstring)."""

@@ -4,7 +4,9 @@ that the MJX collector's statistics and the task oracle's success are compared w
 `ogbench_play` runs OGBench's data-collection env and `CubePlanOracle` in the loop of its
 `generate_manipspace.py` (play): act, step, and on a finished plan a new target and plan.
 `ogbench_task_oracle` runs the same oracle on the evaluation tasks with `task_oracle`'s choice of
-cube (`data/play.py`), so both sides of a comparison use one rule.
+cube (`data/play.py`), so both sides of a comparison use one rule. `ogbench_play_controls` records
+the actuator controls and states of a play episode, for replaying the physics alone
+(`CubeEnv.replay`).
 """
 
 from __future__ import annotations
@@ -53,6 +55,69 @@ def ogbench_play(env_type: str, num_episodes: int, episode_length: int, seed: in
                 oracle.reset(agent_ob, agent_info)
             ob = next_ob
     return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def ogbench_play_controls(env_type: str, num_steps: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """OGBench's play generator on its own env (C MuJoCo) for `num_steps` env steps of one episode:
+    the state it starts from (qpos0, qvel0), and per env step the actuator controls its action set
+    (ctrl, (T, nu)) and the state after the step (qpos, qvel), with plan_end per step. Replaying the
+    controls in another simulator compares the physics alone, the action pipeline left out."""
+    env = _env(env_type, terminate_at_goal=False, mode='data_collection', max_episode_steps=num_steps + 1)
+    u = env.unwrapped
+    oracle = _oracle(env)
+    np.random.seed(seed)
+    ob, info = env.reset(seed=seed)
+    p_stack = np.random.uniform(*P_STACK[env_type])
+    oracle.reset(ob, info)
+    rows = {k: [] for k in ('ctrl', 'qpos', 'qvel', 'plan_end')}
+    out = dict(qpos0=u._data.qpos.copy(), qvel0=u._data.qvel.copy())
+    for _ in range(num_steps):
+        ob, _, _, _, info = env.step(np.clip(np.asarray(oracle.select_action(ob, info)), -1, 1))
+        for k, v in (('ctrl', u._data.ctrl), ('qpos', u._data.qpos), ('qvel', u._data.qvel), ('plan_end', oracle.done)):
+            rows[k].append(np.copy(v))
+        if oracle.done:
+            agent_ob, agent_info = u.set_new_target(p_stack=p_stack)
+            oracle.reset(agent_ob, agent_info)
+    return dict(out, **{k: np.asarray(v) for k, v in rows.items()})
+
+
+def ogbench_play_touches(env_type: str, num_episodes: int, episode_length: int, seed: int = 0,
+                         p_stack: float | None = None, geom_types: tuple[str, ...] = ('mesh', 'cylinder'),
+                         max_states: int | None = None) -> list[tuple[np.ndarray, set[tuple[str, int]]]]:
+    """The states of OGBench's play generator (its own env) in which a colliding geom of `geom_types`
+    (default: those the cube model replaces, the gripper's collision meshes and the wrist's
+    cylinder) on a body other than a cube's touches a cube: (qpos, {(body, cube index)}) per such
+    env step, at most `max_states`. `p_stack` defaults to the top of the recipe's range."""
+    import mujoco
+
+    env = _env(env_type, terminate_at_goal=False, mode='data_collection', max_episode_steps=episode_length + 1)
+    u = env.unwrapped
+    m = u._model
+    types = {int(getattr(mujoco.mjtGeom, f'mjGEOM_{t.upper()}')) for t in geom_types}  # ints: np.int32 in a set of
+    cubes = {m.geom(f'object_{i}').id: i for i in range(u._num_cubes)}  # enum values is never found
+    touching = {g for g in range(m.ngeom) if int(m.geom_type[g]) in types and g not in cubes
+                and (m.geom_contype[g] or m.geom_conaffinity[g])}
+    p_stack = P_STACK[env_type][1] if p_stack is None else p_stack
+    out = []
+    np.random.seed(seed)
+    for e in range(num_episodes):
+        oracle = _oracle(env)
+        ob, info = env.reset(seed=seed * 100_003 + e)
+        oracle.reset(ob, info)
+        for _ in range(episode_length):
+            ob, _, _, _, info = env.step(np.clip(np.asarray(oracle.select_action(ob, info)), -1, 1))
+            d = u._data
+            pairs = [(int(a), int(b)) for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon])]
+            touches = {(m.body(m.geom_bodyid[g]).name, cubes[c]) for a, b in pairs for g, c in ((a, b), (b, a))
+                       if g in touching and c in cubes}
+            if touches:
+                out.append((d.qpos.copy(), touches))
+                if max_states is not None and len(out) >= max_states:
+                    return out
+            if oracle.done:
+                agent_ob, agent_info = u.set_new_target(p_stack=p_stack)
+                oracle.reset(agent_ob, agent_info)
+    return out
 
 
 def ogbench_task_oracle(env_type: str, task_id: int, num_episodes: int, seed: int = 0) -> np.ndarray:

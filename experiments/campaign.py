@@ -51,12 +51,13 @@ from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_mat
 CELLS_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'campaign.yaml')
 MARGIN = 1.15  # estimates are recorded times scaled up by this
 # per family, where no record exists: seconds to compile, to run 4 lanes x 100k steps with their
-# evaluations, and to generate the dataset (rounded up from the H100 / H200 records of the other
-# families; cube and humanoid have none)
+# evaluations, and to generate the dataset. Maze figures are rounded up from the H100 / H200 records;
+# cube's are a guess from its CPU compile (4-6 min) and the 50k env steps/s its GPU step targets (a
+# cell evaluates 4 x 3 x 250 episodes of 200-500 steps), humanoid's from its expert's sittings
 FAMILY_DEFAULTS = {'pointmaze': dict(compile_s=70, run_s=300, data_s=60),
                    'antmaze': dict(compile_s=160, run_s=320, data_s=150),
                    'antsoccer': dict(compile_s=200, run_s=600, data_s=150),
-                   'cube': dict(compile_s=300, run_s=900, data_s=900),
+                   'cube': dict(compile_s=400, run_s=400, data_s=600),
                    'humanoidmaze': dict(compile_s=300, run_s=900, data_s=900)}
 DEFAULT_WORK = 4 * 100_000  # the lanes x steps of FAMILY_DEFAULTS' run_s
 

@@ -52,7 +52,6 @@ HIDDEN_TARGET = (0.0, 0.0, -0.3)  # where `new_target` puts the other cubes' tar
 COLLECTION_P_STACK = 0.5  # `new_target`'s p_stack at a data-collection reset (OGBench's default argument)
 INIT_NOISE = 0.01  # U(+-) on each cube's init xy
 TABLE = ((0.22, -0.38), (0.63, 0.38))  # xy inside the arena's walls (floor_wall.xml)
-CUBE_REST_Z = 0.02  # a cube's centre height resting on the floor (its half size)
 GOAL_STEPS = 2  # random steps before the goal observation
 MAX_EPISODE_STEPS = {'single': 200, 'double': 500, 'triple': 1000, 'quadruple': 1000}
 ARM_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint', 'wrist_2_joint',
@@ -235,11 +234,12 @@ class CubeEnv:
         return jax.lax.scan(one, data, jnp.asarray(ctrls))[1]
 
     def on_table(self, data: mjx.Data) -> jax.Array:
-        """(n,) bool: each cube's centre inside the arena's walls and not below the floor's surface."""
+        """(n,) bool: each cube's centre inside the arena's walls and above the floor (a cube pressed
+        into the floor under a gripper sinks by millimetres, in OGBench's C MuJoCo too; one thrown
+        off or through the floor fails)."""
         pos = self.cube_pos(data)
         (x0, y0), (x1, y1) = TABLE
-        return ((pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1)
-                & (pos[:, 2] >= CUBE_REST_Z - 0.005))
+        return (pos[:, 0] >= x0) & (pos[:, 0] <= x1) & (pos[:, 1] >= y0) & (pos[:, 1] <= y1) & (pos[:, 2] > 0.0)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One env step with OGBench's post-step success; a finished episode stays frozen."""

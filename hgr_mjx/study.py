@@ -135,7 +135,7 @@ def training_key(spec: registry.AgentSpec) -> tuple:
                                 if f.name not in skip)
 
 
-def prepare(spec: registry.AgentSpec, keys: jax.Array, env, ds: Dataset, rc: pipeline.RunConfig):
+def pretrained_states(spec: registry.AgentSpec, keys: jax.Array, env, ds: Dataset, rc: pipeline.RunConfig):
     """Pre-train and initialise one variant for every seed key: (agent states, pre-training metrics with
     the encoders' diagnostic), as `pipeline.run` does before it trains."""
 
@@ -173,7 +173,7 @@ def run_variants(specs: list[registry.AgentSpec], env, ds: Dataset, rc: pipeline
         result, c_s, wall = run_seeds(specs[0], env, ds, rc, seeds, base_seed, mesh)
         return GroupRun([result], c_s, wall, 0.0, mesh)
     keys = pipeline.seed_keys(base_seed, seeds)
-    prepared, pre_s = timed(lambda: [prepare(s, keys, env, ds, rc) for s in specs])
+    prepared, pre_s = timed(lambda: [pretrained_states(s, keys, env, ds, rc) for s in specs])
     v = len(specs)
     mesh = sharding.make_mesh(v * seeds, devices)
     flat = lambda t: jax.tree_util.tree_map(lambda *x: jnp.concatenate(x), *t)  # noqa: E731

@@ -85,7 +85,7 @@ def ogbench_play_touches(env_type: str, num_episodes: int, episode_length: int, 
                          p_stack: float | None = None, geom_types: tuple[str, ...] = ('mesh', 'cylinder'),
                          max_states: int | None = None) -> list[tuple[np.ndarray, set[tuple[str, int]]]]:
     """The states of OGBench's play generator (its own env) in which a colliding geom of `geom_types`
-    (default: those the cube model replaces, the gripper's collision meshes and the wrist's
+    (default: those the cube model leaves out, the gripper's collision meshes and the wrist's
     cylinder) on a body other than a cube's touches a cube: (qpos, {(body, cube index)}) per such
     env step, at most `max_states`. `p_stack` defaults to the top of the recipe's range."""
     import mujoco
@@ -93,8 +93,9 @@ def ogbench_play_touches(env_type: str, num_episodes: int, episode_length: int, 
     env = _env(env_type, terminate_at_goal=False, mode='data_collection', max_episode_steps=episode_length + 1)
     u = env.unwrapped
     m = u._model
-    types = {int(getattr(mujoco.mjtGeom, f'mjGEOM_{t.upper()}')) for t in geom_types}  # ints: np.int32 in a set of
-    cubes = {m.geom(f'object_{i}').id: i for i in range(u._num_cubes)}  # enum values is never found
+    # as ints: an np.int32 geom type is never found in a set (or tuple) of mjtGeom values
+    types = {int(getattr(mujoco.mjtGeom, f'mjGEOM_{t.upper()}')) for t in geom_types}
+    cubes = {m.geom(f'object_{i}').id: i for i in range(u._num_cubes)}
     touching = {g for g in range(m.ngeom) if int(m.geom_type[g]) in types and g not in cubes
                 and (m.geom_contype[g] or m.geom_conaffinity[g])}
     p_stack = P_STACK[env_type][1] if p_stack is None else p_stack

@@ -234,16 +234,15 @@ def cell_specs(cell: Cell, task: tasks.Task) -> list[tuple[str | None, object]]:
     return [(v, study.agent_spec(task, cell.agent, {**base, **VARIANTS[v]})) for v in cell.variants]
 
 
-def matches(rec: dict, cell: Cell, variant: str | None, spec) -> bool:
+def matches(rec: dict, cell: Cell, variant: str | None, config: dict) -> bool:
     """Whether paper record `rec` is this cell's (variant's) result: dataset, agent, variant, protocol,
-    and every agent config field the record has equal to the cell's."""
+    and every agent config field the record has equal to the cell's `config` (JSON-plain)."""
     if not rec.get('benchmark', '').startswith('paper_') or 'run_config' not in rec:
         return False
     if (rec.get('dataset'), rec.get('agent'), rec.get('variant') or None) != (cell.dataset, cell.agent, variant):
         return False
     if recorded_protocol(rec) != cell.protocol:
         return False
-    config = _plain(dataclasses.asdict(spec.config))
     return all(config[k] == v for k, v in rec.get('agent_config', {}).items() if k in config)
 
 
@@ -272,7 +271,12 @@ def pending_variants(cell: Cell, records: list[dict]) -> list[str | None]:
                    and command_args(r['command']) == want for r in records)
         return [] if done else [None]
     task = tasks.get(cell.dataset)
-    return [v for v, spec in cell_specs(cell, task) if not any(matches(r, cell, v, spec) for r in records)]
+    pending = []
+    for v, spec in cell_specs(cell, task):
+        config = _plain(dataclasses.asdict(spec.config))  # once per variant, not per record
+        if not any(matches(r, cell, v, config) for r in records):
+            pending.append(v)
+    return pending
 
 
 # ---- estimates ----------------------------------------------------------------------------------

@@ -17,7 +17,7 @@
 3. Clamped actuators. D follows C MuJoCo 3.17's `mjd_actuator_vel`: an actuator whose force is
    clamped at its force range adds no velocity derivative. `mjx.deriv_smooth_vel` keeps it.
 
-The code reads three fields of MJX's JAX implementation (`Data._impl`: contact, M,
+The code reads fields of MJX's JAX implementation (`Data._impl`: contact, efc_J, M,
 actuator_moment, ten_J), as mujoco-mjx 3.17.0 (pinned) lays them out.
 """
 

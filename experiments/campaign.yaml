@@ -4,7 +4,7 @@
 # (configs/<task>.yaml), an agent, its variants (names of experiments/ablations.py VARIANTS, trained as
 # one vmapped group; none: the agent's defaults) and the protocol. It is done when a paper record in
 # benchmarks/results/ (or --out) has the same dataset, agent, variant, protocol and agent config.
-# Cells run in this order; cells of one dataset stand together so that the dataset is loaded once.
+# Cells run in this order; a dataset stays loaded while consecutive cells use it.
 # `waits_for` says why a cell may not run yet (it is listed, never run); `requires` names a file of the
 # repository without which it waits. A command cell runs `python -m <command> --out DIR` and keeps its
 # record as <result>_<device>.json; it is done when such a record has the same command.
@@ -25,15 +25,16 @@ cells:
      matmul_precision: BF16_BF16_F32}
 
   # 2. the method's two readings and cross-trajectory positives where the paper claims its gains
-  #    (the literal base is recorded already)
+  #    (the literal base is recorded already); on the ant mazes the drop-in pair comes first on both
+  #    datasets, since the default reading is chosen from it, then the other variants
   - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
   - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [cross-trajectory]}
   - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
   - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
-  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
-  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
 
   # 3. cube (its physics replay-tested over whole plans, tests/test_cube_replay.py): evaluation

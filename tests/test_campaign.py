@@ -39,7 +39,7 @@ def _record(cell: campaign.Cell, variant=None, compile_s=50.0, wall_s=100.0, dev
 
 def test_the_campaign_file_holds_the_issue_cells_in_order():
     """The shipped file loads (every task, agent and variant valid); stage 1 is HIQL on
-    pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first;
+    pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first, on the ant mazes before any other variant;
     the cube cells may run, the humanoid ones wait for a shipped expert."""
     cells = campaign.load_cells()
     assert [c.stage for c in cells] == sorted(c.stage for c in cells)
@@ -47,9 +47,11 @@ def test_the_campaign_file_holds_the_issue_cells_in_order():
     assert (first.stage, first.dataset, first.agent, first.protocol.compute_dtype) == (
         1, 'pointmaze-medium-navigate', 'hiql', 'float32')
     stage2 = [c for c in cells if c.stage == 2]
-    assert [c.dataset for c in stage2[::3]] == ['pointmaze-large-stitch', 'antmaze-medium-explore',
-                                               'antmaze-large-explore']
-    assert stage2[0].variants == ('drop-in', 'drop-in cross-trajectory')
+    pair = ('drop-in', 'drop-in cross-trajectory')  # the default reading is chosen from this pair
+    for dataset in ['pointmaze-large-stitch', 'antmaze-medium-explore', 'antmaze-large-explore']:
+        mine = [c.variants for c in stage2 if c.dataset == dataset]
+        assert mine == [pair, ('cross-trajectory',), ('drop-in rep_dim=64',)]
+    assert [c.variants for c in stage2][3:5] == [pair, pair]  # both ant mazes' pairs before the rest
     cube = [c for c in cells if c.dataset and c.dataset.startswith('cube')]
     assert len(cube) == 8 and not any(c.waiting() for c in cube)  # the cube physics holds (test_cube_replay)
     humanoid = [c for c in cells if c.dataset and c.dataset.startswith('humanoidmaze')]

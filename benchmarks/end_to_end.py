@@ -8,7 +8,7 @@ one seed), from runs made side by side in this one call.
 
   python -m benchmarks.end_to_end --seeds 1 8            # OGBench's sizes and protocol (GPU)
   python -m benchmarks.end_to_end --preset cpu --seeds 1  # the README's CPU command
-  python -m benchmarks.end_to_end --preset cpu --variants literal= drop-in=--agent.inputs=drop-in
+  python -m benchmarks.end_to_end --preset cpu --variants drop-in= literal=--agent.inputs=literal
 
 `--variants NAME=FLAGS ...` runs one configuration per variant (FLAGS: extra train flags joined by
 commas) and reports each one's wall time against the first's, in this one call.

@@ -3,8 +3,9 @@
 Variants (each against `base`, hiql-contrastive's defaults, with the same seeds):
   H in {5, 10, 25, 50, 100}, rep_dim in {10, 32, 64}, same-trajectory or in-batch negatives,
   pre-training steps in {5k, 20k, 100k}, and the paper's two readings of HIQL's inputs (`inputs`:
-  'literal', the default, or 'drop-in'; agents/hiql_contrastive.py) at rep_dim 10 and 64, and
-  cross-trajectory positives (data/joins.py) on either.
+  'drop-in', the default, or 'literal'; agents/hiql_contrastive.py) at rep_dim 10 and 64, and
+  cross-trajectory positives (data/joins.py) on either. A variant named after a reading sets it,
+  whatever the default; by default only the variants that differ from `base` run.
 Variants whose training graphs are the same (they differ in pre-training only) form one group:
 each variant is pre-trained on its own (its sampler and step count are static), and then the
 whole group (variants x seeds, each lane with its own frozen encoders) trains and evaluates in one
@@ -41,8 +42,10 @@ VARIANTS = {
     'rep_dim=64': dict(rep_dim=64),
     'drop-in': dict(inputs='drop-in'),
     'drop-in rep_dim=64': dict(inputs='drop-in', rep_dim=64),
-    'cross-trajectory': CROSS,
+    'literal': dict(inputs='literal'),
+    'literal rep_dim=64': dict(inputs='literal', rep_dim=64),
     'drop-in cross-trajectory': dict(inputs='drop-in', **CROSS),
+    'literal cross-trajectory': dict(inputs='literal', **CROSS),
     'in-batch negatives': dict(negatives='in_batch'),
     'pretrain 5k steps': dict(pretrain_steps=5_000),
     'pretrain 100k steps': dict(pretrain_steps=100_000),
@@ -52,7 +55,8 @@ VARIANTS = {
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', default='pointmaze-medium-navigate', help='task (default %(default)s)')
-    p.add_argument('--variants', nargs='+', default=list(VARIANTS), choices=list(VARIANTS), help='variants to run')
+    p.add_argument('--variants', nargs='+', default=None, choices=list(VARIANTS),
+                   help='variants to run (default: base and every variant whose config differs from it)')
     p.add_argument('--tag', default=None,
                    help='results file suffix, to split one study over several calls (the report merges them)')
     study.add_run_arguments(p, final_eval_episodes=0)
@@ -61,7 +65,10 @@ def main():
     task, env, ds, source = study.load(args.dataset, args.max_episode_steps)
     rc = study.run_config(task, args)
 
-    specs = {n: study.agent_spec(task, 'hiql-contrastive', {**overrides, **VARIANTS[n]}) for n in args.variants}
+    specs = {n: study.agent_spec(task, 'hiql-contrastive', {**overrides, **VARIANTS[n]})
+             for n in args.variants or list(VARIANTS)}
+    if args.variants is None:  # a variant that only names the default reading would rerun base
+        specs = {n: s for n, s in specs.items() if n == 'base' or s.config != specs['base'].config}
     groups: dict[tuple, list[str]] = {}
     for name, spec in specs.items():
         groups.setdefault(study.training_key(spec), []).append(name)

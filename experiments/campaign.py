@@ -235,15 +235,21 @@ def cell_specs(cell: Cell, task: tasks.Task) -> list[tuple[str | None, object]]:
 
 
 def matches(rec: dict, cell: Cell, variant: str | None, config: dict) -> bool:
-    """Whether paper record `rec` is this cell's (variant's) result: dataset, agent, variant, protocol,
-    and every agent config field the record has equal to the cell's `config` (JSON-plain)."""
+    """Whether paper record `rec` is this cell's (variant's) result: the same dataset, agent and
+    protocol, and the same agent config (`config`, JSON-plain). A record that has every field of
+    `config` is judged by its config alone, whatever its variant's name (so a 'drop-in' record is the
+    plain cell once drop-in is the default); an older record lacking fields must also carry the
+    variant's name, and agree on the fields it has."""
     if not rec.get('benchmark', '').startswith('paper_') or 'run_config' not in rec:
         return False
-    if (rec.get('dataset'), rec.get('agent'), rec.get('variant') or None) != (cell.dataset, cell.agent, variant):
+    if (rec.get('dataset'), rec.get('agent')) != (cell.dataset, cell.agent):
         return False
     if recorded_protocol(rec) != cell.protocol:
         return False
-    return all(config[k] == v for k, v in rec.get('agent_config', {}).items() if k in config)
+    recorded = rec.get('agent_config', {})
+    if set(config) <= set(recorded):
+        return all(recorded[k] == v for k, v in config.items())
+    return (rec.get('variant') or None) == variant and all(config[k] == v for k, v in recorded.items() if k in config)
 
 
 def command_args(command: str) -> list[str]:

@@ -26,16 +26,22 @@ cells:
 
   # 2. the method's two readings and cross-trajectory positives where the paper claims its gains
   #    (the literal base is recorded already); on the ant mazes the drop-in pair comes first on both
-  #    datasets, since the default reading is chosen from it, then the other variants
+  #    datasets, since the default reading is chosen from it, then the other variants. The pairs
+  #    made drop-in the default (docs/deviations.md): the method's rows below are its plain cells under
+  #    it, done by the drop-in records where those exist (a record is judged by its config)
   - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
-  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [literal cross-trajectory]}
   - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
   - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in, drop-in cross-trajectory]}
-  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
-  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [cross-trajectory]}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [literal cross-trajectory]}
+  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [literal cross-trajectory]}
   - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
   - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive, variants: [drop-in rep_dim=64]}
+  - {stage: 2, dataset: pointmaze-medium-navigate, agent: hiql-contrastive}
+  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive}
+  - {stage: 2, dataset: antmaze-medium-explore, agent: hiql-contrastive}
+  - {stage: 2, dataset: antmaze-large-explore, agent: hiql-contrastive}
 
   # 3. cube (its physics replay-tested over whole plans, tests/test_cube_replay.py): evaluation
   #    dominates these cells, so no final episodes (the record's run_config says 0)

@@ -15,6 +15,7 @@ ablation study.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import glob
 import json
 import os
@@ -22,7 +23,7 @@ import os
 import numpy as np
 
 from experiments.ablations import VARIANTS
-from hgr_mjx import plots
+from hgr_mjx import plots, study, tasks
 from hgr_mjx.files import atomic_output
 from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, protocol_label, steps_label
 
@@ -47,14 +48,16 @@ PUBLISHED = {
 AGENTS = ('gcbc', 'gcivl', 'gciql', 'qrl', 'crl', 'hiql', 'hiql-contrastive')
 OGBENCH_AGENTS = AGENTS[:6]  # the six-agent table's columns
 ABLATION_ORDER = {name: i for i, name in enumerate(['base', 'H=5', 'H=10', 'H=50', 'H=100', 'rep_dim=32', 'rep_dim=64',
-                                                    'drop-in', 'drop-in rep_dim=64', 'cross-trajectory',
-                                                    'drop-in cross-trajectory', 'fine-tuned encoders',
+                                                    'drop-in', 'drop-in rep_dim=64', 'literal', 'literal rep_dim=64',
+                                                    'cross-trajectory', 'drop-in cross-trajectory',
+                                                    'literal cross-trajectory', 'fine-tuned encoders',
                                                     'in-batch negatives', 'pretrain 5k steps', 'pretrain 100k steps'])}
 ABLATION_PANELS = {  # the ablation plot's panels: each family of variants beside the base
     'horizon H': ('H=5', 'H=10', 'H=50', 'H=100'),
     'rep_dim': ('rep_dim=32', 'rep_dim=64'),
-    'inputs (literal = base)': ('rep_dim=64', 'drop-in', 'drop-in rep_dim=64'),
-    'cross-trajectory positives': ('cross-trajectory', 'drop-in', 'drop-in cross-trajectory'),
+    'inputs': ('rep_dim=64', 'drop-in', 'drop-in rep_dim=64', 'literal', 'literal rep_dim=64'),
+    'cross-trajectory positives': ('cross-trajectory', 'drop-in', 'drop-in cross-trajectory', 'literal',
+                                   'literal cross-trajectory'),
     'encoders, negatives': ('fine-tuned encoders', 'in-batch negatives'),
     'pre-training steps': ('pretrain 5k steps', 'pretrain 100k steps'),
 }
@@ -67,8 +70,51 @@ def load(results_dir: str, prefix: str) -> list[dict]:
         with open(path) as f:
             rec = json.load(f)
         rec['_file'] = os.path.relpath(path, REPO_ROOT)
+        if rec.get('benchmark', '').startswith('paper_'):
+            rec['recorded_variant'] = rec.get('variant')
+            rec['names'] = config_names(rec)
+            rec['variant'] = rec['names'][0] if rec['names'] else rec.get('variant')
         out.append(rec)
     return out
+
+
+# recorded values that an older revision named otherwise: `inputs` was 'observations' or precomputed
+# 'codes' (both the literal reading) before the two readings had names
+LEGACY_VALUES = {'inputs': {'observations': 'literal', 'codes': 'literal'}}
+
+
+def _plain(x):
+    return json.loads(json.dumps(x))
+
+
+def config_names(rec: dict) -> list[str | None]:
+    """The names under which today's code makes `rec`'s agent config, on every field the record has:
+    None (the agent's defaults), then the `VARIANTS` whose overrides are all fields of the record, its
+    own name first. A record is thus labelled by what it ran, not by the default of its revision: a
+    'drop-in' record is the plain row once drop-in is the default. [] when today's code makes it under
+    no name (an unknown agent or dataset, changed fields, or a name of another study on an older
+    record that lacks fields)."""
+    own = rec.get('variant') or None
+    try:
+        task = tasks.get(rec['dataset'])
+        recorded = {k: LEGACY_VALUES[k].get(v, v) if k in LEGACY_VALUES else v
+                    for k, v in rec.get('agent_config', {}).items()}
+        base = {'compute_dtype': recorded.get('compute_dtype', 'float32')}
+        default = _plain(dataclasses.asdict(study.agent_spec(task, rec['agent'], base).config))
+    except (KeyError, ValueError):
+        return []
+    if own is not None and own not in VARIANTS and not set(default) <= set(recorded):
+        return []
+    names = [None] + ([own] if own in VARIANTS else []) + [n for n in VARIANTS if n not in ('base', own)]
+    found = []
+    for name in names:
+        overrides = VARIANTS.get(name, {})
+        if not set(overrides) <= set(recorded):
+            continue
+        cfg = _plain(dataclasses.asdict(study.agent_spec(task, rec['agent'], {**base, **overrides}).config))
+        if all(cfg[k] == v for k, v in recorded.items() if k in cfg):
+            found.append(name)
+    return found
 
 
 def pct(mean: float, std: float) -> str:
@@ -129,34 +175,39 @@ def paper_table(runs: list[dict]) -> str:
     return '\n'.join(lines)
 
 
-READINGS = ('drop-in', 'drop-in cross-trajectory', 'cross-trajectory', 'drop-in rep_dim=64')
+READINGS = ('drop-in', 'drop-in cross-trajectory', 'literal cross-trajectory', 'drop-in rep_dim=64')
 READING_DATASETS = ('pointmaze-large-stitch', 'antmaze-medium-explore', 'antmaze-large-explore')
 
 
 def readings_table(runs: list[dict]) -> str:
     """hiql-contrastive's readings on the datasets where the paper claims its gains: per dataset and
-    protocol the literal default (the plain row) and each variant of `READINGS`, as mean ± std over
-    seeds and its paired per-seed difference from the literal row (the same seed keys); then the mean
-    over the datasets that have both, the number that chooses the default reading."""
-    plain = {(r['dataset'], protocol(r)): r for r in runs if r['agent'] == 'hiql-contrastive' and not r.get('variant')
-             and r['dataset'] in READING_DATASETS and r.get('agent_config', {}).get('inputs') != 'drop-in'}
-    # (before the two readings had a name, `inputs` meant 'observations' or precomputed 'codes': both literal)
+    protocol the literal reading and each of `READINGS` (found by config, `config_names`), as mean ±
+    std over seeds and its paired per-seed difference from the literal run (the same seed keys); then
+    the mean over the datasets that have both, the number that chose the default reading."""
+    def find(d, proto, name, seeds=None):
+        return [r for r in runs if (r['dataset'], r['agent'], protocol(r)) == (d, 'hiql-contrastive', proto)
+                and name in r.get('names', ()) and (seeds is None or len(r['reported_per_seed']) == seeds)]
+
+    keys = sorted({(r['dataset'], protocol(r)) for r in runs if r['dataset'] in READING_DATASETS})
     lines = ['| dataset | protocol | literal | ' + ' | '.join(READINGS) + ' |',
              '| --- | --- | --- |' + ' --- |' * len(READINGS)]
     diffs: dict[str, list[np.ndarray]] = {v: [] for v in READINGS}
-    for (d, proto), base in sorted(plain.items()):
-        b = np.asarray(base['reported_per_seed'])
+    for d, proto in keys:
+        literal = find(d, proto, 'literal')
+        if not literal:
+            continue
+        b = np.asarray(literal[0]['reported_per_seed'])
         cells = []
         for v in READINGS:
-            mine = [r for r in runs if (r['dataset'], r['agent'], r.get('variant'), protocol(r)) ==
-                    (d, 'hiql-contrastive', v, proto) and len(r['reported_per_seed']) == len(b)]
+            mine = find(d, proto, v, len(b))
             if not mine:
                 cells.append('–')
                 continue
             diff = 100 * (np.asarray(mine[0]['reported_per_seed']) - b)
             diffs[v].append(diff)
             cells.append(f'{pct(mine[0]["reported_mean"], mine[0]["reported_std"])} ({diff.mean():+.1f} ± {diff.std():.1f})')
-        lines.append(f'| {d} | {proto} | {pct(base["reported_mean"], base["reported_std"])} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {d} | {proto} | {pct(literal[0]["reported_mean"], literal[0]["reported_std"])} | '
+                     + ' | '.join(cells) + ' |')
     if len(lines) == 2:
         return ''
     mean = []
@@ -300,13 +351,16 @@ def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[s
         'seeds). "–": not run yet under that row\'s protocol.', '', six_agents_table(runs) if runs else 'none yet', '',
         '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
         '## hiql-contrastive\'s readings', '',
-        'The literal reading (the default: phi\'(s) replaces s) against the drop-in reading (s kept, psi\'(g) for g)',
+        'The literal reading (phi\'(s) replaces s) against the drop-in reading (s kept, psi\'(g) for g; the default)',
         'and cross-trajectory positives, on the datasets where the paper claims its gains (campaign stage 2). Each',
-        'cell: success % (mean ± std over seeds) and, in brackets, its per-seed difference from the literal row of',
-        'the same protocol; the last line averages those differences over the datasets seed by seed: the number',
-        'that chooses the default reading once all three datasets have it.', '',
+        'cell: success % (mean ± std over seeds) and, in brackets, its per-seed difference from the literal run of',
+        'the same protocol; the last line averages those differences over the datasets seed by seed: the drop-in',
+        'column\'s is the number that chose the default reading (`docs/deviations.md`). Runs are found by their',
+        'config, so a record made before the default changed stands under the reading it ran.', '',
         readings_table(runs) or 'none yet', '',
-        '## Ablations (hiql-contrastive)', ablation_table(ablations) or '\nnone yet', '', retired_note, '',
+        '## Ablations (hiql-contrastive)', '', '`base` is the default of the study\'s revision: the literal reading in',
+        'the studies recorded before drop-in became the default (`docs/deviations.md`).',
+        ablation_table(ablations) or '\nnone yet', '', retired_note, '',
         '## Pre-trained representations (hiql-contrastive, before any RL)', '',
         'Spearman\'s rank correlation of phi\'(s) . psi\'(g) with minus the maze distance over all pairs of free '
         'cells (`hgr_mjx/diagnostics.py`), mean ± std over seeds; written by `experiments/representations.py`.', '',

@@ -119,9 +119,9 @@ def _hand_batch(obs_dim=3, b=8, seed=0):
     return batch
 
 
-def _hiql_parts(name: str, seed: int = 0):
+def _hiql_parts(name: str, seed: int = 0, **more):
     """(state, networks, encoding on raw observations) of HIQL or hiql-contrastive on 3-D observations."""
-    spec = tiny(name)
+    spec = tiny(name, **more)
     st = spec.module.init(jax.random.PRNGKey(seed), 3, 2, spec.config)
     if name == 'hiql':
         return st, hiql.networks(spec.config, 2), hiql.encoding(spec.config)
@@ -132,11 +132,13 @@ def _logn(mu, x):
     return -0.5 * ((x - mu) ** 2).sum(-1) - 0.5 * mu.shape[-1] * np.log(2 * np.pi)
 
 
-@pytest.mark.parametrize('name', ['hiql', 'hiql-contrastive'])
-def test_hiql_actor_losses_against_numpy(name):
+@pytest.mark.parametrize('name, inputs', [('hiql', None), ('hiql-contrastive', 'drop-in'),
+                                          ('hiql-contrastive', 'literal')])
+def test_hiql_actor_losses_against_numpy(name, inputs):
     """pi_l regresses a with AWR weights from V(s', w) - V(s, w); pi_h regresses the goal code of s_tgt
-    with weights from V(s_tgt, g) - V(s, g) (HIQL: phi([s; s_tgt]); the paper's method: psi'(s_tgt))."""
-    st, nn_, enc = _hiql_parts(name)
+    with weights from V(s_tgt, g) - V(s, g) (HIQL: phi([s; s_tgt]); the paper's method: psi'(s_tgt)),
+    pi_h seeing [s, g] (HIQL, drop-in) or [phi'(s), psi'(g)] (literal)."""
+    st, nn_, enc = _hiql_parts(name, **({} if inputs is None else dict(inputs=inputs)))
     batch = _hand_batch()
     p, hp = st.params, st.hparams
     V = lambda s, g: np.asarray(nn_.value.apply(p['value'], enc.pair(p, s, g))).mean(0)  # noqa: E731
@@ -150,7 +152,8 @@ def test_hiql_actor_losses_against_numpy(name):
     else:
         cfg = contrastive.Config(hidden_dims=(16, 16))
         target = np.asarray(contrastive.encode(p, s, tgt, cfg)[1])
-        high_in = jnp.concatenate([contrastive.encode(p, s, gh, cfg)[0], contrastive.encode(p, s, gh, cfg)[1]], -1)
+        codes = contrastive.encode(p, s, gh, cfg)
+        high_in = jnp.concatenate([s, gh] if inputs == 'drop-in' else [codes[0], codes[1]], -1)
     high_mean = np.asarray(nn_.high_actor.apply(p['high_actor'], high_in))
     ref_high = -(np.minimum(np.exp(3 * (V(tgt, gh) - V(s, gh))), 100) * _logn(high_mean, target)).mean()
     low, _ = hiql.low_actor_loss(p, batch, hp, nn_, enc)

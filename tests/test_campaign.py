@@ -10,6 +10,7 @@ import shutil
 import pytest
 
 from experiments import campaign, report
+from experiments.report import READING_DATASETS
 from hgr_mjx import study, tasks
 from hgr_mjx.data import recipes
 from hgr_mjx.data.generate import expert_records
@@ -39,8 +40,9 @@ def _record(cell: campaign.Cell, variant=None, compile_s=50.0, wall_s=100.0, dev
 
 def test_the_campaign_file_holds_the_issue_cells_in_order():
     """The shipped file loads (every task, agent and variant valid); stage 1 is HIQL on
-    pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first, on the ant mazes before any other variant;
-    the cube cells may run, the humanoid ones wait for a shipped expert."""
+    pointmaze-medium-navigate in float32; stage 2 runs the two drop-in variants as one group first,
+    on the ant mazes before any other variant, and ends with the method's plain rows under its
+    default reading; the cube cells may run, the humanoid ones wait for a shipped expert."""
     cells = campaign.load_cells()
     assert [c.stage for c in cells] == sorted(c.stage for c in cells)
     first = cells[0]
@@ -50,8 +52,9 @@ def test_the_campaign_file_holds_the_issue_cells_in_order():
     pair = ('drop-in', 'drop-in cross-trajectory')  # the default reading is chosen from this pair
     for dataset in ['pointmaze-large-stitch', 'antmaze-medium-explore', 'antmaze-large-explore']:
         mine = [c.variants for c in stage2 if c.dataset == dataset]
-        assert mine == [pair, ('cross-trajectory',), ('drop-in rep_dim=64',)]
+        assert mine == [pair, ('literal cross-trajectory',), ('drop-in rep_dim=64',), ()]  # (): the plain row
     assert [c.variants for c in stage2][3:5] == [pair, pair]  # both ant mazes' pairs before the rest
+    assert {c.dataset for c in stage2 if not c.variants} == {'pointmaze-medium-navigate', *READING_DATASETS}
     cube = [c for c in cells if c.dataset and c.dataset.startswith('cube')]
     assert len(cube) == 8 and not any(c.waiting() for c in cube)  # the cube physics holds (test_cube_replay)
     humanoid = [c for c in cells if c.dataset and c.dataset.startswith('humanoidmaze')]
@@ -78,10 +81,11 @@ def test_a_bad_cell_is_an_error_that_names_it(tmp_path, body, message):
 
 
 def test_a_cell_is_done_only_by_a_record_of_its_protocol_and_config(tmp_path):
-    """Same dataset, agent, variant, protocol and agent config: done, whatever the revision or device;
-    another final episode count, dtype, seed, precision or alpha, or another variant: still pending; a
-    group with one variant recorded has only the other pending; a record of the method's other reading
-    (its default changed) leaves its plain row pending."""
+    """Same dataset, agent, protocol and agent config: done, whatever the revision, device or the
+    variant's name (a complete record is judged by its config); another final episode count, dtype,
+    seed, precision or alpha: still pending; a group with one variant recorded has only the other
+    pending; the method's plain row is done by a record of the default reading under any name, not by
+    one of the other reading; an older record lacking fields must also carry the variant's name."""
     hiql, group = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: hiql}\n'
                                    '  - {stage: 2, dataset: pointmaze-large-stitch, agent: hiql-contrastive, '
                                    'variants: [drop-in, drop-in cross-trajectory]}')
@@ -91,12 +95,18 @@ def test_a_cell_is_done_only_by_a_record_of_its_protocol_and_config(tmp_path):
     for other in (dict(final_eval_episodes=1000), dict(compute_dtype='float32'), dict(base_seed=1),
                   dict(matmul_precision='BF16_BF16_F32'), dict(agent_config=dict(high_alpha=10.0))):
         assert campaign.pending_variants(hiql, [_record(hiql, **other)]) == [None], other
-    assert campaign.pending_variants(hiql, [dict(_record(hiql), variant='rep_dim=64')]) == [None]
+    assert campaign.pending_variants(hiql, [dict(_record(hiql), variant='rep_dim=64')]) == []
+    older = _record(hiql)
+    older['agent_config'] = {k: v for k, v in older['agent_config'].items() if k != 'expectile'}
+    assert campaign.pending_variants(hiql, [older]) == []
+    assert campaign.pending_variants(hiql, [dict(older, variant='rep_dim=64')]) == [None]
     assert campaign.pending_variants(group, [_record(group, 'drop-in')]) == ['drop-in cross-trajectory']
-    # a record of the method under another default reading is not the row of the current default
+    # the method's plain row: drop-in is the default reading, so a 'drop-in' record is that row
     plain = dataclasses.replace(group, variants=())
     assert campaign.pending_variants(plain, [_record(plain)]) == []
-    assert campaign.pending_variants(plain, [_record(plain, agent_config=dict(inputs='drop-in'))]) == [None]
+    assert campaign.pending_variants(plain, [_record(group, 'drop-in')]) == []
+    assert campaign.pending_variants(plain, [_record(group, 'drop-in cross-trajectory')]) == [None]
+    assert campaign.pending_variants(plain, [_record(plain, agent_config=dict(inputs='literal'))]) == [None]
 
 
 def test_estimates_scale_records_by_lanes_and_steps_and_add_missing_datasets(tmp_path, monkeypatch):

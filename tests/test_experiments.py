@@ -4,6 +4,7 @@ number with its protocol, merges studies and rows variants apart."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -12,6 +13,7 @@ import jax
 import numpy as np
 
 from experiments import ablations, paper_runs, report, representations
+from hgr_mjx import study, tasks
 from hgr_mjx.data import recipes
 from hgr_mjx.data.dataset import from_npz, stand_in
 
@@ -170,6 +172,43 @@ def test_paper_table_labels_each_number_with_its_protocol_and_rows_variants_apar
          '-')]
     assert 'OGBench protocol' not in table
     assert [c[6] for c in cells] == ['-'] * 5
+
+
+def _method_record(tmp_path, name: str | None, per_seed: list[float], recorded_name: str | None = None,
+                   **config_changes) -> dict:
+    """A paper record of hiql-contrastive on pointmaze-large-stitch made as `name` (a VARIANTS entry,
+    None: today's defaults) with `config_changes`, written and loaded as the report loads it."""
+    task = tasks.get('pointmaze-large-stitch')
+    spec = study.agent_spec(task, 'hiql-contrastive', {'compute_dtype': 'bfloat16', **ablations.VARIANTS.get(name, {})})
+    config = {**json.loads(json.dumps(dataclasses.asdict(spec.config))), **config_changes}
+    rec = dict(_paper_run('hiql-contrastive', float(np.mean(per_seed))), benchmark='paper_x',
+               dataset='pointmaze-large-stitch', variant=recorded_name, agent_config=config,
+               reported_per_seed=per_seed)
+    path = tmp_path / f'paper_{len(list(tmp_path.iterdir()))}.json'
+    path.write_text(json.dumps(rec))
+    return path
+
+
+def test_records_are_labelled_by_the_config_they_ran_and_readings_paired(tmp_path):
+    """The report names a record by its config under today's code: a 'drop-in' record is the plain row
+    (drop-in is the default); an older record whose `inputs` said 'observations' and that lacks the
+    cross-trajectory fields is 'literal', not 'literal cross-trajectory'; a retired name is kept. The
+    readings table pairs each reading with the literal run seed by seed."""
+    _method_record(tmp_path, 'drop-in', [0.1, 0.3], recorded_name='drop-in')
+    older = _method_record(tmp_path, 'literal', [0.0, 0.1])
+    rec = json.loads(older.read_text())
+    rec['agent_config'] = {k: v for k, v in rec['agent_config'].items() if k not in ('cross_trajectory', 'join_dims')}
+    rec['agent_config']['inputs'] = 'observations'
+    older.write_text(json.dumps(rec))
+    _method_record(tmp_path, 'literal cross-trajectory', [0.2, 0.2], recorded_name='cross-trajectory')
+    _method_record(tmp_path, None, [0.5, 0.5], recorded_name='raw-state', rep_dim=7)
+    runs = report.load(str(tmp_path), 'paper')
+    assert [(r['recorded_variant'], r['variant']) for r in runs] == [
+        ('drop-in', None), (None, 'literal'), ('cross-trajectory', 'literal cross-trajectory'), ('raw-state', 'raw-state')]
+    table = report.readings_table(runs).splitlines()
+    cells = [c.strip() for c in table[2].split('|')[1:-1]]
+    assert cells[2:6] == ['5.0 ± 0.0', '20.0 ± 0.0 (+15.0 ± 5.0)', '–', '20.0 ± 0.0 (+15.0 ± 5.0)']
+    assert '+15.0 ± 5.0 (1 of 3)' in table[-1]
 
 
 def test_six_agents_table_puts_ours_beside_ogbench_per_protocol():

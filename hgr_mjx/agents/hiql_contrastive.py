@@ -3,11 +3,13 @@
 1. Pre-train phi'(s) and psi'(g) with `agents/contrastive.py` (binary NCE, horizon H).
 2. Freeze them and train HIQL's losses (`agents/hiql.py`) with the codes in place of phi.
 The paper can be read two ways (docs/deviations.md); `inputs` picks one:
+  'drop-in'  (the default) its text, the encoders "replace the original encoder in HIQL": OGBench's
+             input structure with psi'(g) where HIQL has phi([s; g]):
+               V(s, psi'(g));  pi_l(a | s, psi'(w));  pi_h(psi'(w) | s, g);
   'literal'  its formulas, phi'(s) in place of s everywhere:
-               V(phi'(s), psi'(g));  pi_l(a | phi'(s), psi'(w));  pi_h(psi'(w) | phi'(s), psi'(g));
-  'drop-in'  its text, the encoders "replace the original encoder in HIQL": OGBench's input
-             structure with psi'(g) where HIQL has phi([s; g]):
-               V(s, psi'(g));  pi_l(a | s, psi'(w));  pi_h(psi'(w) | s, g).
+               V(phi'(s), psi'(g));  pi_l(a | phi'(s), psi'(w));  pi_h(psi'(w) | phi'(s), psi'(g)).
+The default was chosen by the campaign's readings cells (docs/results.md, "hiql-contrastive's
+readings"): drop-in beat literal by the mean over three stitch and explore datasets, seeds paired.
 Every update and every action encodes its states and goals with the frozen encoders.
 """
 
@@ -40,7 +42,7 @@ class Config(hiql.Config):
     pretrain_steps: int = _PRE.steps  # the paper's 20k
     pretrain_lr: float = _PRE.lr  # the pre-training's Adam learning rate
     pretrain_batch_size: int = _PRE.batch_size  # triples per pre-training update
-    inputs: str = 'literal'  # 'literal' (the paper's formulas) or 'drop-in' (its text); module docstring
+    inputs: str = 'drop-in'  # 'drop-in' (the paper's text) or 'literal' (its formulas); module docstring
     cross_trajectory: bool = _PRE.cross_trajectory  # positives across joined trajectories (data/joins.py)
     p_cross: float = _PRE.p_cross  # see contrastive.Config
     join_stride: int = _PRE.join_stride  # see contrastive.Config
@@ -57,7 +59,7 @@ class Config(hiql.Config):
         pretraining(self)  # validates the pre-training fields
 
 
-INPUTS = ('literal', 'drop-in')
+INPUTS = ('drop-in', 'literal')
 FROZEN = ('target_value', 'phi', 'psi')
 # Config fields that change only the pre-training, not the graph that trains and evaluates with its
 # encoders: variants that differ in these alone share one vmapped training graph (study.training_key)

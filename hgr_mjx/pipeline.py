@@ -53,6 +53,11 @@ class RunConfig:
     final_eval_episodes: int = 0
 
     def __post_init__(self):
+        for name in ('steps', 'eval_interval', 'eval_episodes', 'chunk_steps'):
+            if getattr(self, name) <= 0:
+                raise ValueError(f'{name} must be positive, got {getattr(self, name)}')
+        if self.final_eval_episodes < 0:
+            raise ValueError(f'final_eval_episodes must be 0 or positive, got {self.final_eval_episodes}')
         if self.steps % self.eval_interval or self.eval_interval % self.chunk_steps:
             raise ValueError(f'need chunk_steps | eval_interval | steps, got {self.chunk_steps}, '
                              f'{self.eval_interval}, {self.steps}')

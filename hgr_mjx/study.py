@@ -20,24 +20,25 @@ from hgr_mjx import diagnostics, pipeline, sharding, tasks
 from hgr_mjx.agents import registry
 from hgr_mjx.data import store
 from hgr_mjx.data.dataset import Dataset, stand_in
+from hgr_mjx.argtypes import non_negative_int, positive_int
 from hgr_mjx.records import compile_seconds, protocol_label, timed
 from hgr_mjx.runtime import add_precision_flags, enable_compilation_cache, set_matmul_precision
 
 
 def add_run_arguments(p: argparse.ArgumentParser, final_eval_episodes: int) -> None:
     """The flags of a study: seeds, schedule, numerics, agent overrides, devices, output."""
-    p.add_argument('--seeds', type=int, default=4, help='seeds side by side in one graph (default %(default)s)')
+    p.add_argument('--seeds', type=positive_int, default=4, help='seeds side by side in one graph (default %(default)s)')
     p.add_argument('--seed', type=int, default=0, help='base PRNG seed (default %(default)s)')
-    p.add_argument('--steps', type=int, default=1_000_000, help='training steps (default %(default)s)')
-    p.add_argument('--eval-interval', type=int, default=100_000, help='steps between evaluation points')
-    p.add_argument('--eval-episodes', type=int, default=50, help='episodes per task at every point (OGBench: 50)')
-    p.add_argument('--final-eval-episodes', type=int, default=final_eval_episodes,
+    p.add_argument('--steps', type=positive_int, default=1_000_000, help='training steps (default %(default)s)')
+    p.add_argument('--eval-interval', type=positive_int, default=100_000, help='steps between evaluation points')
+    p.add_argument('--eval-episodes', type=positive_int, default=50, help='episodes per task at every point (OGBench: 50)')
+    p.add_argument('--final-eval-episodes', type=non_negative_int, default=final_eval_episodes,
                    help='episodes per task for the final policy (0 = none; default %(default)s)')
     add_precision_flags(p)
     p.add_argument('--agent', action='append', default=[], metavar='KEY=VALUE',
                    help='agent config override for every run whose agent has KEY (repeatable)')
-    p.add_argument('--max-episode-steps', type=int, default=None, help='evaluation episode limit (CPU checks only)')
-    p.add_argument('--devices', type=int, default=None, help='devices to spread the lanes over (default: all)')
+    p.add_argument('--max-episode-steps', type=positive_int, default=None, help='evaluation episode limit (CPU checks only)')
+    p.add_argument('--devices', type=positive_int, default=None, help='devices to spread the lanes over (default: all)')
     p.add_argument('--distributed', action='store_true', help='jax.distributed.initialize() first (several hosts)')
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
 

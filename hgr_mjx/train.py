@@ -19,6 +19,8 @@ import time
 import numpy as np
 import yaml
 
+from hgr_mjx.argtypes import non_negative_int, positive_int
+
 STOPPED = 3  # exit status of a run stopped by --stop-after (its checkpoint continues it)
 
 # preset -> (agent overrides, where the agent's Config has the key; run schedule; eval episode limit)
@@ -50,20 +52,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--preset', default='ogbench', choices=sorted(PRESETS),
                    help="'ogbench' = OGBench's sizes and protocol (GPU); 'cpu' = a small run that fits a 2-core CPU "
                         "in minutes; 'smoke' = a seconds-long plumbing check (default %(default)s)")
-    p.add_argument('--seeds', type=int, default=1, help='seeds trained side by side in one graph (vmap); default 1')
+    p.add_argument('--seeds', type=positive_int, default=1, help='seeds trained side by side in one graph (vmap); default 1')
     p.add_argument('--seed', type=int, default=0, help='base PRNG seed; the seeds are split from it (default 0)')
-    p.add_argument('--steps', type=int, default=None, help='training steps after pre-training (preset: 1M / 75k / 40)')
-    p.add_argument('--eval-interval', type=int, default=None,
+    p.add_argument('--steps', type=positive_int, default=None, help='training steps after pre-training (preset: 1M / 75k / 40)')
+    p.add_argument('--eval-interval', type=positive_int, default=None,
                    help="steps between evaluation points (preset: the task's 100k / 25k / 20)")
-    p.add_argument('--eval-episodes', type=int, default=None,
+    p.add_argument('--eval-episodes', type=positive_int, default=None,
                    help="evaluation episodes per task at each point (preset: the task's 50 / 10 / 2)")
-    p.add_argument('--report-steps', type=int, nargs='+', default=None,
+    p.add_argument('--report-steps', type=positive_int, nargs='+', default=None,
                    help="evaluation points averaged into the reported number (default: the task's, e.g. 800k 900k "
                         "1M, kept where <= --steps; else the last point)")
-    p.add_argument('--chunk-steps', type=int, default=None,
+    p.add_argument('--chunk-steps', type=positive_int, default=None,
                    help='updates per compiled call, i.e. how often progress, metrics and --stop-after are checked '
                         '(default: the greatest common divisor of the preset\'s 10k / 5k / 10 and --eval-interval)')
-    p.add_argument('--final-eval-episodes', type=int, default=0,
+    p.add_argument('--final-eval-episodes', type=non_negative_int, default=0,
                    help='if > 0, evaluate the final policy again with this many episodes per task (a multiple of the '
                         'eval episodes; the last point\'s are among them) for tighter error bars; eval.json "final"')
     p.add_argument('--dataset', default=None,
@@ -80,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--matmul-precision', default='default',
                    choices=('default', 'float32', 'tensorfloat32', 'TF32_TF32_F32', 'BF16_BF16_F32'),
                    help="JAX's float32 matmul precision (default: JAX's own)")
-    p.add_argument('--devices', type=int, default=None,
+    p.add_argument('--devices', type=positive_int, default=None,
                    help='devices to spread the seeds and evaluation episodes over (default: all; hgr_mjx/sharding.py)')
     p.add_argument('--distributed', action='store_true',
                    help='call jax.distributed.initialize() first, for one run over several hosts')

@@ -159,6 +159,17 @@ def test_bad_arguments_get_clear_errors(argv, message, capsys):
     assert re.search(message, capsys.readouterr().err)
 
 
+@pytest.mark.parametrize('argv, message', [
+    (['--steps', '-5'], 'argument --steps: must be a positive integer, got -5'),
+    (['--seeds', '0'], 'argument --seeds: must be a positive integer, got 0'),
+    (['--final-eval-episodes', '-1'], 'argument --final-eval-episodes: must be 0 or a positive integer, got -1'),
+])
+def test_non_positive_counts_are_refused_by_name(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        train.main(['--preset', 'smoke'] + argv)
+    assert e.value.code == 2 and message in capsys.readouterr().err
+
+
 def test_unknown_agent_is_refused(capsys):
     with pytest.raises(SystemExit):
         train.main(['--agent', 'sac'])

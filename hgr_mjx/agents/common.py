@@ -16,7 +16,9 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from hgr_mjx.agents import nets
 from hgr_mjx.agents.nets import gaussian_log_prob
+from hgr_mjx.data import sampling
 
 AWR_CLIP = 100.0
 
@@ -30,6 +32,14 @@ class AgentState:
     step: jax.Array
     key: jax.Array
     hparams: dict
+
+
+def check_config(cfg, mixes: tuple[str, ...] = ('value', 'actor')) -> None:
+    """The checks every agent's `Config.__post_init__` shares: a known compute dtype, and each goal mix
+    `<prefix>_p_curgoal/_p_trajgoal/_p_randomgoal` named in `mixes` summing to 1 (ValueError names it)."""
+    nets.compute_dtype(cfg.compute_dtype)
+    for prefix in mixes:
+        sampling.GoalMix.from_config(cfg, prefix)
 
 
 OPTIMIZER = optax.scale_by_adam()  # Adam's direction with default betas and eps; the lr is traced

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import optax
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, new_state
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, check_config, ddpg_bc_actor_loss, new_state
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -48,9 +48,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        for prefix in ('value', 'actor'):  # each mix must sum to 1
-            sampling.GoalMix.from_config(self, prefix)
+        check_config(self)
 
 
 ENSEMBLE = 2  # OGBench's critic ensemble size

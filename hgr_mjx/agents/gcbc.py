@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, new_state
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, check_config, new_state
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -31,8 +31,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        sampling.GoalMix.from_config(self, 'actor')  # must sum to 1
+        check_config(self, ('actor',))
 
 
 def actor_net(cfg: Config, act_dim: int) -> nets.GaussianActor:

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import (AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, expectile_loss, new_state,
+from hgr_mjx.agents.common import (AgentState, apply_gradients, check_batch, check_config, ddpg_bc_actor_loss, expectile_loss, new_state,
                                    polyak)
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
@@ -47,9 +47,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        for prefix in ('value', 'actor'):  # each mix must sum to 1
-            sampling.GoalMix.from_config(self, prefix)
+        check_config(self)
 
 
 FROZEN = ('target_critic',)  # Polyak-averaged, never trained

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, awr_weights, check_batch, expectile_loss, new_state, polyak
+from hgr_mjx.agents.common import AgentState, apply_gradients, awr_weights, check_batch, check_config, expectile_loss, new_state, polyak
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -43,9 +43,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        for prefix in ('value', 'actor'):  # each mix must sum to 1
-            sampling.GoalMix.from_config(self, prefix)
+        check_config(self)
 
 
 FROZEN = ('target_value',)  # Polyak-averaged, never trained

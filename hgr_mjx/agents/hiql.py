@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, awr_weights, check_batch, new_state, polyak
+from hgr_mjx.agents.common import AgentState, apply_gradients, awr_weights, check_batch, check_config, new_state, polyak
 from hgr_mjx.agents.gcivl import ivl_value_loss
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
@@ -57,8 +57,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        sampling.GoalMix.from_config(self, 'value')  # the value mix must sum to 1
+        check_config(self, ('value',))  # the actor's mix is ignored by HIQL's sampler, as in OGBench
 
 
 class Networks(NamedTuple):

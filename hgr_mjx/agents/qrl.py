@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from hgr_mjx.agents import gcbc, nets
-from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, ddpg_bc_actor_loss, new_state
+from hgr_mjx.agents.common import AgentState, apply_gradients, check_batch, check_config, ddpg_bc_actor_loss, new_state
 from hgr_mjx.data import sampling
 from hgr_mjx.data.dataset import Dataset
 
@@ -51,9 +51,7 @@ class Config:
     compute_dtype: str = 'float32'  # 'bfloat16': activations and matmuls in bf16 (nets.py; a deviation)
 
     def __post_init__(self):
-        nets.compute_dtype(self.compute_dtype)
-        for prefix in ('value', 'actor'):  # each mix must sum to 1
-            sampling.GoalMix.from_config(self, prefix)
+        check_config(self)
         if self.latent_dim % self.dim_per_component:
             raise ValueError(f'latent_dim {self.latent_dim} must be a multiple of dim_per_component '
                              f'{self.dim_per_component}')

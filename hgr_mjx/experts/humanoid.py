@@ -38,9 +38,11 @@ from hgr_mjx.runtime import use_cpu_xla_flags
 PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
 OBS_SIZE, ACTION_SIZE = 69, 21
 PROG = 'python -m hgr_mjx.experts.humanoid'
-# MuJoCo Playground's PPO settings for the DMC humanoid (the same random fallen starts and stand
-# term): unroll 30, discount 0.995, learning rate 1e-3, entropy 1e-2, 16 epochs over minibatches of
-# 30,720 samples (8 per iteration at 8192 envs). Its reward scale 10 is for DMC's rewards of at most
+# MuJoCo Playground's PPO settings for the DMC humanoid (the same stand term; but its episodes start
+# standing at qpos0, where OGBench's start fallen): unroll 30, discount 0.995, learning rate 1e-3,
+# entropy 1e-2, 16 epochs over minibatches of 30,720 samples (8 per iteration at 8192 envs). They were
+# tuned for standing starts, so they carry over only to the upright share of the episodes
+# (`STANDING_STARTS`, the training aid below), not to getting up, which is what fails here. Its reward scale 10 is for DMC's rewards of at most
 # 1 per step; this reward is ~3.5 per step at 1 m/s, so it is not scaled.
 # Staggered starts: the stand term is ~0 once the humanoid lies (after ~20 steps of random actions it
 # is below 1e-6), so the falls right after a reset are where PPO first learns; with every env reset

@@ -48,11 +48,11 @@ import mujoco
 import numpy as np
 from mujoco.mjx._src import collision_driver  # MJX's own grouping of candidate pairs (geom types, condim)
 
-from hgr_mjx import tasks
 from hgr_mjx.data import collect, dataset, recipes, soccer
-from hgr_mjx.envs import mazes, mjcf
-from hgr_mjx.envs.antsoccer import BALL_QPOS
+from hgr_mjx.envs.locomaze import maps, mjcf
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS
 from hgr_mjx.records import print_table, write_result
+from hgr_mjx.envs.registry import make_env
 
 
 def contact_counts(model: mujoco.MjModel, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
@@ -102,7 +102,7 @@ def flail_rows(env, episodes: int, steps: int, seed: int) -> dict[str, np.ndarra
     model = dataclasses.replace(env, max_geom_pairs=None, max_contact_points=None, ls_iterations=None,
                                 solver_iterations=None).mj_model  # OGBench's physics
     data, rng = mujoco.MjData(model), np.random.default_rng(seed)
-    walls = mazes.maze_map(env.maze_type)
+    walls = maps.maze_map(env.maze_type)
     free = [(i, j) for i in range(walls.shape[0]) for j in range(walls.shape[1]) if walls[i, j] == 0]
     faces = [(c, (di, dj)) for c in free for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)) if walls[c[0] + di, c[1] + dj]]
     lo, hi = model.jnt_range[1:, 0], model.jnt_range[1:, 1]
@@ -111,8 +111,8 @@ def flail_rows(env, episodes: int, steps: int, seed: int) -> dict[str, np.ndarra
         near = ep % 3 != 0
         (i, j), (di, dj) = faces[rng.integers(len(faces))] if near else (free[rng.integers(len(free))], (0, 0))
         gap = rng.uniform(0.2, 1.2)
-        xy = np.array([j * mazes.MAZE_UNIT - mazes.OFFSET, i * mazes.MAZE_UNIT - mazes.OFFSET])
-        xy += near * np.array([dj, di]) * (mazes.MAZE_UNIT / 2 - gap)
+        xy = np.array([j * maps.MAZE_UNIT - maps.OFFSET, i * maps.MAZE_UNIT - maps.OFFSET])
+        xy += near * np.array([dj, di]) * (maps.MAZE_UNIT / 2 - gap)
         quat = rng.uniform(0, 1, 4)
         data.qpos[:] = np.concatenate([xy, [1.5], quat / np.linalg.norm(quat), rng.uniform(lo, hi)])
         data.qvel[:] = 0.1 * rng.normal(size=model.nv)
@@ -185,7 +185,7 @@ def pushed_ball_rows(env_name: str, episodes: int, steps: int, seed: int) -> dic
 
     maze = env_name.split('-')[1]
     recipe = dataclasses.replace(recipes.get(f'antsoccer-{maze}-navigate'), episode_length=steps)
-    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
     walk = ant.load_policy()
 
     def push(obs42, goal_xy):
@@ -216,7 +216,7 @@ def main():
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
-    env = tasks.make_env(args.env, terminate_at_goal=False)
+    env = make_env(args.env, terminate_at_goal=False)
     # the reference's solver: the env's own, or with --solver MuJoCo's limits (the checked step caps it)
     ref_solver = (dict(ls_iterations=None, solver_iterations=None) if args.solver else
                   dict(ls_iterations=env.ls_iterations, solver_iterations=env.solver_iterations))

@@ -25,7 +25,7 @@ import numpy as np
 from hgr_mjx.data import play, recipes, store
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.data.oracles import reference
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.records import print_table, write_result
 
 STATS = ('pick_place_cycles_per_episode', 'oracle_success', 'gripper_closed_fraction', 'cube_coverage')

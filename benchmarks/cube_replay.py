@@ -20,7 +20,7 @@ import numpy as np
 from mujoco import mjx
 
 from hgr_mjx.data.oracles.reference import ogbench_play_controls
-from hgr_mjx.envs import cube, cube_step
+from hgr_mjx.envs.manipspace import cube, cube_step
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 

@@ -24,7 +24,7 @@ import numpy as np
 from hgr_mjx.records import print_table, write_result
 from hgr_mjx.data import recipes, store
 from hgr_mjx.data.generate import generate_dataset
-from hgr_mjx.envs.mazes import maze_tables
+from hgr_mjx.envs.locomaze.maps import maze_tables
 
 
 def ogbench_loop_seconds(recipe: recipes.DatasetRecipe, episodes: int) -> float:

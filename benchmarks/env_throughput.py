@@ -3,9 +3,9 @@
 Variants (each a full env step: qpos += 0.2 a, qvel = 0, 5 RK4 substeps, success, masks):
   naive      substeps unrolled in Python, one contact slot per candidate pair (MJX default);
   scan       substeps in `lax.fori_loop`, default contact slots;
-  scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (exact, see `hgr_mjx/envs/mjcf.py`);
+  scan+pairs substeps in `fori_loop` and `max_geom_pairs = 4` (exact, see `hgr_mjx/envs/locomaze/mjcf.py`);
   scan+pairs+ls  as scan+pairs, with the solver's line search capped at 8 iterations instead of 50
-             (hgr_mjx's default; exact, see `hgr_mjx/envs/mjcf.py`);
+             (hgr_mjx's default; exact, see `hgr_mjx/envs/locomaze/mjcf.py`);
   scan+pairs+ls+it4  as scan+pairs+ls, with the solver's iterations capped at 4 instead of 100.
 A rollout is one jitted `lax.scan` of `--steps` env steps over a vmapped batch with uniform
 random actions drawn in-graph. The max |qpos| difference of each variant from `naive` after the
@@ -19,7 +19,7 @@ value skips the slow variants).
 Ant variants: `ant-uncapped` (32 candidate pairs per collision function, all their 121 contacts,
 MuJoCo's solver limits of 100 iterations and 50 line-search steps), `ant` (hgr_mjx's default:
 16 candidate pairs, at most 8 contact points, and the solver capped at 4 and 4, see
-`hgr_mjx/envs/antmaze.py`)
+`hgr_mjx/envs/locomaze/ant.py`)
 and `ant-full` (the solver caps, one contact slot per candidate pair). Only `ant` runs at
 --batches, the others at --naive-batches.
 
@@ -49,12 +49,12 @@ import jax.numpy as jnp
 from mujoco import mjx
 
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
-from hgr_mjx.envs.antmaze import AntMaze
-from hgr_mjx.envs.antsoccer import AntSoccer
+from hgr_mjx.envs.locomaze.ant import AntMaze
+from hgr_mjx.envs.locomaze.soccer import AntSoccer
 from hgr_mjx.envs.core import EnvState
-from hgr_mjx.envs.cube import CubeEnv
-from hgr_mjx.envs.humanoidmaze import HumanoidMaze
-from hgr_mjx.envs.pointmaze import ACTION_SCALE, SUBSTEPS, PointMaze
+from hgr_mjx.envs.manipspace.cube import CubeEnv
+from hgr_mjx.envs.locomaze.humanoid import HumanoidMaze
+from hgr_mjx.envs.locomaze.point import ACTION_SCALE, SUBSTEPS, PointMaze
 
 
 class NaivePointMaze(PointMaze):

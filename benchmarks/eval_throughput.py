@@ -20,9 +20,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
-from hgr_mjx import pipeline, tasks
+from hgr_mjx import pipeline
 from hgr_mjx.agents import registry
 from hgr_mjx.rundir import load_run
+from hgr_mjx.envs.registry import make_env
 
 
 def load_policy(run_dir: str | None, agent: str):
@@ -69,7 +70,7 @@ def main():
     args = p.parse_args()
 
     spec, params = load_policy(args.run, args.agent)
-    env = tasks.make_env('pointmaze-medium-v0')
+    env = make_env('pointmaze-medium-v0')
     rows = []
     for episodes in args.episodes:
         fn = jax.jit(lambda prm, k, e=episodes: pipeline.evaluate_point(env, spec, prm, k, 0, e))

@@ -21,7 +21,7 @@ import numpy as np
 from flax import struct
 
 from hgr_mjx.data.dataset import Dataset
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 
 PER_CELL = 4  # dataset states per cell: enough to average out the ant's joint angles at one point
 
@@ -51,7 +51,7 @@ def maze_probe(env, ds: Dataset, per_cell: int = PER_CELL) -> Probe | None:
     dist = tables.dist[np.ix_(flat, flat)]
     if (dist < 0).any():
         raise ValueError(f'maze {env.maze_type!r}: free cells that cannot reach each other; no distance to rank')
-    centres = jnp.asarray(mazes.ij_to_xy(tables.free_cells))
+    centres = jnp.asarray(maps.ij_to_xy(tables.free_cells))
     xy = ds.observations[:, :2]
     far = jnp.where(ds.valids > 0, 0.0, jnp.inf)  # only valid rows stand for a cell
 
@@ -104,6 +104,6 @@ def diagnose(module, cfg, params, probe: Probe | None) -> dict:
 def picture_goals(maze_type: str, count: int = 3) -> np.ndarray:
     """Indices into the free cells of the goal cells a picture shows: the first `count` evaluation
     tasks' goals."""
-    tables = mazes.maze_tables(maze_type)
+    tables = maps.maze_tables(maze_type)
     free = {tuple(c): i for i, c in enumerate(tables.free_cells.tolist())}
     return np.array([free[tuple(t[1])] for t in tables.tasks.tolist()[:count]])

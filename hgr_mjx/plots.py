@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.files import atomic_output
 
 
@@ -49,7 +49,7 @@ def _draw_walls(ax, walls: np.ndarray) -> None:
     import matplotlib.pyplot as plt
 
     for i, j in np.argwhere(walls == 1):
-        x, y = mazes.ij_to_xy(np.array([i, j]))
+        x, y = maps.ij_to_xy(np.array([i, j]))
         ax.add_patch(plt.Rectangle((x - 2, y - 2), 4, 4, color='0.35'))
 
 
@@ -68,11 +68,11 @@ def plot_representation(path: str, maze_type: str, matrices: dict, goals: np.nda
     """For each score (rows) and goal cell (columns): the score of every free cell as a state
     toward that goal, over the maze. matrices: {name: (C, C)} over the maze's free cells (state,
     goal); goals: free-cell indices; corr: {name: rank correlation} for the row titles."""
-    tables = mazes.maze_tables(maze_type)
+    tables = maps.maze_tables(maze_type)
     walls = tables.walls
     rows, cols = walls.shape
     fig, axes = figure(len(matrices), len(goals), size=(0.45 * cols + 1, 0.45 * rows + 0.8))
-    x0, y0 = mazes.ij_to_xy(np.array([0, 0])) - 2
+    x0, y0 = maps.ij_to_xy(np.array([0, 0])) - 2
     extent = (x0, x0 + 4 * cols, y0 + 4 * rows, y0)
     for r, (name, mat) in enumerate(matrices.items()):
         mat = np.asarray(mat, np.float64)
@@ -82,7 +82,7 @@ def plot_representation(path: str, maze_type: str, matrices: dict, goals: np.nda
             grid[tables.free_cells[:, 0], tables.free_cells[:, 1]] = mat[:, g]
             im = ax.imshow(grid, cmap='viridis', extent=extent, interpolation='nearest')
             _draw_walls(ax, walls)
-            ax.plot(*mazes.ij_to_xy(tables.free_cells[g]), '*', color='r', ms=12, mec='w', mew=0.8)
+            ax.plot(*maps.ij_to_xy(tables.free_cells[g]), '*', color='r', ms=12, mec='w', mew=0.8)
             _maze_axes(ax, walls)
             ax.set_title(f'{name} (rank corr. {corr.get(name, float("nan")):.2f}), goal {c + 1}', fontsize=8)
             fig.colorbar(im, ax=ax, fraction=0.04, pad=0.02)
@@ -98,7 +98,7 @@ def plot_trajectories(path: str, maze_type: str, trajectories: np.ndarray, goals
     thin and dashed in the task's colour from a square."""
     import matplotlib.pyplot as plt
 
-    walls = mazes.maze_map(maze_type)
+    walls = maps.maze_map(maze_type)
     rows, cols = walls.shape
     fig, axes = figure(size=(0.6 * cols + 1, 0.6 * rows + 1))
     ax = axes[0, 0]

@@ -7,7 +7,7 @@ A task is an OGBench dataset name without the version, e.g. 'pointmaze-medium-na
   agents: {hiql: {low_alpha: 3.0, ...}}    # OGBench's per-dataset overrides, per agent
   eval: {episodes_per_task: 50, eval_interval: 100000, report_steps: [800000, 900000, 1000000]}
 
-A task is listed, and can be loaded, only when its env family exists (`ENV_FAMILIES`); adding a
+A task is listed, and can be loaded, only when its env family exists (`envs/registry.py`); adding a
 family is one env file and one entry here. Every key is validated on load.
 """
 
@@ -16,24 +16,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
-from typing import Any, Callable
 
 import yaml
 
 from hgr_mjx.data import recipes
 from hgr_mjx.data.recipes import DatasetRecipe
-from hgr_mjx.envs.antmaze import make_antmaze
-from hgr_mjx.envs.antsoccer import make_antsoccer
-from hgr_mjx.envs.humanoidmaze import make_humanoidmaze
-from hgr_mjx.envs.cube import make_cube
-from hgr_mjx.envs.pointmaze import make_pointmaze
+from hgr_mjx.envs.registry import FAMILIES, family_of, make_env
 
 CONFIGS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'configs')
-
-# env family (the first word of an env name) -> factory(variant, **env kwargs)
-ENV_FAMILIES: dict[str, Callable[..., Any]] = {'pointmaze': make_pointmaze, 'antmaze': make_antmaze,
-                                               'antsoccer': make_antsoccer, 'humanoidmaze': make_humanoidmaze,
-                                               'cube': make_cube}
 
 TOP_KEYS = ('dataset', 'agents', 'eval')
 
@@ -76,24 +66,6 @@ def canonical_name(task: str) -> str:
     return task.removesuffix('-v0')
 
 
-def _env_family(env_name: str) -> str:
-    return env_name.split('-')[0]
-
-
-def env_names() -> list[str]:
-    """The envs that exist: those that record a dataset recipe, of a family in ENV_FAMILIES."""
-    return sorted({r.env_name for r in recipes.DATASETS.values() if _env_family(r.env_name) in ENV_FAMILIES})
-
-
-def make_env(env_name: str, **kwargs):
-    """An env by OGBench name ('pointmaze-medium-v0', 'cube-single-v0'), from its family's factory."""
-    if env_name not in env_names():
-        raise ValueError(f'Unknown env {env_name!r}. Valid envs: {", ".join(env_names())}')
-    family = _env_family(env_name)
-    variant = env_name[len(family) + 1: -len('-v0')]
-    return ENV_FAMILIES[family](variant, **kwargs)
-
-
 def names(configs_dir: str = CONFIGS_DIR) -> list[str]:
     """Every task with a config whose env family exists."""
     out = []
@@ -109,7 +81,7 @@ def _has_env(doc: dict) -> bool:
         recipe = recipes.get(doc['dataset'])
     except ValueError:
         return False
-    return _env_family(recipe.env_name) in ENV_FAMILIES
+    return family_of(recipe.env_name) in FAMILIES
 
 
 def get(task: str, configs_dir: str = CONFIGS_DIR) -> Task:

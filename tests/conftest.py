@@ -12,9 +12,9 @@ use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS say
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
-from hgr_mjx import tasks  # noqa: E402
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.runtime import enable_compilation_cache
+from hgr_mjx.envs.registry import make_env
 
 enable_compilation_cache(os.environ.get('HGR_MJX_JAX_CACHE'))
 
@@ -29,7 +29,7 @@ def jitted_env():
 
     def get(maze_type: str):
         if maze_type not in cache:
-            env = tasks.make_env(f'pointmaze-{maze_type}-v0')
+            env = make_env(f'pointmaze-{maze_type}-v0')
             cache[maze_type] = (env, jax.jit(env.step), jax.jit(env.physics_step))
         return cache[maze_type]
 

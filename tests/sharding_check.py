@@ -15,10 +15,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hgr_mjx import pipeline, sharding, tasks
+from hgr_mjx import pipeline, sharding
 from hgr_mjx.agents import registry
 from hgr_mjx.data.dataset import from_npz
 from hgr_mjx.evaluate import evaluate
+from hgr_mjx.envs.registry import make_env
 from tests.policies import oracle_policy
 
 TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16),
@@ -28,7 +29,7 @@ TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=3
 def runs(ds, seeds: int, mesh=None):
     """pipeline.run over `seeds` lanes, placed on `mesh` (None: one device, no mesh)."""
     spec = registry.make_agent('hiql-contrastive', TINY)
-    env = tasks.make_env('pointmaze-medium-v0', max_episode_steps=30)
+    env = make_env('pointmaze-medium-v0', max_episode_steps=30)
     rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=3, chunk_steps=10, report_steps=(40,))
     keys = pipeline.seed_keys(7, seeds)
     fn = jax.jit(sharding.vmap_lanes(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))
@@ -41,7 +42,7 @@ def runs(ds, seeds: int, mesh=None):
 
 def episodes(mesh=None):
     """5 tasks x 8 oracle episodes of 250 steps, the episode axis split over the mesh."""
-    env = tasks.make_env('pointmaze-medium-v0', max_episode_steps=250)
+    env = make_env('pointmaze-medium-v0', max_episode_steps=250)
     fn = jax.jit(lambda p, k: evaluate(env, oracle_policy, p, k, 8))
     params = {'p_random': jnp.float32(0.3)}  # random actions: successes and lengths vary
     if mesh is None:

@@ -10,9 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hgr_mjx.envs.ant_ball import AntBall, expert_observation
-from hgr_mjx.envs.antsoccer import BALL_QPOS
-from hgr_mjx.experts import antball, ppo
+from hgr_mjx.experts.antball.env import AntBall, expert_observation
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS
+from hgr_mjx.experts import antball
+from hgr_mjx.experts.learners import ppo
 
 
 @pytest.fixture(scope='module')

@@ -18,8 +18,8 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx.envs import mjcf
-from hgr_mjx.envs.antmaze import AntMaze
+from hgr_mjx.envs.locomaze import mjcf
+from hgr_mjx.envs.locomaze.ant import AntMaze
 from tests.model_parity import assert_models_equal
 
 @pytest.fixture(scope='module')
@@ -116,11 +116,11 @@ def test_reset_and_goal_observation_follow_ogbench(ant):
     obs, goal, target = (np.asarray(x) for x in (states.obs, states.goal, states.target))
     assert obs.shape == (64, 29) and goal.shape == (64, 29) and env.action_size == 8
     init_xy, goal_xy = env.tables.tasks[0]  # cells of task 1
-    from hgr_mjx.envs import mazes
+    from hgr_mjx.envs.locomaze import maps
 
-    np.testing.assert_array_less(np.abs(obs[:, :2] - mazes.ij_to_xy(init_xy)), 1.0 + 1e-6)  # U(-1, 1) cell noise
+    np.testing.assert_array_less(np.abs(obs[:, :2] - maps.ij_to_xy(init_xy)), 1.0 + 1e-6)  # U(-1, 1) cell noise
     np.testing.assert_array_equal(goal[:, :2], target)  # the goal observation sits at the goal point
-    np.testing.assert_array_less(np.abs(target - mazes.ij_to_xy(goal_xy)), 1.0 + 1e-6)
+    np.testing.assert_array_less(np.abs(target - maps.ij_to_xy(goal_xy)), 1.0 + 1e-6)
     qpos0 = env.mj_model.qpos0
     np.testing.assert_array_less(np.abs(obs[:, 2:15] - qpos0[2:]), 0.1 + 1e-6)  # reset noise U(-0.1, 0.1)
     assert np.abs(obs[:, 2:15] - qpos0[2:]).max() > 0.08
@@ -130,7 +130,7 @@ def test_reset_and_goal_observation_follow_ogbench(ant):
 
 def test_direction_env_follows_ogbench_online_ant():
     """The expert's training env: 29-D input, reward = displacement along z, z redrawn on time, health end."""
-    from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
+    from hgr_mjx.experts.ant.env import AntDirection, expert_observation
 
     env = AntDirection(resample_interval=2)
     reset, step = jax.jit(env.reset), jax.jit(env.step)

@@ -16,8 +16,8 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx.envs import mazes, mjcf
-from hgr_mjx.envs.antsoccer import BALL_QPOS, AntSoccer
+from hgr_mjx.envs.locomaze import maps, mjcf
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS, AntSoccer
 from tests.model_parity import assert_models_equal
 
 
@@ -123,10 +123,10 @@ def test_reset_and_goal_observation_follow_ogbench(soccer):
     states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(jax.random.split(jax.random.PRNGKey(0), 32), 1)
     obs, goal, target = (np.asarray(x) for x in (states.obs, states.goal, states.target))
     assert obs.shape == (32, 42) == goal.shape and env.action_size == 8 and env.num_tasks == 5
-    agent_ij, ball_ij, goal_ij = mazes.SOCCER_TASKS['arena'][0]
-    np.testing.assert_array_less(np.abs(obs[:, :2] - mazes.ij_to_xy(np.array(agent_ij))), 1.0 + 1e-6)
-    np.testing.assert_array_less(np.abs(obs[:, 15:17] - mazes.ij_to_xy(np.array(ball_ij))), 1.0 + 1e-6)
-    np.testing.assert_array_less(np.abs(target - mazes.ij_to_xy(np.array(goal_ij))), 1.0 + 1e-6)
+    agent_ij, ball_ij, goal_ij = maps.SOCCER_TASKS['arena'][0]
+    np.testing.assert_array_less(np.abs(obs[:, :2] - maps.ij_to_xy(np.array(agent_ij))), 1.0 + 1e-6)
+    np.testing.assert_array_less(np.abs(obs[:, 15:17] - maps.ij_to_xy(np.array(ball_ij))), 1.0 + 1e-6)
+    np.testing.assert_array_less(np.abs(target - maps.ij_to_xy(np.array(goal_ij))), 1.0 + 1e-6)
     np.testing.assert_array_equal(goal[:, :2], target)  # the goal observation: ant and ball at the goal
     np.testing.assert_array_equal(goal[:, 15:17], target)
     qpos0 = env.mj_model.qpos0

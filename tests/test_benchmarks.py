@@ -63,7 +63,7 @@ def test_contact_census_counts_what_the_caps_must_keep():
     import numpy as np
 
     from benchmarks import contact_caps
-    from hgr_mjx.envs.humanoidmaze import HumanoidMaze
+    from hgr_mjx.envs.locomaze.humanoid import HumanoidMaze
 
     env = HumanoidMaze('medium', terminate_at_goal=False, ls_iterations=None, solver_iterations=None)  # MuJoCo's limits
     rows = contact_caps.flail_rows(env, 3, 40, seed=0)

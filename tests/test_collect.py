@@ -12,13 +12,13 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx import tasks
 from hgr_mjx.data import collect, generate, recipes, store
 from hgr_mjx.data.__main__ import main as data_cli
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
+from hgr_mjx.envs.registry import make_env
 from tests.conftest import TEST_EPISODES
 
-MEDIUM = mazes.maze_tables('medium')
+MEDIUM = maps.maze_tables('medium')
 
 
 @pytest.fixture(scope='module')
@@ -29,7 +29,7 @@ def collected():
     def get(dataset_type):
         if dataset_type not in out:
             recipe = recipes.get(f'pointmaze-medium-{dataset_type}-v0')
-            env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+            env = make_env(recipe.env_name, terminate_at_goal=False)
             n = TEST_EPISODES[dataset_type]
             out[dataset_type] = (recipe, collect.collect(env, recipe, jax.random.PRNGKey(7), n + max(n // 10, 1)))
         return out[dataset_type]
@@ -130,23 +130,23 @@ def test_navigate_goals_reached_like_ogbench(collected):
     assert ours.mean() > 4, 'navigate data keeps reaching new goals through each episode'
     assert abs(ours.mean() - theirs.mean()) < 4 * spread + 0.5, (ours.mean(), theirs.mean())
     # Every goal is a vertex-cell centre plus U(-1, 1) noise.
-    goal_cells = mazes.xy_to_ij(rows['goal'])
+    goal_cells = maps.xy_to_ij(rows['goal'])
     vertex = {tuple(c) for c in MEDIUM.vertex_cells}
     assert {tuple(c) for c in goal_cells} <= vertex
-    assert np.all(np.abs(rows['goal'] - mazes.ij_to_xy(goal_cells)) <= 1.0)
+    assert np.all(np.abs(rows['goal'] - maps.ij_to_xy(goal_cells)) <= 1.0)
 
 
 def test_navigate_covers_every_free_cell(collected):
     _, rows = collected('navigate')
-    visited = {tuple(c) for c in mazes.xy_to_ij(rows['observations'])}
+    visited = {tuple(c) for c in maps.xy_to_ij(rows['observations'])}
     assert visited == {tuple(c) for c in MEDIUM.free_cells}
 
 
 def test_stitch_goals_are_four_cells_away(collected):
     recipe, rows = collected('stitch')
     length = recipe.episode_length
-    starts = mazes.xy_to_ij(rows['observations'][::length])
-    goals = mazes.xy_to_ij(rows['goal'][::length])
+    starts = maps.xy_to_ij(rows['observations'][::length])
+    goals = maps.xy_to_ij(rows['goal'][::length])
     np.testing.assert_array_equal(rows['goal'][::length], rows['goal'][length - 1::length])  # fixed goal
     free = {tuple(c) for c in MEDIUM.free_cells}
     for s, g in zip(starts, goals):

@@ -11,7 +11,7 @@ import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 from mujoco import mjx
 
-from hgr_mjx.envs import cube, cube_step
+from hgr_mjx.envs.manipspace import cube, cube_step
 
 
 @pytest.fixture(scope='module', params=['single', 'double'])

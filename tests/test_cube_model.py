@@ -1,6 +1,6 @@
 """The cube model against OGBench's compiled one (`pip install ogbench`): every physical field equal
 by name, the same world poses from the same state, and exactly the stated changes
-(hgr_mjx/envs/cube_model.py) left out, and how often OGBench's play touches what was left out."""
+(hgr_mjx/envs/manipspace/model.py) left out, and how often OGBench's play touches what was left out."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 
 from hgr_mjx.data.oracles.reference import ogbench_play_touches
-from hgr_mjx.envs import cube_model
+from hgr_mjx.envs.manipspace import model as cube_model
 
 
 @pytest.fixture(scope='module', params=['single', 'double'])
@@ -177,7 +177,7 @@ def test_ik_equals_ogbench_diff_ik_controller(case):
     import jax
     import jax.numpy as jnp
 
-    from hgr_mjx.envs import arm_ik
+    from hgr_mjx.envs.manipspace import arm_ik
 
     ref = gymnasium.make('cube-single-v0').unwrapped
     ref.reset(seed=0)
@@ -202,7 +202,7 @@ def test_action_pipeline_equals_ogbench_set_control():
     import jax
     import jax.numpy as jnp
 
-    from hgr_mjx.envs import arm_control
+    from hgr_mjx.envs.manipspace import arm_control
 
     ref = gymnasium.make('cube-single-v0').unwrapped
     ref.reset(seed=3)

@@ -16,7 +16,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from hgr_mjx.data import play
 from hgr_mjx.data.oracles import cube_plan as cp
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 
 
 @pytest.fixture(scope='module')

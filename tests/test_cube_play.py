@@ -14,7 +14,7 @@ from hgr_mjx.data import play
 from hgr_mjx.data.dataset import from_npz, load_stored
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.data.oracles.reference import ogbench_play
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 
 LENGTH = 200  # two plans of 87-90 steps, never three
 EPISODES = 2  # training episodes; the validation file holds one more

@@ -12,7 +12,7 @@ import pytest
 from mujoco import mjx
 
 from hgr_mjx.data.oracles.reference import ogbench_play_controls
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 
 STEPS = 300  # three pick-and-place plans of OGBench's oracle
 POS_BOUND = 0.02  # m

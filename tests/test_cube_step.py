@@ -1,4 +1,4 @@
-"""hgr_mjx/envs/cube_step.py on toy models against C MuJoCo: repeated box-box contacts made
+"""hgr_mjx/envs/manipspace/cube_step.py on toy models against C MuJoCo: repeated box-box contacts made
 inactive, a force-clamped actuator without its velocity derivative, and `mjx.step`'s result
 wherever neither applies."""
 
@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs import cube_step
+from hgr_mjx.envs.manipspace import cube_step
 
 # a position servo on a hinge (kp 100, kv 10 as biasprm[2] = -kv), its force clamped at +-1
 SERVO = """

@@ -15,7 +15,7 @@ import pytest
 
 from hgr_mjx.data import play
 from hgr_mjx.data.oracles.reference import ogbench_task_oracle
-from hgr_mjx.envs import arm_control, cube
+from hgr_mjx.envs.manipspace import arm_control, cube
 
 PER_TASK = 1
 STEPS = 100

@@ -12,7 +12,7 @@ from scipy import stats
 
 from hgr_mjx import diagnostics, plots
 from hgr_mjx.data.dataset import compact
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 
 
 def test_rank_correlation_matches_scipy_with_ties():
@@ -30,15 +30,15 @@ class _Maze:
 
     def __init__(self, maze_type: str):
         self.maze_type = maze_type
-        self.tables = mazes.maze_tables(maze_type)
+        self.tables = maps.maze_tables(maze_type)
 
 
 def _cell_dataset(maze_type: str, copies: int = 5, far_invalid: bool = True):
     """Episodes of `copies` rows per free cell at growing distances from its centre (copy k at k *
     0.1 m), the obs padded to 4-D as an ant's would be; each episode's last row (invalid) lies
     exactly on the centre, so it would be picked were invalid rows not skipped."""
-    free = mazes.maze_tables(maze_type).free_cells
-    centres = mazes.ij_to_xy(free)
+    free = maps.maze_tables(maze_type).free_cells
+    centres = maps.ij_to_xy(free)
     rows, terms = [], []
     for c in centres:
         for k in range(1, copies + 1):
@@ -53,11 +53,11 @@ def _cell_dataset(maze_type: str, copies: int = 5, far_invalid: bool = True):
 def test_probe_takes_the_nearest_valid_states_and_the_maze_distances():
     ds = _cell_dataset('medium')
     probe = jax.jit(lambda d: diagnostics.maze_probe(_Maze('medium'), d, per_cell=3))(ds)
-    tables = mazes.maze_tables('medium')
+    tables = maps.maze_tables('medium')
     c = len(tables.free_cells)
     assert probe.states.shape == (c, 3, 4) and probe.maze_type == 'medium'
     np.testing.assert_array_equal(np.sort(np.asarray(probe.states[:, :, 2]), -1), np.tile([1.0, 2.0, 3.0], (c, 1)))
-    np.testing.assert_allclose(np.asarray(probe.states[:, :, :2]).mean(1) - [0.2, 0.0], mazes.ij_to_xy(tables.free_cells), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(probe.states[:, :, :2]).mean(1) - [0.2, 0.0], maps.ij_to_xy(tables.free_cells), atol=1e-5)
     flat = tables.flat(tables.free_cells)
     np.testing.assert_array_equal(probe.dist, tables.dist[np.ix_(flat, flat)])
     assert float(probe.dist.max()) > 10 and np.all(np.diag(np.asarray(probe.dist)) == 0)
@@ -71,13 +71,13 @@ def _scores_module(fn):
 def test_known_scores_give_known_correlations():
     """Minus the BFS distance ranks perfectly; minus the straight-line distance, which ignores the
     walls, ranks well but not perfectly; noise ranks at about 0; a module without scores gives {}."""
-    tables = mazes.maze_tables('medium')
+    tables = maps.maze_tables('medium')
     ds = _cell_dataset('medium')
     probe = diagnostics.maze_probe(_Maze('medium'), ds, per_cell=2)
     dist = jnp.asarray(tables.dist, jnp.float32)
 
     def flat_cell(xy):
-        ij = mazes.xy_to_ij(xy[..., :2])
+        ij = maps.xy_to_ij(xy[..., :2])
         return ij[..., 0] * tables.walls.shape[1] + ij[..., 1]
 
     def bfs(obs, goals):
@@ -105,7 +105,7 @@ def test_score_matrices_average_matched_pairs():
 
 
 def test_representation_picture(tmp_path):
-    tables = mazes.maze_tables('medium')
+    tables = maps.maze_tables('medium')
     c = len(tables.free_cells)
     goals = diagnostics.picture_goals('medium')
     np.testing.assert_array_equal(tables.free_cells[goals], tables.tasks[:3, 1])

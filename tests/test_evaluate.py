@@ -11,9 +11,9 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx import tasks
-from hgr_mjx.envs.pointmaze import PointMaze
+from hgr_mjx.envs.locomaze.point import PointMaze
 from hgr_mjx.evaluate import evaluate, rollout
+from hgr_mjx.envs.registry import make_env
 from tests.policies import oracle_policy
 
 
@@ -40,7 +40,7 @@ def ogbench_success_rate(p_random, episodes, seed=0):
 
 @functools.lru_cache(maxsize=None)
 def _jit_eval(episodes):
-    env = tasks.make_env('pointmaze-medium-v0')
+    env = make_env('pointmaze-medium-v0')
     return jax.jit(lambda params, key: evaluate(env, oracle_policy, params, key, episodes, record_trajectories=True))
 
 

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 from brax.envs.base import Env, State
 
-from hgr_mjx.experts import ant, envloop, ppo, trainer
+from hgr_mjx.experts import ant, trainer
+from hgr_mjx.experts.learners import envloop, ppo
+from hgr_mjx.envs.registry import make_env
 
 
 class ToyDirection(Env):
@@ -235,7 +237,6 @@ def test_ant_expert_save_load_and_observation_contract(tmp_path):
 
 def test_ant_collector_records_the_stored_format(tmp_path):
     """Ant stitch collection with a (here untrained) saved expert: OGBench's row layout and noise."""
-    from hgr_mjx import tasks
     from hgr_mjx.data import collect, recipes
 
     cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
@@ -243,7 +244,7 @@ def test_ant_collector_records_the_stored_format(tmp_path):
     ant.save(str(tmp_path), ppo.policy_checkpoint(params, ppo.ObsNorm.init(29)), dict(config=dataclasses.asdict(cfg)))
     expert = ant.load_policy(str(tmp_path))
     recipe = dataclasses.replace(recipes.get('antmaze-medium-stitch'), episode_length=12)
-    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
     rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=6, policy=expert)
     assert rows['observations'].shape == (36, 29) and rows['actions'].shape == (36, 8)
     assert rows['qpos'].shape == (36, 15) and rows['qvel'].shape == (36, 14)
@@ -262,7 +263,7 @@ def test_packaged_ant_expert_walks_where_it_is_told():
     import json
     import os
 
-    from hgr_mjx.envs.ant_direction import AntDirection
+    from hgr_mjx.experts.ant.env import AntDirection
 
     with open(os.path.join(ant.PACKAGE_DIR, 'expert.json')) as f:
         meta = json.load(f)

@@ -11,8 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation, stand_reward
-from hgr_mjx.experts import humanoid, ppo
+from hgr_mjx.experts.humanoid.env import HumanoidDirection, expert_observation, stand_reward
+from hgr_mjx.experts import humanoid
+from hgr_mjx.experts.learners import ppo
 
 
 def test_stand_reward_equals_dmc_tolerance():
@@ -112,7 +113,7 @@ def test_get_up_needs_the_stand_term_held():
 def test_rollout_picture(tmp_path):
     """`rollouts.png` of a (zero-action) policy: paths, head heights and, where a GL backend starts,
     rendered frames of the first episode (here without one: the picture is drawn all the same)."""
-    from hgr_mjx.envs import humanoid_render
+    from hgr_mjx.envs.locomaze import humanoid_render
 
     path = tmp_path / 'rollouts.png'
     humanoid.picture(HumanoidDirection(), lambda o: jnp.zeros(o.shape[:-1] + (21,)), jax.random.PRNGKey(0), str(path),

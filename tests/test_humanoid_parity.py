@@ -18,8 +18,8 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx.envs import humanoid, mazes, mjcf
-from hgr_mjx.envs.humanoidmaze import HumanoidMaze
+from hgr_mjx.envs.locomaze import humanoid_body, maps, mjcf
+from hgr_mjx.envs.locomaze.humanoid import HumanoidMaze
 from tests.model_parity import assert_models_equal
 
 FIELDS = ('body_mass', 'body_inertia', 'body_pos', 'body_quat', 'body_ipos', 'jnt_type', 'jnt_axis', 'jnt_range',
@@ -68,7 +68,7 @@ def wall_rollout(steps: int = 60, seed: int = 0):
 
 @pytest.mark.parametrize('maze_type', ['medium', 'giant'])
 def test_model_equals_ogbench(maze_type):
-    ours, ref = humanoid.humanoid_model(maze_type), _ogbench(maze_type).model
+    ours, ref = humanoid_body.humanoid_model(maze_type), _ogbench(maze_type).model
     assert (ours.nq, ours.nv, ours.nu) == (28, 27, 21) and ours.nsensor == 0 and ref.nsensor == 34
     assert_models_equal(ours, ref, fields=FIELDS)
 
@@ -88,7 +88,7 @@ def test_observation_equals_ogbench(maze):
         mj = mujoco.MjData(env.mj_model)
         mj.qpos[:], mj.qvel[:] = ref.data.qpos, ref.data.qvel
         mujoco.mj_forward(env.mj_model, mj)
-        np.testing.assert_allclose(humanoid.c_observation(env.mj_model, mj), ref.get_ob(), atol=1e-9)
+        np.testing.assert_allclose(humanoid_body.c_observation(env.mj_model, mj), ref.get_ob(), atol=1e-9)
 
 
 def test_one_step_parity_with_contacts(maze):
@@ -128,7 +128,7 @@ def test_episode_reset_and_goal_observation(maze):
     obs, goal, target = (np.asarray(x) for x in (states.obs, states.goal, states.target))
     assert obs.shape == (8, 69) == goal.shape and env.action_size == 21 and env.max_episode_steps == 2000
     init_ij, goal_ij = env.tables.tasks[0]
-    np.testing.assert_array_less(np.abs(obs[:, :2] - mazes.ij_to_xy(init_ij)), 1.0 + 1e-6)
+    np.testing.assert_array_less(np.abs(obs[:, :2] - maps.ij_to_xy(init_ij)), 1.0 + 1e-6)
     np.testing.assert_array_equal(goal[:, :2], target)
     assert np.all(goal[:, 23] < 1.0)  # the goal pose, 40 random steps after a drop from 1.5 m: on the floor
     assert HumanoidMaze('giant').max_episode_steps == 4000

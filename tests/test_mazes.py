@@ -8,7 +8,7 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps as mazes
 
 COUNTS = {  # wall boxes, free cells, vertex cells (ogbench.md section 1.2)
     'medium': (38, 26, 21), 'large': (62, 46, 22), 'giant': (106, 86, 46), 'teleport': (63, 45, 24),

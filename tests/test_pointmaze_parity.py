@@ -9,9 +9,9 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx import tasks
-from hgr_mjx.envs import mazes, mjcf
-from hgr_mjx.envs.pointmaze import PointMaze
+from hgr_mjx.envs.locomaze import maps, mjcf
+from hgr_mjx.envs.locomaze.point import PointMaze
+from hgr_mjx.envs.registry import make_env
 
 TOL = 1e-4
 GEOM_FIELDS = ('type', 'size', 'pos', 'quat', 'contype', 'conaffinity', 'condim', 'friction', 'margin', 'gap',
@@ -89,15 +89,15 @@ def test_contact_budget_and_solver_caps_are_exact(jitted_env):
 @pytest.mark.parametrize('maze', ['medium', 'large', 'giant', 'teleport'])
 def test_tasks_equal_ogbench(maze):
     ref = _ogbench(maze)
-    t = mazes.maze_tables(maze)
+    t = maps.maze_tables(maze)
     for k, info in enumerate(ref.task_infos):
         assert tuple(t.tasks[k, 0]) == tuple(info['init_ij']) and tuple(t.tasks[k, 1]) == tuple(info['goal_ij'])
-        np.testing.assert_array_equal(mazes.ij_to_xy(t.tasks[k, 0]), info['init_xy'])
-        np.testing.assert_array_equal(mazes.ij_to_xy(t.tasks[k, 1]), info['goal_xy'])
+        np.testing.assert_array_equal(maps.ij_to_xy(t.tasks[k, 0]), info['init_xy'])
+        np.testing.assert_array_equal(maps.ij_to_xy(t.tasks[k, 1]), info['goal_xy'])
 
 
 def test_reset_noise_matches_ogbench_ranges():
-    env = tasks.make_env('pointmaze-medium-v0')
+    env = make_env('pointmaze-medium-v0')
     keys = jax.random.split(jax.random.PRNGKey(0), 2000)
     states = jax.vmap(env.reset, in_axes=(0, None))(keys, 1)
     init = np.asarray(states.obs)
@@ -150,8 +150,8 @@ def test_teleport_matches_ogbench(jitted_env):
     env, step, _ = jitted_env('teleport')
     ref = _ogbench('teleport')
     ref.reset(seed=0)
-    pads_out = mazes.ij_to_xy(np.array(mazes.TELEPORT_OUT))
-    for in_pad in mazes.ij_to_xy(np.array(mazes.TELEPORT_IN)):
+    pads_out = maps.ij_to_xy(np.array(maps.TELEPORT_OUT))
+    for in_pad in maps.ij_to_xy(np.array(maps.TELEPORT_IN)):
         for start_offset, expect in (([0.0, 1.3], True), ([0.0, 1.7], False)):  # along the corridors
             q0 = in_pad + np.array(start_offset)
             ref.set_state(q0, np.zeros(2))
@@ -166,11 +166,11 @@ def test_teleport_matches_ogbench(jitted_env):
 
 def test_teleport_destinations_are_uniform(jitted_env):
     env, step, _ = jitted_env('teleport')
-    q0 = jnp.asarray(mazes.ij_to_xy(np.array(mazes.TELEPORT_IN[0])))
+    q0 = jnp.asarray(maps.ij_to_xy(np.array(maps.TELEPORT_IN[0])))
     keys = jax.random.split(jax.random.PRNGKey(0), 600)
     states = jax.vmap(lambda k: env.state_at(k, q0, jnp.zeros(2), jnp.array([100.0, 100.0])))(keys)
     after = jax.vmap(step)(states, jnp.zeros((600, 2)))
-    pads_out = mazes.ij_to_xy(np.array(mazes.TELEPORT_OUT))
+    pads_out = maps.ij_to_xy(np.array(maps.TELEPORT_OUT))
     which = np.argmin(np.linalg.norm(np.asarray(after.data.qpos)[:, None] - pads_out[None], axis=-1), axis=1)
     counts = np.bincount(which, minlength=3)
     assert counts.min() > 150, counts
@@ -187,4 +187,4 @@ def test_nan_and_misshaped_actions_are_refused(jitted_env):
 
 def test_unknown_env_lists_valid_names():
     with pytest.raises(ValueError, match='pointmaze-medium-v0'):
-        tasks.make_env('pointmaze-tiny-v0')
+        make_env('pointmaze-tiny-v0')

@@ -11,7 +11,8 @@ import numpy as np
 import optax
 import pytest
 
-from hgr_mjx.experts import sac, trainer
+from hgr_mjx.experts.learners import sac
+from hgr_mjx.experts import trainer
 from tests.test_experts import ToyDirection, _toy_measure
 
 TINY = sac.Config(num_envs=16, unroll_length=8, updates_per_step=4, batch_size=64, episode_length=10,
@@ -98,7 +99,7 @@ def test_losses_follow_their_formulas():
 def test_trainer_runs_sac_sittings(tmp_path):
     """`--algorithm sac`: a sitting saves the actor and the learner's name, resumes (a fresh replay), and its
     policy loads; flags of the other learner, and an --algorithm that contradicts the saved one, are errors."""
-    from hgr_mjx.experts import ppo
+    from hgr_mjx.experts.learners import ppo
 
     small_ppo = ppo.Config(num_envs=16, unroll_length=4, num_minibatches=2, update_epochs=1, episode_length=8,
                            policy_hidden=(8,), value_hidden=(8,))

@@ -14,10 +14,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hgr_mjx import tasks
 from hgr_mjx.data import collect, recipes, soccer
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.experts import ant
+from hgr_mjx.envs.registry import make_env
 
 
 def stand_still(obs42, goal_xy):
@@ -28,7 +28,7 @@ def stand_still(obs42, goal_xy):
 @pytest.fixture(scope='module')
 def navigate():
     recipe = dataclasses.replace(recipes.get('antsoccer-arena-navigate'), episode_length=300, noise=0.0)
-    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
     walk = ant.load_policy()
     rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=300, policy=(walk, stand_still))
     return env, recipe, walk, rows
@@ -78,13 +78,13 @@ def test_navigate_walks_to_the_ball_then_dribbles_then_unsticks(navigate):
 
 def test_stitch_coin_and_ball_start():
     recipe = dataclasses.replace(recipes.get('antsoccer-arena-stitch'), episode_length=4, noise=0.0)
-    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
     rows = collect.collect(env, recipe, jax.random.PRNGKey(1), 16, chunk_steps=4, policy=(stand_still, stand_still))
     mode = rows['mode'].reshape(16, 4)
     assert np.all(mode == mode[:, :1]) and set(np.unique(mode)) == {soccer.WALK, soccer.DRIBBLE}
     first = rows['observations'].reshape(16, 4, 42)[:, 0]
-    agent_ij = mazes.xy_to_ij(first[:, :2])
-    ball_ij = mazes.xy_to_ij(first[:, 15:17])
+    agent_ij = maps.xy_to_ij(first[:, :2])
+    ball_ij = maps.xy_to_ij(first[:, 15:17])
     dribble = mode[:, 0] == soccer.DRIBBLE
     np.testing.assert_array_equal(agent_ij[dribble], ball_ij[dribble])  # dribble episodes: the ball in the ant's cell
     assert not rows['stuck'].any()

@@ -11,8 +11,9 @@ import pytest
 from hgr_mjx import pipeline, tasks
 from hgr_mjx.agents import common, crl, gcbc, gciql, qrl, registry
 from hgr_mjx.data.dataset import from_npz
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.evaluate import rollout
+from hgr_mjx.envs.registry import make_env
 from tests.test_agents import _hand_batch, tiny
 
 
@@ -246,8 +247,8 @@ ACTOR = gcbc.Config(actor_hidden_dims=(64, 64))  # the three agents' actor is GC
 def short_hops():
     """A jitted success rate of 32 episodes between medium-maze cells two BFS steps apart (80 steps
     each), for the shared actor's parameters, or for uniform random actions with `random`."""
-    env = tasks.make_env('pointmaze-medium-v0')
-    t = mazes.maze_tables('medium')
+    env = make_env('pointmaze-medium-v0')
+    t = maps.maze_tables('medium')
     cols = t.walls.shape[1]
     pairs = [(a, b) for a in t.free_cells for b in t.free_cells if t.dist[b[0] * cols + b[1], a[0] * cols + a[1]] == 2]
     pick = np.random.default_rng(0).choice(len(pairs), 32, replace=False)

@@ -27,9 +27,9 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.envs.core import random_unit_direction
-from hgr_mjx.envs.maze_env import MazeEnv
+from hgr_mjx.envs.locomaze.maze import MazeEnv
 from hgr_mjx.data.recipes import DatasetRecipe
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (observation, unit direction) -> action
@@ -53,7 +53,7 @@ class CollectorState:
     goals_reached: jax.Array
 
 
-def _start_cells(tables: mazes.MazeTables, recipe: DatasetRecipe, key: jax.Array):
+def _start_cells(tables: maps.MazeTables, recipe: DatasetRecipe, key: jax.Array):
     """Initial cell and goal cell of one episode, by OGBench's rules for the dataset type."""
     k_init, k_goal = jax.random.split(key)
     free = jnp.asarray(tables.free_cells)
@@ -96,7 +96,7 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
         if recipe.dataset_type == 'explore':
             direction = jnp.where(t % recipe.explore_period == 0, random_unit_direction(k_dir), c.direction)
         else:
-            sub = mazes.oracle_subgoal_xy(tables, xy, c.goal_xy)
+            sub = maps.oracle_subgoal_xy(tables, xy, c.goal_xy)
             direction = (sub - xy) / (jnp.linalg.norm(sub - xy) + 1e-6)
         clean = policy(c.obs, direction)
         action = jnp.clip(clean + recipe.noise * jax.random.normal(k_noise, (env.action_size,)), -1.0, 1.0)

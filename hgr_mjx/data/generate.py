@@ -12,10 +12,10 @@ import jax
 import numpy as np
 
 import hgr_mjx
-from hgr_mjx import tasks
 from hgr_mjx.data import collect, recipes, store
 from hgr_mjx.data.dataset import save_stored
 from hgr_mjx.files import write_json
+from hgr_mjx.envs.registry import make_env
 
 STORED_KEYS = ('observations', 'actions', 'terminals', 'qpos', 'qvel')  # the rows of an OGBench file
 
@@ -113,7 +113,7 @@ def generate_dataset(name: str, out_path: str, seed: int = 0, num_episodes: int 
     experts = expert_records(recipe, expert_dir, ball_expert_dir)
     n_train = recipe.num_episodes if num_episodes is None else int(num_episodes)
     n_val = max(n_train // 10, 1)
-    env = tasks.make_env(recipe.env_name, terminate_at_goal=False)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
     start = time.time()
     rows = collect.collect(env, recipe, jax.random.PRNGKey(seed), n_train + n_val, chunk_steps, progress, policy)
     seconds = time.time() - start

@@ -22,7 +22,7 @@ from flax import struct
 from hgr_mjx.data import collect
 from hgr_mjx.data.oracles import cube_plan
 from hgr_mjx.data.recipes import DatasetRecipe
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 
 
 @struct.dataclass

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 
-POINT_MAZES = ('medium', 'large', 'giant', 'teleport')
-ANT_MAZES = ('medium', 'large', 'giant', 'teleport')
-SOCCER_MAZES = ('arena', 'medium')
-HUMANOID_MAZES = ('medium', 'large', 'giant')
-CUBE_TYPES = ('single', 'double')
+from hgr_mjx.envs.registry import FAMILIES
+
+# each family's variants, declared once beside its factory (envs/registry.py)
+POINT_MAZES = FAMILIES['pointmaze'].variants
+ANT_MAZES = FAMILIES['antmaze'].variants
+HUMANOID_MAZES = FAMILIES['humanoidmaze'].variants
+CUBE_TYPES = FAMILIES['cube'].variants
 DATASET_TYPES = ('navigate', 'stitch', 'explore', 'play')
 # OGBench's generate_manipspace.py: each play episode's stacking probability is U(low, high).
 P_STACK = {'single': (0.0, 0.0), 'double': (0.0, 0.25), 'triple': (0.05, 0.35), 'quadruple': (0.1, 0.5)}

@@ -27,8 +27,8 @@ from flax import struct
 
 from hgr_mjx.data.collect import batched
 from hgr_mjx.data.recipes import DatasetRecipe
-from hgr_mjx.envs import mazes
-from hgr_mjx.envs.antsoccer import BALL_QPOS, AntSoccer
+from hgr_mjx.envs.locomaze import maps
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS, AntSoccer
 
 STUCK_AFTER, STUCK_WINDOW, STUCK_RADIUS = 150, 150, 2.0  # OGBench's stuck rule
 WALK_TO_BALL_BEYOND = 2.0  # navigate walks to the ball while it is farther than this
@@ -55,7 +55,7 @@ class SoccerState:
     goals_reached: jax.Array
 
 
-def _three_cells(tables: mazes.MazeTables, key: jax.Array) -> jax.Array:
+def _three_cells(tables: maps.MazeTables, key: jax.Array) -> jax.Array:
     """Three distinct free cells, uniformly (OGBench's np.random.choice(..., 3, replace=False))."""
     free = jnp.asarray(tables.free_cells)
     return free[jax.random.choice(key, free.shape[0], (3,), replace=False)]
@@ -69,13 +69,13 @@ def dribble_goal(env: AntSoccer, ball_xy: jax.Array, goal_xy: jax.Array) -> jax.
         dist = jnp.linalg.norm(gap)
         return jnp.where(dist > ARENA_DRIBBLE_REACH, ball_xy + ARENA_DRIBBLE_REACH * gap / jnp.maximum(dist, 1e-9),
                          goal_xy)
-    return mazes.oracle_subgoal_xy(env.tables, ball_xy, goal_xy)
+    return maps.oracle_subgoal_xy(env.tables, ball_xy, goal_xy)
 
 
 def walk_direction(env: AntSoccer, agent_xy: jax.Array, target_xy: jax.Array) -> jax.Array:
     """Unit direction from the ant to a target (in a maze, to the target's BFS subgoal)."""
     if env.maze_type != 'arena':
-        target_xy = mazes.oracle_subgoal_xy(env.tables, agent_xy, target_xy)
+        target_xy = maps.oracle_subgoal_xy(env.tables, agent_xy, target_xy)
     gap = target_xy - agent_xy
     return gap / (jnp.linalg.norm(gap) + 1e-6)
 
@@ -130,7 +130,7 @@ def make_collector(env: AntSoccer, recipe: DatasetRecipe, walk: WalkPolicy, drib
             spread = jnp.linalg.norm(c.recent_xy - next_obs[:2], axis=-1).max()  # rows t - 150 .. t - 1
             stuck = (t > STUCK_AFTER) & ~virtual_on & (spread <= STUCK_RADIUS)
             cell = free[jax.random.randint(k_virtual, (), 0, free.shape[0])]
-            virtual_xy = jnp.where(stuck, mazes.ij_to_xy(cell).astype(jnp.float32), virtual_xy)
+            virtual_xy = jnp.where(stuck, maps.ij_to_xy(cell).astype(jnp.float32), virtual_xy)
             virtual_on = virtual_on | stuck
         row = dict(observations=c.obs, actions=action, terminals=t == length - 1, qpos=c.data.qpos, qvel=c.data.qvel,
                    success=success, mode=mode, stuck=stuck, goal=c.goal_xy)

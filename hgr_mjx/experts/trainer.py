@@ -28,7 +28,7 @@ from typing import Callable
 import jax
 
 from hgr_mjx import plots
-from hgr_mjx.experts import ppo, sac
+from hgr_mjx.experts.learners import ppo, sac
 from hgr_mjx.files import write_json
 
 ALGORITHMS = {ppo.NAME: ppo, sac.NAME: sac}

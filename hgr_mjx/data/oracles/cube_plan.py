@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hgr_mjx.envs.arm_control import ACTION_SCALE
+from hgr_mjx.envs.manipspace.arm_control import ACTION_SCALE
 
 SEGMENT_DT = 0.4  # s between keyframes at duration 1
 CONTROL_DT = 0.05  # s per env step (25 substeps of 2 ms): the plan's sampling period

@@ -15,7 +15,7 @@ import numpy as np
 
 from hgr_mjx.data.play import choose_task_cube
 from hgr_mjx.data.recipes import P_STACK
-from hgr_mjx.envs import cube
+from hgr_mjx.envs.manipspace import cube
 
 
 def _env(env_type: str, **kwargs):

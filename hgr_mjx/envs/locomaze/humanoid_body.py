@@ -23,8 +23,8 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs.mazes import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
-from hgr_mjx.envs.mjcf import WALL_GEOM_PREFIX
+from hgr_mjx.envs.locomaze.maps import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
+from hgr_mjx.envs.locomaze.mjcf import WALL_GEOM_PREFIX
 
 SUBSTEPS = 5
 TORSO, HEAD = 1, 2  # body ids

@@ -24,18 +24,18 @@ second), with the fraction of episodes that do (speed and time None where none d
 from __future__ import annotations
 
 import os
-import sys
 
 import chex
 import jax
 import jax.numpy as jnp
 
-from hgr_mjx.envs import humanoid as humanoid_env
-from hgr_mjx.envs.humanoid_direction import HumanoidDirection, expert_observation
-from hgr_mjx.experts import ppo, sac, trainer
+from hgr_mjx.envs.locomaze import humanoid_body
+from hgr_mjx.experts.humanoid.env import HumanoidDirection, expert_observation
+from hgr_mjx.experts.learners import ppo, sac
+from hgr_mjx.experts import trainer
 from hgr_mjx.runtime import use_cpu_xla_flags
 
-PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'humanoid')
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))  # its policy/ and expert.json live here
 OBS_SIZE, ACTION_SIZE = 69, 21
 PROG = 'python -m hgr_mjx.experts.humanoid'
 # MuJoCo Playground's PPO settings for the DMC humanoid (the same stand term; but its episodes start
@@ -88,7 +88,7 @@ def load_policy(path: str = PACKAGE_DIR):
 
 def measure(env: HumanoidDirection, act_fn, key: jax.Array, num_envs: int = 128, steps: int = 1000) -> dict:
     """Deterministic episodes on the training env (see the module docstring)."""
-    dt = humanoid_env.SUBSTEPS * float(env.mj_model.opt.timestep)
+    dt = humanoid_body.SUBSTEPS * float(env.mj_model.opt.timestep)
     hold = round(GOT_UP_SECONDS / dt)
 
     @jax.jit
@@ -120,7 +120,7 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
     import numpy as np
 
     from hgr_mjx import plots
-    from hgr_mjx.envs import humanoid_render
+    from hgr_mjx.envs.locomaze import humanoid_render
 
     @jax.jit
     def rollout(k):
@@ -129,7 +129,7 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
         def body(s, _):
             z = s.info['direction']  # the direction this step is rewarded along
             s = jax.vmap(env.step)(s, act_fn(s.obs))
-            return s, (s.pipeline_state.qpos, s.pipeline_state.xpos[:, humanoid_env.HEAD, 2], z)
+            return s, (s.pipeline_state.qpos, s.pipeline_state.xpos[:, humanoid_body.HEAD, 2], z)
 
         _, (qpos, head_z, z) = jax.lax.scan(body, state, None, length=steps)
         return jnp.concatenate([state.pipeline_state.qpos[None], qpos]), head_z, z
@@ -139,7 +139,7 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
     frames, why = humanoid_render.render(qpos[at, 0])
     if frames is None:
         print(f'rollouts.png: no frames: {why}')
-    dt = humanoid_env.SUBSTEPS * float(env.mj_model.opt.timestep)
+    dt = humanoid_body.SUBSTEPS * float(env.mj_model.opt.timestep)
     plots.plot_walks(path, qpos[..., :2], head_z, z, dt,
                      f'humanoid expert, {num_envs} deterministic episodes of {steps} steps from random fallen starts',
                      frames=frames, frame_steps=at)
@@ -148,10 +148,10 @@ def picture(env: HumanoidDirection, act_fn, key: jax.Array, path: str, num_envs:
 def build_parser():
     p = trainer.build_parser(PROG, __doc__, PACKAGE_DIR, {ppo.NAME: DEFAULTS, sac.NAME: SAC_DEFAULTS},
                              env_steps=1_000_000_000)
-    p.add_argument('--solver', nargs=2, type=int, default=[humanoid_env.LS_ITERATIONS, humanoid_env.SOLVER_ITERATIONS],
+    p.add_argument('--solver', nargs=2, type=int, default=[humanoid_body.LS_ITERATIONS, humanoid_body.SOLVER_ITERATIONS],
                    metavar=('LS', 'ITERS'),
                    help="cap the training env's solver at LS line-search steps and ITERS Newton iterations "
-                        f"(default: HumanoidMaze's, {humanoid_env.LS_ITERATIONS} {humanoid_env.SOLVER_ITERATIONS}; "
+                        f"(default: HumanoidMaze's, {humanoid_body.LS_ITERATIONS} {humanoid_body.SOLVER_ITERATIONS}; "
                         "MuJoCo's limits are 50 100; `benchmarks.contact_caps --solver` measures the error)")
     p.add_argument('--height-bonus', type=float, default=None, metavar='C',
                    help='training aid: C * min(head z, 1.4) / 1.4 added to every step\'s reward (0 = the task reward '
@@ -179,6 +179,3 @@ def main(argv: list[str] | None = None) -> int:
     plain = HumanoidDirection(ls_iterations=settings['ls_iterations'], solver_iterations=settings['solver_iterations'])
     return trainer.main(parser, env, measure, argv, picture=picture, measure_env=plain, env_settings=settings)
 
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -16,10 +16,10 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs import mazes
+from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.envs.core import EnvState, check_action, freeze_done
 
-TELEPORT_TRIGGER = 1.5 * mazes.TELEPORT_RADIUS
+TELEPORT_TRIGGER = 1.5 * maps.TELEPORT_RADIUS
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -50,7 +50,7 @@ class MazeEnv:
     OBJECT_XY = None  # (start, stop) observation slice of a moved object's xy (AntSoccer: the ball)
 
     def __post_init__(self):
-        tables = mazes.maze_tables(self.maze_type)  # raises on an unknown maze type
+        tables = maps.maze_tables(self.maze_type)  # raises on an unknown maze type
         mj_model = self.build_model()
         object.__setattr__(self, 'tables', tables)
         object.__setattr__(self, 'mj_model', mj_model)
@@ -112,8 +112,8 @@ class MazeEnv:
         """Teleport maze relocation (identity for the other mazes); velocities are kept."""
         if not self.is_teleport:
             return data
-        pads_in = mazes.ij_to_xy(np.array(mazes.TELEPORT_IN))
-        pads_out = jnp.asarray(mazes.ij_to_xy(np.array(mazes.TELEPORT_OUT)))
+        pads_in = maps.ij_to_xy(np.array(maps.TELEPORT_IN))
+        pads_out = jnp.asarray(maps.ij_to_xy(np.array(maps.TELEPORT_OUT)))
         xy = self.xy(data)
         near = jnp.any(jnp.linalg.norm(xy[None] - pads_in, axis=-1) <= TELEPORT_TRIGGER)
         dest = pads_out[jax.random.randint(key, (), 0, pads_out.shape[0])]
@@ -124,13 +124,13 @@ class MazeEnv:
 
     def noisy_cell_xy(self, key: jax.Array, ij: jax.Array) -> jax.Array:
         """Cell centre plus OGBench's U(-1, 1) noise on x and on y."""
-        noise = jax.random.uniform(key, (2,), minval=-mazes.CELL_NOISE, maxval=mazes.CELL_NOISE)
-        return mazes.ij_to_xy(jnp.asarray(ij)) + noise * mazes.MAZE_UNIT / 4
+        noise = jax.random.uniform(key, (2,), minval=-maps.CELL_NOISE, maxval=maps.CELL_NOISE)
+        return maps.ij_to_xy(jnp.asarray(ij)) + noise * maps.MAZE_UNIT / 4
 
     def cell_targets(self, k_init: jax.Array, k_goal: jax.Array, init_ij: jax.Array, goal_ij: jax.Array):
         """(init xy, goal xy) of an episode, with OGBench's noise (on the goal if add_noise_to_goal)."""
         init_xy = self.noisy_cell_xy(k_init, init_ij)
-        goal_xy = mazes.ij_to_xy(jnp.asarray(goal_ij)).astype(jnp.float32)
+        goal_xy = maps.ij_to_xy(jnp.asarray(goal_ij)).astype(jnp.float32)
         if self.add_noise_to_goal:
             goal_xy = self.noisy_cell_xy(k_goal, goal_ij)
         return init_xy, goal_xy

@@ -19,9 +19,9 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-from hgr_mjx.envs import mjcf
+from hgr_mjx.envs.locomaze import mjcf
 from hgr_mjx.envs.core import EnvState
-from hgr_mjx.envs.maze_env import MazeEnv
+from hgr_mjx.envs.locomaze.maze import MazeEnv
 
 SUBSTEPS = 5
 ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS = 4, 4  # solver caps, see `AntMaze`
@@ -99,6 +99,9 @@ class AntMaze(MazeEnv):
         goal_obs = self.goal_observation(k_goal, goal_xy)
         data = self.set_xy(self.reset_model(k_reset), init_xy)
         return self.episode_state(k_next, data, goal_obs, goal_xy)
+
+
+VARIANTS = ('medium', 'large', 'giant', 'teleport')  # OGBench's antmaze-<variant>-v0
 
 
 @functools.lru_cache(maxsize=None)

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
-from hgr_mjx.envs import arm_ik
+from hgr_mjx.envs.manipspace import arm_ik
 
 ACTION_SCALE = (0.05, 0.05, 0.05, 0.3, 1.0)
 WORKSPACE = ((0.25, -0.35, 0.02), (0.6, 0.35, 0.35))  # the target pinch position's box (m)

@@ -18,18 +18,18 @@ beside the policy draws a few of those episodes.
 from __future__ import annotations
 
 import os
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hgr_mjx.envs.ant_ball import EPISODE_LENGTH, AntBall, expert_observation
-from hgr_mjx.envs.antsoccer import BALL_QPOS
-from hgr_mjx.experts import ppo, trainer
+from hgr_mjx.experts.antball.env import EPISODE_LENGTH, AntBall, expert_observation
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS
+from hgr_mjx.experts.learners import ppo
+from hgr_mjx.experts import trainer
 from hgr_mjx.runtime import use_cpu_xla_flags
 
-PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'antball')
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))  # its policy/ and expert.json live here
 OBS_SIZE, ACTION_SIZE = 42, 8
 PROG = 'python -m hgr_mjx.experts.antball'
 # OGBench's recipe: 200-step episodes, the time-out terminal. The rest are the ant expert's PPO settings.
@@ -96,6 +96,3 @@ def main(argv: list[str] | None = None) -> int:
     use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     return trainer.main(build_parser(), AntBall(), measure, argv, picture=picture)
 
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,6 +1,6 @@
 """The direction-following humanoid that OGBench's humanoid expert is trained on, as a Brax `Env`.
 
-OGBench's `online-humanoid-xy-v0` (`online_locomotion/humanoid.py` with `DMCHumanoidXYWrapper`):
+OGBench's `online-humanoid-xy-v0` (`online_locomotion/humanoid_body.py` with `DMCHumanoidXYWrapper`):
   * the maze humanoid on an open floor (the same physics; its XML differs in visuals only);
   * reset: a random fallen pose without contacts and qvel = 0 (its `reset_model` draws no
     velocities), so the expert learns to get up;
@@ -36,9 +36,9 @@ import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
-from hgr_mjx.envs import humanoid
+from hgr_mjx.envs.locomaze import humanoid_body
 from hgr_mjx.envs.core import random_unit_direction
-from hgr_mjx.envs.online import OnlineEnv
+from hgr_mjx.experts.learners.online import OnlineEnv
 
 STAND_HEIGHT, UPRIGHT = 1.4, 0.9
 GAUSSIAN_AT_MARGIN = 0.1  # DMC's default value_at_margin
@@ -78,8 +78,8 @@ class HumanoidDirection(OnlineEnv):
     """Open-floor humanoid rewarded for standing and moving along a direction redrawn every 200 steps."""
 
     def __init__(self, resample_interval: int = 200, max_geom_pairs: int | None = None,
-                 max_contact_points: int | None = None, ls_iterations: int | None = humanoid.LS_ITERATIONS,
-                 solver_iterations: int | None = humanoid.SOLVER_ITERATIONS, height_bonus: float = 0.0,
+                 max_contact_points: int | None = None, ls_iterations: int | None = humanoid_body.LS_ITERATIONS,
+                 solver_iterations: int | None = humanoid_body.SOLVER_ITERATIONS, height_bonus: float = 0.0,
                  standing_starts: float = 0.0, fall_restart_height: float = 0.0):
         if height_bonus < 0 or not 0 <= standing_starts <= 1 or fall_restart_height < 0:
             raise ValueError(f'height_bonus and fall_restart_height must be >= 0 and standing_starts in [0, 1], got '
@@ -87,23 +87,23 @@ class HumanoidDirection(OnlineEnv):
         self.resample_interval = resample_interval
         self.height_bonus, self.standing_starts = height_bonus, standing_starts
         self.fall_restart_height = fall_restart_height
-        super().__init__(humanoid.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
+        super().__init__(humanoid_body.humanoid_model(None, max_geom_pairs, max_contact_points, ls_iterations,
                                                  solver_iterations))
         self.standing_qpos = jnp.asarray(standing_pose(self.mj_model), jnp.float32)
 
     @property
     def observation_size(self) -> int:
-        return humanoid.OBS_SIZE
+        return humanoid_body.OBS_SIZE
 
     def _obs(self, data: mjx.Data, z: jax.Array) -> jax.Array:
-        return expert_observation(humanoid.observe(data), z)
+        return expert_observation(humanoid_body.observe(data), z)
 
     def reset(self, rng: jax.Array) -> State:
         k_reset, k_dir, k_next, k_stand, k_jitter = jax.random.split(rng, 5)
-        data = humanoid.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
+        data = humanoid_body.reset_data(self.model, self.mj_model, k_reset, velocity_noise=False)
         if self.standing_starts > 0:
             jitter = jax.random.uniform(k_jitter, (self.mj_model.nq - 7,), minval=-0.05, maxval=0.05)
-            upright = humanoid.state_pass(self.model, self.standing_qpos.at[7:].add(jitter),
+            upright = humanoid_body.state_pass(self.model, self.standing_qpos.at[7:].add(jitter),
                                           jnp.zeros(self.mj_model.nv))
             stand = jax.random.uniform(k_stand) < self.standing_starts
             data = jax.tree_util.tree_map(lambda u, f: jnp.where(stand, u, f), upright, data)
@@ -121,11 +121,11 @@ class HumanoidDirection(OnlineEnv):
 
     def step(self, state: State, action: jax.Array) -> State:
         data0 = state.pipeline_state
-        data = humanoid.physics_step(self.model, data0, action)
+        data = humanoid_body.physics_step(self.model, data0, action)
         z = state.info['direction']
         moved = jnp.dot(data.qpos[:2] - data0.qpos[:2], z)
-        head_z, fallen = data.xpos[humanoid.HEAD, 2], state.info['fallen_start']
-        stand = stand_reward(head_z, data.xmat[humanoid.TORSO, 2, 2])
+        head_z, fallen = data.xpos[humanoid_body.HEAD, 2], state.info['fallen_start']
+        stand = stand_reward(head_z, data.xmat[humanoid_body.TORSO, 2, 2])
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         steps = state.info['direction_steps'] + 1
         key, k_dir = jax.random.split(state.info['key'])
@@ -133,12 +133,12 @@ class HumanoidDirection(OnlineEnv):
         # fall_restart_height: an upright start that has fallen ends as a time-out (the module docstring)
         fell = (fallen == 0) & (head_z < self.fall_restart_height)
         info = dict(state.info, direction=z_next, direction_steps=steps, key=key, truncation=fell.astype(jnp.float32))
-        dt = humanoid.SUBSTEPS * float(self.mj_model.opt.timestep)
+        dt = humanoid_body.SUBSTEPS * float(self.mj_model.opt.timestep)
         task = jnp.where(finite, stand * (1.0 + 100.0 * moved), 0.0)
         # OGBench trains its expert with the task reward alone (SAC); the bonus is a training aid for PPO, in
         # whose updates the task reward held no signal to get up (see the module docstring)
         bonus = self.height_bonus * jnp.minimum(head_z, STAND_HEIGHT) / STAND_HEIGHT
-        upright = (data.xmat[humanoid.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
+        upright = (data.xmat[humanoid_body.TORSO, 2, 2] > UPRIGHT).astype(jnp.float32)
         # head_height: the progress of getting up, which the stand term (below 1e-6 under 0.5 m) hides
         metrics = dict(speed_along_direction=moved / dt, stand=stand, head_height=head_z, upright=upright,
                        task_reward=task, upright_from_fallen=upright, head_height_from_fallen=head_z,

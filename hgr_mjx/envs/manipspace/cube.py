@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs import arm_control, arm_ik, cube_model, cube_step
+from hgr_mjx.envs.manipspace import arm_control, arm_ik, model as cube_model, cube_step
 from hgr_mjx.envs.core import EnvState, check_action, freeze_done
 
 XYZ_CENTER = (0.425, 0.0, 0.0)
@@ -53,6 +53,7 @@ COLLECTION_P_STACK = 0.5  # `new_target`'s p_stack at a data-collection reset (O
 INIT_NOISE = 0.01  # U(+-) on each cube's init xy
 TABLE = ((0.22, -0.38), (0.63, 0.38))  # xy inside the arena's walls (floor_wall.xml)
 GOAL_STEPS = 2  # random steps before the goal observation
+VARIANTS = ('single', 'double')  # OGBench's cube-<variant>-v0 that hgr_mjx builds
 MAX_EPISODE_STEPS = {'single': 200, 'double': 500, 'triple': 1000, 'quadruple': 1000}
 ARM_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint', 'wrist_2_joint',
               'wrist_3_joint')
@@ -256,7 +257,7 @@ class CubeEnv:
     def render_frames(self, qpos: np.ndarray, target: np.ndarray):
         """(images (F, H, W, 3), None) of qpos (F, nq) with the targets (n * 3,) shown, or (None, why)
         without an OpenGL backend (`cube_render`)."""
-        from hgr_mjx.envs import cube_render
+        from hgr_mjx.envs.manipspace import render as cube_render
 
         return cube_render.render(self.env_type, qpos, np.asarray(target).reshape(-1, 3))
 

@@ -12,7 +12,8 @@ import functools
 import mujoco
 import numpy as np
 
-from hgr_mjx.envs import cube_model, gl
+from hgr_mjx.envs.manipspace import model as cube_model
+from hgr_mjx.envs import gl
 
 # OGBench's CubeEnv.add_objects camera 'front'.
 FRONT_CAMERA = dict(pos=(1.287, 0.0, 0.509), xyaxes=(0.0, 1.0, 0.0, -0.342, 0.0, 0.940))

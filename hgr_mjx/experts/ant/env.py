@@ -17,10 +17,10 @@ import jax.numpy as jnp
 from brax.envs.base import State
 from mujoco import mjx
 
-from hgr_mjx.envs import mjcf
-from hgr_mjx.envs.antmaze import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
+from hgr_mjx.envs.locomaze import mjcf
+from hgr_mjx.envs.locomaze.ant import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
 from hgr_mjx.envs.core import random_unit_direction
-from hgr_mjx.envs.online import OnlineEnv
+from hgr_mjx.experts.learners.online import OnlineEnv
 
 HEALTHY_Z = (0.2, 1.0)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import mujoco
 
-from hgr_mjx.envs.mazes import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
+from hgr_mjx.envs.locomaze.maps import MAZE_HEIGHT, MAZE_UNIT, OFFSET, maze_map
 
 # The point agent: a sphere of radius 0.7 on two slide joints, two (never driven) motors.
 _POINT_AGENT = """

@@ -34,8 +34,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from hgr_mjx.experts import envloop
-from hgr_mjx.experts.fields import setting
+from hgr_mjx.experts.learners import envloop
+from hgr_mjx.experts.learners.fields import setting
 
 NAME = 'sac'
 # fields a resumed sitting's --override may not change: the saved networks' shapes

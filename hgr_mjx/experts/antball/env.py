@@ -21,11 +21,11 @@ import jax.numpy as jnp
 from brax.envs.base import State
 from mujoco import mjx
 
-from hgr_mjx.envs import mjcf
-from hgr_mjx.envs.ant_direction import HEALTHY_Z
-from hgr_mjx.envs.antmaze import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
-from hgr_mjx.envs.antsoccer import BALL_QPOS
-from hgr_mjx.envs.online import OnlineEnv
+from hgr_mjx.envs.locomaze import mjcf
+from hgr_mjx.experts.ant.env import HEALTHY_Z
+from hgr_mjx.envs.locomaze.ant import ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS, ant_physics_step, ant_reset_data
+from hgr_mjx.envs.locomaze.soccer import BALL_QPOS
+from hgr_mjx.experts.learners.online import OnlineEnv
 
 AGENT_RANGE, BALL_RANGE, GOAL_RANGE = 1.0, 2.0, 12.0
 SUCCESS_RADIUS = 0.5

@@ -17,16 +17,16 @@ act(obs_29, direction) for AntMaze observations (qpos || qvel), batched over lea
 from __future__ import annotations
 
 import os
-import sys
 
 import jax
 import jax.numpy as jnp
 
-from hgr_mjx.envs.ant_direction import AntDirection, expert_observation
-from hgr_mjx.experts import ppo, trainer
+from hgr_mjx.experts.ant.env import AntDirection, expert_observation
+from hgr_mjx.experts.learners import ppo
+from hgr_mjx.experts import trainer
 from hgr_mjx.runtime import use_cpu_xla_flags
 
-PACKAGE_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'ant')
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))  # its policy/ and expert.json live here
 OBS_SIZE, ACTION_SIZE = 29, 8
 PROG = 'python -m hgr_mjx.experts.ant'
 save = trainer.save
@@ -68,6 +68,3 @@ def main(argv: list[str] | None = None) -> int:
     use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
     return trainer.main(build_parser(), AntDirection(), measure, argv)
 
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -22,9 +22,9 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-from hgr_mjx.envs import mjcf
+from hgr_mjx.envs.locomaze import mjcf
 from hgr_mjx.envs.core import EnvState
-from hgr_mjx.envs.maze_env import MazeEnv
+from hgr_mjx.envs.locomaze.maze import MazeEnv
 
 ACTION_SCALE = 0.2
 SUBSTEPS = 5
@@ -71,6 +71,9 @@ class PointMaze(MazeEnv):
         # reset_model draws qvel = 0.1 N(0, 1); set_xy keeps it. (It is zeroed by every step.)
         qvel = 0.1 * jax.random.normal(k_vel, (2,))
         return self.state_at(k_next, init_xy, qvel, goal_xy)
+
+
+VARIANTS = ('medium', 'large', 'giant', 'teleport')  # OGBench's pointmaze-<variant>-v0
 
 
 @functools.lru_cache(maxsize=None)

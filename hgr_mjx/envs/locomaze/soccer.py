@@ -25,13 +25,13 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.envs import mazes, mjcf
-from hgr_mjx.envs.antmaze import AntMaze
+from hgr_mjx.envs.locomaze import maps, mjcf
+from hgr_mjx.envs.locomaze.ant import AntMaze
 from hgr_mjx.envs.core import EnvState
 
 BALL_QPOS = 15  # the ball's free joint: qpos[15:22] (xyz, quaternion), qvel[14:20]
 BALL_XY_OBS = (15, 17)  # the ball's xy in the observation
-SOCCER_MAZES = tuple(mazes.SOCCER_TASKS)
+VARIANTS = tuple(maps.SOCCER_TASKS)  # OGBench's antsoccer-<variant>-v0: 'arena', 'medium'
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -44,10 +44,10 @@ class AntSoccer(AntMaze):
     OBJECT_XY = BALL_XY_OBS
 
     def __post_init__(self):
-        if self.maze_type not in mazes.SOCCER_TASKS:
-            raise ValueError(f'unknown antsoccer map {self.maze_type!r}; valid: {", ".join(SOCCER_MAZES)}')
+        if self.maze_type not in maps.SOCCER_TASKS:
+            raise ValueError(f'unknown antsoccer map {self.maze_type!r}; valid: {", ".join(VARIANTS)}')
         super().__post_init__()
-        object.__setattr__(self, 'soccer_tasks', np.array(mazes.SOCCER_TASKS[self.maze_type], np.int32))
+        object.__setattr__(self, 'soccer_tasks', np.array(maps.SOCCER_TASKS[self.maze_type], np.int32))
 
     def build_model(self) -> mujoco.MjModel:
         return mjcf.antsoccer_model(self.maze_type, self.max_geom_pairs, self.ls_iterations, self.solver_iterations,

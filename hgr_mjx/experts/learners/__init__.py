@@ -1,0 +1,1 @@
+"""The experts' online learners (PPO, SAC), the env loop they share, and their config helper."""

@@ -48,7 +48,8 @@ import mujoco
 import numpy as np
 from mujoco.mjx._src import collision_driver  # MJX's own grouping of candidate pairs (geom types, condim)
 
-from hgr_mjx.data import collect, dataset, recipes, soccer
+from hgr_mjx.data import collectors, dataset, recipes
+from hgr_mjx.data.collectors import soccer
 from hgr_mjx.envs.locomaze import maps, mjcf
 from hgr_mjx.envs.locomaze.soccer import BALL_QPOS
 from hgr_mjx.records import print_table, write_result
@@ -194,7 +195,7 @@ def pushed_ball_rows(env_name: str, episodes: int, steps: int, seed: int) -> dic
         behind = ball + 0.5 * to_goal / (jnp.linalg.norm(to_goal, axis=-1, keepdims=True) + 1e-6)
         return walk(soccer.ant_observation(obs42), soccer.walk_direction(env, agent, behind))
 
-    return collect.collect(env, recipe, jax.random.PRNGKey(seed), episodes, chunk_steps=steps, policy=(walk, push))
+    return collectors.collect(env, recipe, jax.random.PRNGKey(seed), episodes, chunk_steps=steps, policy=(walk, push))
 
 
 def main():

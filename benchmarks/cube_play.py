@@ -22,7 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hgr_mjx.data import play, recipes, store
+from hgr_mjx.data import recipes, store
+from hgr_mjx.data.collectors import play
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.data.oracles import reference
 from hgr_mjx.envs.manipspace import cube

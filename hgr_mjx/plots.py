@@ -239,3 +239,32 @@ def plot_curve(path: str, curve: list[dict], title: str, x: str = 'env_steps',
         ax.set_axis_off()
     fig.suptitle(title, fontsize=9)
     return save_figure(fig, path)
+
+
+def _maze_paths(env, result, file, title: str) -> None:
+    """trajectories.png: seed 0's evaluation paths in the maze (AntSoccer: the ball's too)."""
+    traj = np.asarray(result.trajectories[0])
+    moved = env.OBJECT_XY
+    plot_trajectories(file('trajectories.png'), env.maze_type, traj, np.asarray(result.targets[0]),
+                      np.asarray(result.success[0]), np.asarray(result.length[0]), title,
+                      objects=None if moved is None else traj[..., moved[0]:moved[1]])
+
+
+def _filmstrip(env, result, file, title: str) -> None:
+    """episodes.png: a filmstrip of seed 0's first episode of each task (where frames were kept)."""
+    if result.frames is None:
+        return
+    plot_episodes(file('episodes.png'), env.render_frames, np.asarray(result.frames[0]),
+                  np.asarray(result.targets[0][:, 0]), np.asarray(result.success[0][:, 0]),
+                  np.asarray(result.length[0][:, 0]), title)
+
+
+# an env's `PICTURES` -> what a run draws of its evaluation episodes
+EPISODE_PICTURES = {'maze paths': _maze_paths, 'filmstrip': _filmstrip}
+
+
+def episode_pictures(env, result, file, title: str) -> None:
+    """The pictures the env's family asks for (`env.PICTURES`) of a run's last evaluation `result`;
+    `file(name)` gives each picture's path."""
+    if env.PICTURES is not None:
+        EPISODE_PICTURES[env.PICTURES](env, result, file, title)

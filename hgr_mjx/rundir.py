@@ -158,3 +158,68 @@ def eval_summary(points: list[dict], eval_episodes: int, report_steps: tuple[int
                             std=float(task.mean(-1).std()))
     return out
 
+
+
+class Recorder:
+    """Everything a run writes from `pipeline.drive`'s events: pretrain.json at the pre-training's
+    end, a metrics.jsonl line per training chunk, eval.json and a checkpoint at every evaluation point
+    (none at step 0), segments.json at each checkpoint and at the end, and the final summary. It times
+    the training chunks too (the first chunk of a sitting, which includes the compile, is left out).
+
+    `record(event, now)` takes each event with the `time.perf_counter()` of its arrival; `stop(event)`
+    checkpoints a sitting cut short (unless this step's checkpoint is written)."""
+
+    def __init__(self, run_dir: RunDir, rc, protocol: dict, pretrain_steps: int, step0: int, resumed: bool,
+                 device: str, git_revision: str | None, t_start: float):
+        self.run_dir, self.rc, self.protocol, self.pretrain_steps = run_dir, rc, protocol, pretrain_steps
+        self.step0, self.t_start = step0, t_start
+        self.points = run_dir.eval_points(step0 if resumed else None)
+        self.metrics = MetricsWriter(run_dir.file('metrics.jsonl'), step0 if resumed else None)
+        self.segments = Segments(run_dir.file('segments.json'), step0, resumed, device, git_revision)
+        self.timed_steps, self.timed_secs, self.last_chunk_s, self.eval_s = 0, 0.0, 0.0, 0.0
+        self.chunk_t0 = time.perf_counter()
+        self.summary: dict | None = None
+        self.saved_step: int | None = None
+
+    @property
+    def steps_per_s(self) -> float | None:
+        return self.timed_steps / self.timed_secs if self.timed_secs else None
+
+    def record(self, ev, now: float) -> dict:
+        """Write what event `ev` brings; returns what the CLI shows of it (chunk means, a point)."""
+        shown: dict = {}
+        if ev.kind == 'pretrain':
+            if ev.step == self.pretrain_steps:
+                self.run_dir.write('pretrain.json', {k: np.asarray(v).tolist() for k, v in ev.metrics.items()})
+        elif ev.kind == 'train':
+            dt = now - self.chunk_t0
+            if ev.step - self.rc.chunk_steps > self.step0:  # the first chunk of a sitting includes the compile
+                self.timed_steps, self.timed_secs = self.timed_steps + self.rc.chunk_steps, self.timed_secs + dt
+            self.last_chunk_s = dt
+            shown = {k: float(np.mean(v)) for k, v in ev.metrics.items()}
+            self.metrics.write(dict(step=ev.step, steps_per_s=self.steps_per_s or self.rc.chunk_steps / dt, **shown))
+        elif ev.kind == 'eval':
+            self.eval_s = now - self.chunk_t0
+            self.points.append(eval_point(ev.step, ev.result))
+            self.run_dir.write('eval.json', eval_summary(self.points, self.rc.eval_episodes, self.rc.report_steps,
+                                                         self.protocol))
+            if ev.step > 0:
+                self.run_dir.save(ev.step, ev.state)
+                self.saved_step = ev.step
+                self.segments.update(ev.step, now - self.t_start, self.timed_steps, self.timed_secs)
+            shown = self.points[-1]
+        else:  # 'final'
+            self.summary = eval_summary(self.points, self.rc.eval_episodes, self.rc.report_steps, self.protocol,
+                                        ev.final)
+            if ev.metrics:
+                self.summary['diagnostic'] = {k: np.asarray(v).tolist() for k, v in ev.metrics.items()}
+            self.run_dir.write('eval.json', self.summary)
+            self.segments.update(ev.step, now - self.t_start, self.timed_steps, self.timed_secs, done=True)
+        self.chunk_t0 = time.perf_counter()
+        return shown
+
+    def stop(self, ev) -> None:
+        """A sitting cut short at `ev`: its checkpoint (unless written at this step) and segments.json."""
+        if self.saved_step != ev.step:
+            self.run_dir.save(ev.step, ev.state)
+        self.segments.update(ev.step, time.perf_counter() - self.t_start, self.timed_steps, self.timed_secs)

@@ -18,7 +18,7 @@ import yaml
 
 from hgr_mjx import diagnostics, pipeline, sharding, tasks
 from hgr_mjx.agents import registry
-from hgr_mjx.data import store
+from hgr_mjx.data import generate, store
 from hgr_mjx.data.dataset import Dataset, stand_in
 from hgr_mjx.argtypes import non_negative_int, positive_int
 from hgr_mjx.records import compile_seconds, protocol_label, timed
@@ -89,7 +89,7 @@ def load(task_name: str, max_episode_steps: int | None = None, stand_in_if_missi
         print(f'dataset: {recipe.name} not on disk; compiling for zeros of its recipe\'s shapes', flush=True)
         ds = stand_in(recipe.num_episodes, recipe.episode_length, env.observation_size, env.action_size)
         return task, env, ds, 'stand-in'
-    ds, _, source = store.load(recipe.name, path, env.observation_size, env.action_size)
+    ds, _, source = generate.load(recipe.name, path, env.observation_size, env.action_size)
     return task, env, ds, source
 
 

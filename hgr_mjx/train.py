@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     from hgr_mjx import sharding
-    from hgr_mjx.data import store
+    from hgr_mjx.data import generate
     from hgr_mjx.data.dataset import DatasetError
     from hgr_mjx.records import git_revision
     from hgr_mjx.rundir import RunDir
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         mesh = sharding.make_mesh(args.seeds, args.devices)
         env = task.make_env(**env_kw)
-        ds, ds_path, ds_source = store.load(task.dataset.name, args.dataset, env.observation_size, env.action_size,
+        ds, ds_path, ds_source = generate.load(task.dataset.name, args.dataset, env.observation_size, env.action_size,
                                             progress=_generation_bar)
     except (ValueError, DatasetError, FileNotFoundError) as e:
         print(f'error: {e}', file=sys.stderr)
@@ -189,12 +189,13 @@ def _generation_bar(total: int):
 
 
 def _train(args, task, spec, rc, env, ds, run_dir, mesh, t_start: float) -> int:
-    """The run proper, inside the device mesh; returns the exit status."""
+    """The run proper, inside the device mesh: the progress bars, --stop-after and the printed
+    summary (the files are `rundir.Recorder`'s); returns the exit status."""
     from tqdm import tqdm
 
     from hgr_mjx import pipeline, sharding
     from hgr_mjx.records import git_revision, protocol_label
-    from hgr_mjx.rundir import MetricsWriter, Segments, eval_point, eval_summary
+    from hgr_mjx.rundir import Recorder
     from hgr_mjx.runtime import versions
 
     keys = sharding.shard_lanes(pipeline.seed_keys(args.seed, args.seeds), mesh)
@@ -204,76 +205,49 @@ def _train(args, task, spec, rc, env, ds, run_dir, mesh, t_start: float) -> int:
         start = run_dir.restore(like)
         print(f'resume: continuing from step {start[0]} (pre-training skipped: the checkpoint holds it)')
     step0 = 0 if start is None else start[0]
-    points = run_dir.eval_points(None if start is None else step0)
-    metrics_file = MetricsWriter(run_dir.file('metrics.jsonl'), None if start is None else step0)
-    segments = Segments(run_dir.file('segments.json'), step0, start is not None, versions()['device'], git_revision())
     protocol = dict(steps=rc.steps, seeds=args.seeds, report_steps=list(rc.report_steps),
                     eval_episodes=rc.eval_episodes, compute_dtype=spec.config.compute_dtype)
-    label = protocol_label(**protocol)
+    pretrain_steps = spec.pretrain[1].steps if spec.pretrain else 0
+    rec = Recorder(run_dir, rc, protocol, pretrain_steps, step0, start is not None, versions()['device'],
+                   git_revision(), t_start)
     pre_bar = bar = None
-    timed_steps, timed_secs, chunk_t0, last_chunk_s, eval_s = 0, 0.0, time.perf_counter(), 0.0, 0.0
 
     def stop_now(next_step: int) -> bool:
         if args.stop_after is None:
             return False
-        need = 1.5 * (last_chunk_s or 0.0) + (eval_s if next_step in rc.eval_steps else 0.0)
+        need = 1.5 * rec.last_chunk_s + (rec.eval_s if next_step in rc.eval_steps else 0.0)
         return time.perf_counter() - t_start + need > args.stop_after
 
+    def stop(ev) -> int:
+        rec.stop(ev)
+        bar.close()
+        print(f'stop: checkpoint at step {ev.step}; continue with --resume', flush=True)
+        return STOPPED
+
     for ev in pipeline.drive(keys, spec, env, ds, rc, start, sharding.vmap_lanes):
-        now = time.perf_counter()
+        shown = rec.record(ev, time.perf_counter())
         if ev.kind != 'pretrain' and bar is None:
             bar = tqdm(total=rc.steps, initial=step0, desc=args.agent, unit='step', dynamic_ncols=True)
         if ev.kind == 'pretrain':
-            total = spec.pretrain[1].steps
-            pre_bar = pre_bar or tqdm(total=total, desc='pretrain', unit='step', dynamic_ncols=True)
+            pre_bar = pre_bar or tqdm(total=pretrain_steps, desc='pretrain', unit='step', dynamic_ncols=True)
             pre_bar.update(ev.step - pre_bar.n)
             pre_bar.set_postfix(loss=f'{float(ev.metrics["rep/loss"].mean()):.3f}',
                                 acc=f'{float(ev.metrics["rep/accuracy"].mean()):.2f}')
-            if ev.step == total:
+            if ev.step == pretrain_steps:
                 pre_bar.close()
-                run_dir.write('pretrain.json', {k: np.asarray(v).tolist() for k, v in ev.metrics.items()})
         elif ev.kind == 'train':
-            dt = now - chunk_t0
-            if ev.step - rc.chunk_steps > step0:  # the first chunk of a sitting includes the compile
-                timed_steps, timed_secs = timed_steps + rc.chunk_steps, timed_secs + dt
-            last_chunk_s = dt
-            rate = timed_steps / timed_secs if timed_secs else rc.chunk_steps / dt
-            means = {k: float(np.mean(v)) for k, v in ev.metrics.items()}
-            metrics_file.write(dict(step=ev.step, steps_per_s=rate, **means))
             bar.update(rc.chunk_steps)
-            bar.set_postfix({k: f'{v:.3f}' for k, v in means.items() if k.endswith('/loss')})
+            bar.set_postfix({k: f'{v:.3f}' for k, v in shown.items() if k.endswith('/loss')})
             if ev.step not in rc.eval_steps and stop_now(ev.step + rc.chunk_steps):
-                return _stop(run_dir, segments, bar, ev, t_start, timed_steps, timed_secs)
+                return stop(ev)
         elif ev.kind == 'eval':
-            eval_s = now - chunk_t0
-            points.append(eval_point(ev.step, ev.result))
-            run_dir.write('eval.json', eval_summary(points, rc.eval_episodes, rc.report_steps, protocol))
-            bar.write(f'step {ev.step}: success {100 * float(np.mean(points[-1]["overall"])):.1f}%')
-            if ev.step > 0:
-                run_dir.save(ev.step, ev.state)
-                segments.update(ev.step, now - t_start, timed_steps, timed_secs)
+            bar.write(f'step {ev.step}: success {100 * float(np.mean(shown["overall"])):.1f}%')
             if step0 < ev.step < rc.steps and stop_now(ev.step + rc.chunk_steps):  # after progress in this sitting
-                return _stop(run_dir, segments, bar, ev, t_start, timed_steps, timed_secs, saved=True)
+                return stop(ev)
         else:  # 'final'
             bar.close()
-            summary = eval_summary(points, rc.eval_episodes, rc.report_steps, protocol, ev.final)
-            if ev.metrics:
-                summary['diagnostic'] = {k: np.asarray(v).tolist() for k, v in ev.metrics.items()}
-            run_dir.write('eval.json', summary)
-            segments.update(ev.step, now - t_start, timed_steps, timed_secs, done=True)
-            _outputs(run_dir, task, args, env, points, summary, ev, label)
-        chunk_t0 = time.perf_counter()
+            _outputs(run_dir, task, args, env, rec.points, rec.summary, ev, protocol_label(**protocol))
     return 0
-
-
-def _stop(run_dir, segments, bar, ev, t_start, timed_steps, timed_secs, saved: bool = False) -> int:
-    """--stop-after: checkpoint (unless this step's is written) and return STOPPED."""
-    if not saved:
-        run_dir.save(ev.step, ev.state)
-    segments.update(ev.step, time.perf_counter() - t_start, timed_steps, timed_secs)
-    bar.close()
-    print(f'stop: checkpoint at step {ev.step}; continue with --resume', flush=True)
-    return STOPPED
 
 
 def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> None:
@@ -285,16 +259,7 @@ def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> No
     overall = np.array([p['overall'] for p in points])  # (P, S)
     title = f'{task.name}, {args.agent}, {label}'
     plots.plot_success(run_dir.file('success.png'), steps, overall, title)
-    if hasattr(env, 'maze_type'):
-        traj = np.asarray(last.trajectories[0])
-        moved = getattr(env, 'OBJECT_XY', None)  # AntSoccer: the ball's path too
-        plots.plot_trajectories(run_dir.file('trajectories.png'), env.maze_type, traj, np.asarray(last.targets[0]),
-                                np.asarray(last.success[0]), np.asarray(last.length[0]), title + ', seed 0',
-                                objects=None if moved is None else traj[..., moved[0]:moved[1]])
-    if hasattr(env, 'render_frames') and last.frames is not None:  # manipulation: a filmstrip per task
-        plots.plot_episodes(run_dir.file('episodes.png'), env.render_frames, np.asarray(last.frames[0]),
-                            np.asarray(last.targets[0][:, 0]), np.asarray(last.success[0][:, 0]),
-                            np.asarray(last.length[0][:, 0]), title + ', seed 0')
+    plots.episode_pictures(env, last, run_dir.file, title + ', seed 0')
     if final.scores:
         corr = {k.rsplit('_', 1)[-1]: float(np.asarray(v)[0]) for k, v in final.metrics.items()}
         plots.plot_representation(run_dir.file('representation.png'), env.maze_type, final.scores,

@@ -12,7 +12,7 @@ import numpy as np
 import ogbench.locomaze  # noqa: F401
 import pytest
 
-from hgr_mjx.data import collect, generate, recipes, store
+from hgr_mjx.data import collectors, generate, recipes, store
 from hgr_mjx.data.__main__ import main as data_cli
 from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.envs.registry import make_env
@@ -31,7 +31,7 @@ def collected():
             recipe = recipes.get(f'pointmaze-medium-{dataset_type}-v0')
             env = make_env(recipe.env_name, terminate_at_goal=False)
             n = TEST_EPISODES[dataset_type]
-            out[dataset_type] = (recipe, collect.collect(env, recipe, jax.random.PRNGKey(7), n + max(n // 10, 1)))
+            out[dataset_type] = (recipe, collectors.collect(env, recipe, jax.random.PRNGKey(7), n + max(n // 10, 1)))
         return out[dataset_type]
 
     return get
@@ -204,7 +204,7 @@ def test_collection_stats_count_goals_per_half_and_upright_ants():
     qpos = np.zeros((22, 15))
     qpos[:, 3] = 1.0  # upright: identity quaternion
     qpos[:5, 3:7] = [0.0, 1.0, 0.0, 0.0]  # flipped: rotated by pi about x
-    stats = generate.collection_stats(recipe, dict(goal=goal.reshape(22, 2), qpos=qpos), n_train=2)
+    stats = collectors.get(recipe).stats(recipe, dict(goal=goal.reshape(22, 2), qpos=qpos), n_train=2)
     assert stats == dict(goals_reached_per_episode_half=[0.5, 1.0], upright_fraction=round(17 / 22, 4))
     point = dataclasses.replace(recipes.get('pointmaze-medium-stitch'), episode_length=11)
-    assert generate.collection_stats(point, dict(goal=goal.reshape(22, 2), qpos=qpos[:, :2]), n_train=2) == {}
+    assert collectors.get(point).stats(point, dict(goal=goal.reshape(22, 2), qpos=qpos[:, :2]), n_train=2) == {}

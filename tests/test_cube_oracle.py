@@ -14,7 +14,7 @@ from ogbench.manipspace import lie
 from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
 from scipy.ndimage import gaussian_filter1d
 
-from hgr_mjx.data import play
+from hgr_mjx.data.collectors import play
 from hgr_mjx.data.oracles import cube_plan as cp
 from hgr_mjx.envs.manipspace import cube
 

@@ -1,4 +1,4 @@
-"""The batched cube play collector (data/play.py) against OGBench's own generator on C MuJoCo: a short
+"""The batched cube play collector (data/collectors/play.py) against OGBench's own generator on C MuJoCo: a short
 run of each (3 episodes of 200 steps: two plans each), its file and its statistics; and the closed
 loop on both envs: the play oracle in the MJX env puts its cube on target in at least 90 % of its
 plans (OGBench's generator: 96 % on cube-double). The collector's chunk compiles once per env, in
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hgr_mjx.data import play
+from hgr_mjx.data.collectors import play
 from hgr_mjx.data.dataset import from_npz, load_stored
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.data.oracles.reference import ogbench_play

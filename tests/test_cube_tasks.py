@@ -13,7 +13,7 @@ import numpy as np
 import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 
-from hgr_mjx.data import play
+from hgr_mjx.data.collectors import play
 from hgr_mjx.data.oracles.reference import ogbench_task_oracle
 from hgr_mjx.envs.manipspace import arm_control, cube
 

@@ -237,7 +237,7 @@ def test_ant_expert_save_load_and_observation_contract(tmp_path):
 
 def test_ant_collector_records_the_stored_format(tmp_path):
     """Ant stitch collection with a (here untrained) saved expert: OGBench's row layout and noise."""
-    from hgr_mjx.data import collect, recipes
+    from hgr_mjx.data import collectors, recipes
 
     cfg = ppo.Config(num_envs=8, unroll_length=2, num_minibatches=2, policy_hidden=(16,), value_hidden=(16,))
     params = {'policy': ppo.Policy(cfg.policy_hidden, 8).init(jax.random.PRNGKey(0), jnp.zeros((1, 29)))}
@@ -245,7 +245,7 @@ def test_ant_collector_records_the_stored_format(tmp_path):
     expert = ant.load_policy(str(tmp_path))
     recipe = dataclasses.replace(recipes.get('antmaze-medium-stitch'), episode_length=12)
     env = make_env(recipe.env_name, terminate_at_goal=False)
-    rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=6, policy=expert)
+    rows = collectors.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=6, policy=expert)
     assert rows['observations'].shape == (36, 29) and rows['actions'].shape == (36, 8)
     assert rows['qpos'].shape == (36, 15) and rows['qvel'].shape == (36, 14)
     np.testing.assert_array_equal(rows['observations'][:, :15], rows['qpos'])  # ob_t is the state before the step

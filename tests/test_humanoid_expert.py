@@ -128,7 +128,7 @@ def test_frames_render_with_egl():
     import subprocess
     import sys
 
-    code = ('import numpy as np; from hgr_mjx.envs import humanoid_render as r; '
+    code = ('import numpy as np; from hgr_mjx.envs.locomaze import humanoid_render as r; '
             'f, why = r.render(np.tile(r.visual_model().qpos0, (2, 1)), width=64, height=48); '
             'print(why if f is None else f"{f.shape} {f.dtype} {f.std():.3f}")')
     out = subprocess.run([sys.executable, '-c', code], env={**os.environ, 'MUJOCO_GL': 'egl'}, capture_output=True,

@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hgr_mjx.data import collect, recipes, soccer
+from hgr_mjx.data import collectors, recipes
+from hgr_mjx.data.collectors import soccer
 from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.experts import ant
 from hgr_mjx.envs.registry import make_env
@@ -30,7 +31,7 @@ def navigate():
     recipe = dataclasses.replace(recipes.get('antsoccer-arena-navigate'), episode_length=300, noise=0.0)
     env = make_env(recipe.env_name, terminate_at_goal=False)
     walk = ant.load_policy()
-    rows = collect.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=300, policy=(walk, stand_still))
+    rows = collectors.collect(env, recipe, jax.random.PRNGKey(0), 3, chunk_steps=300, policy=(walk, stand_still))
     return env, recipe, walk, rows
 
 
@@ -79,7 +80,7 @@ def test_navigate_walks_to_the_ball_then_dribbles_then_unsticks(navigate):
 def test_stitch_coin_and_ball_start():
     recipe = dataclasses.replace(recipes.get('antsoccer-arena-stitch'), episode_length=4, noise=0.0)
     env = make_env(recipe.env_name, terminate_at_goal=False)
-    rows = collect.collect(env, recipe, jax.random.PRNGKey(1), 16, chunk_steps=4, policy=(stand_still, stand_still))
+    rows = collectors.collect(env, recipe, jax.random.PRNGKey(1), 16, chunk_steps=4, policy=(stand_still, stand_still))
     mode = rows['mode'].reshape(16, 4)
     assert np.all(mode == mode[:, :1]) and set(np.unique(mode)) == {soccer.WALK, soccer.DRIBBLE}
     first = rows['observations'].reshape(16, 4, 42)[:, 0]

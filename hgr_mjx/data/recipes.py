@@ -39,8 +39,8 @@ class DatasetRecipe:
         'antball': the dribbling expert, `experts.antball`; 'humanoid': `experts.humanoid`); none
         for the point and the cube.
       p_stack: play: each episode's stacking probability is U(p_stack[0], p_stack[1]).
-      collector: which collector records it: 'maze' (`data/collect.py`), 'play' (`data/play.py`)
-        or 'soccer' (`data/soccer.py`).
+      collector: which collector records it: 'maze' (`data/collectors/maze.py`), 'play' (`data/collectors/play.py`)
+        or 'soccer' (`data/collectors/soccer.py`); `data/collectors/__init__.py` maps them.
     """
 
     name: str

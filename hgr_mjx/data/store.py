@@ -1,10 +1,9 @@
-"""Where dataset files live: a user path first, then OGBench's data directory, then hgr_mjx's cache;
-a dataset found nowhere is generated into the cache (`load`)."""
+"""Where dataset files live: a user path first, then OGBench's data directory, then hgr_mjx's cache
+(paths only; `generate.load` loads a dataset or generates it into the cache)."""
 
 from __future__ import annotations
 
 import os
-from typing import Callable
 
 OGBENCH_DATA_DIR = os.path.join('~', '.ogbench', 'data')
 
@@ -46,24 +45,3 @@ def find(name: str, user_path: str | None = None) -> tuple[str | None, str]:
         if os.path.exists(path):
             return path, source
     return None, 'cache'
-
-
-def load(name: str, user_path: str | None, obs_dim: int, act_dim: int,
-         progress: Callable[[int], Callable[[int], None]] | None = None):
-    """(Dataset, path, source) of dataset `name`: the file `find` gives, else generated into the cache
-    (source 'generated'). `progress(total_env_steps)` returns the generation's per-chunk callback (a
-    progress bar's `update`). Raises DatasetError for a file that does not fit (obs_dim, act_dim)."""
-    from hgr_mjx.data.dataset import from_npz
-
-    path, source = find(name, user_path)
-    if path is None:
-        from hgr_mjx.data import recipes
-        from hgr_mjx.data.generate import generate_dataset
-
-        path, recipe = cache_path(name), recipes.get(name)
-        total = (recipe.num_episodes + recipe.num_val_episodes) * recipe.episode_length
-        print(f'dataset: no OGBench file for {name}; generating it with the batched MJX collector into {path}')
-        generate_dataset(name, path, progress=progress(total) if progress else None)
-        source = 'generated'
-    print(f'dataset: {path} ({source})')
-    return from_npz(path, obs_dim=obs_dim, action_dim=act_dim), path, source

@@ -50,6 +50,7 @@ class Env(Protocol):
 
     name: str
     max_episode_steps: int
+    PICTURES: str | None  # which of `plots.EPISODE_PICTURES` a run draws of its episodes (None: none)
 
     @property
     def observation_size(self) -> int: ...

@@ -1,3 +1,3 @@
 """Direction-conditioned locomotion experts trained in MJX, which record the datasets."""
 
-from hgr_mjx import envs  # noqa: F401  (MJX's first import, made quiet there, before brax imports it)
+import hgr_mjx.envs  # noqa: F401  (MJX's first import, made quiet there, before brax imports it)

@@ -4,7 +4,7 @@ that the MJX collector's statistics and the task oracle's success are compared w
 `ogbench_play` runs OGBench's data-collection env and `CubePlanOracle` in the loop of its
 `generate_manipspace.py` (play): act, step, and on a finished plan a new target and plan.
 `ogbench_task_oracle` runs the same oracle on the evaluation tasks with `task_oracle`'s choice of
-cube (`data/play.py`), so both sides of a comparison use one rule. `ogbench_play_controls` records
+cube (`data/collectors/play.py`), so both sides of a comparison use one rule. `ogbench_play_controls` records
 the actuator controls and states of a play episode, for replaying the physics alone
 (`CubeEnv.replay`).
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hgr_mjx.data.play import choose_task_cube
+from hgr_mjx.data.collectors.play import choose_task_cube
 from hgr_mjx.data.recipes import P_STACK
 from hgr_mjx.envs.manipspace import cube
 

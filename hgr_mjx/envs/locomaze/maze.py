@@ -48,6 +48,7 @@ class MazeEnv:
     LOCO = 'maze'  # name prefix, set by subclasses
     GOAL_TOLERANCE = 0.5
     OBJECT_XY = None  # (start, stop) observation slice of a moved object's xy (AntSoccer: the ball)
+    PICTURES = 'maze paths'  # a run's pictures of its episodes (plots.EPISODE_PICTURES)
 
     def __post_init__(self):
         tables = maps.maze_tables(self.maze_type)  # raises on an unknown maze type

@@ -120,6 +120,7 @@ class CubeEnv:
 
     env_type: str = 'single'
     max_episode_steps: int | None = None
+    PICTURES = 'filmstrip'  # a run's pictures of its episodes (plots.EPISODE_PICTURES)
     terminate_at_goal: bool = True
     permute_blocks: bool = True
     options: cube_model.Options = cube_model.Options()

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from hgr_mjx.data import collect
+from hgr_mjx.data.collectors.rollout import batched
 from hgr_mjx.data.oracles import cube_plan
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.manipspace import cube
@@ -54,8 +54,11 @@ def new_plan(env: cube.CubeEnv, key: jax.Array, data, target: jax.Array, noise: 
 
 
 @functools.lru_cache(maxsize=None)
-def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe) -> tuple[Callable, Callable]:
-    """(init_fn, chunk_fn) with `collect.make_collector`'s contract, for a play recipe."""
+def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe, policy: None = None) -> tuple[Callable, Callable]:
+    """(init_fn, chunk_fn) with `rollout.batched`'s contract, for a play recipe (the scripted oracle
+    acts: `policy` must be None)."""
+    if policy is not None:
+        raise ValueError(f'{recipe.name}: the play collector takes no policy (its oracle acts)')
     length = recipe.episode_length
 
     def init_one(key):
@@ -81,7 +84,7 @@ def make_collector(env: cube.CubeEnv, recipe: DatasetRecipe) -> tuple[Callable, 
                         p_stack=c.p_stack, key=key, goals_reached=c.goals_reached + (done & success).astype(jnp.int32))
         return new, row
 
-    return collect.batched(init_one, step_one)
+    return batched(init_one, step_one)
 
 
 COVERAGE_CELL = 0.05  # m: the table grid of `play_stats`' coverage
@@ -181,3 +184,15 @@ def task_oracle_rollout(env: cube.CubeEnv, key: jax.Array, task_ids: jax.Array, 
     state = jax.vmap(init)(jax.random.split(key, task_ids.shape[0]), task_ids)
     final, _ = jax.lax.scan(lambda s, x: (jax.vmap(step)(s, None)[0], None), state, None, length=steps)
     return state.env, final.env
+
+
+def policy(recipe: DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None) -> None:
+    """Play needs no expert: its scripted oracle acts."""
+    return None
+
+
+def stats(recipe: DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
+    """`play_stats` of the training episodes."""
+    m, length = n_train * recipe.episode_length, recipe.episode_length
+    num_cubes = (rows['observations'].shape[1] - 19) // 9
+    return play_stats(rows['observations'][:m], rows['plan_end'][:m], rows['plan_success'][:m], num_cubes, length)

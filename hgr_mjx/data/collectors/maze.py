@@ -1,4 +1,4 @@
-"""Batched dataset collectors following OGBench's `generate_locomaze.py` recipe (play: `data/play.py`).
+"""The mazes' collector, following OGBench's `generate_locomaze.py` recipe (point, ant and humanoid).
 
 All episodes of a file run side by side (`vmap`), each stepped by one `lax.scan`; the scan is
 cut into chunks only so the host can show progress. Per step, exactly as OGBench:
@@ -21,7 +21,6 @@ from __future__ import annotations
 import functools
 from typing import Callable
 
-import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,6 +29,7 @@ from flax import struct
 from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.envs.core import random_unit_direction
 from hgr_mjx.envs.locomaze.maze import MazeEnv
+from hgr_mjx.data.collectors.rollout import batched
 from hgr_mjx.data.recipes import DatasetRecipe
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (observation, unit direction) -> action
@@ -117,64 +117,40 @@ def make_collector(env: MazeEnv, recipe: DatasetRecipe, policy: Policy = follow_
     return batched(init_one, step_one)
 
 
-def batched(init_one: Callable, step_one: Callable) -> tuple[Callable, Callable]:
-    """(init_fn, chunk_fn) of a collector from its per-episode functions: init_one(key) -> carry,
-    step_one(carry, t) -> (carry, row). chunk_fn(state, t0, num_steps) scans the vmapped step."""
-    init_fn = jax.jit(jax.vmap(init_one))
-
-    def chunk(state, t0, num_steps):
-        def body(s, t):
-            return jax.vmap(step_one, in_axes=(0, None))(s, t)
-
-        return jax.lax.scan(body, state, t0 + jnp.arange(num_steps))
-
-    return init_fn, jax.jit(chunk, static_argnums=2, donate_argnums=0)
+def policy(recipe: DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None) -> Policy:
+    """The collection policy: the point's direction, else the recipe's walking expert (the ant's or
+    the humanoid's, from `expert_dir` or its package). FileNotFoundError, naming the command that
+    trains it, for an expert that is not there."""
+    del ball_expert_dir
+    if not recipe.experts:
+        return follow_direction
+    (name,) = recipe.experts
+    return load_expert(name, expert_dir)
 
 
-def collect(env, recipe: DatasetRecipe, key: jax.Array, num_episodes: int,
-            chunk_steps: int = 100, progress: Callable[[int], None] | None = None,
-            policy: Policy = follow_direction) -> dict[str, np.ndarray]:
-    """Collect `num_episodes` episodes of `recipe.episode_length` rows (stored format + stats).
+def load_expert(name: str, path: str | None = None):
+    """Expert `name`'s policy ('ant', 'antball', 'humanoid': `hgr_mjx/experts/<name>/`), from `path`
+    or its package."""
+    import importlib
 
-    Returns the stored-format arrays (episode-major rows), plus per row the collector's extras (mazes:
-    the oracle 'direction' before noise and the 'goal' it aimed at; play: 'plan_end' and
-    'plan_success'; soccer: 'mode', 'stuck' and 'goal'), and 'goals_reached' per episode.
-    `policy`: the mazes' (observation, direction) -> action; soccer: the pair (walk, dribble) of
-    `data/soccer.py`.
-    `progress(n)` is called after each chunk with the number of env steps done in it.
-    """
-    chex.assert_shape(key, (2,))
-    if recipe.collector == 'play':  # the cube's scripted oracle (data/play.py); `policy` does not apply
-        from hgr_mjx.data import play
+    module = importlib.import_module(f'hgr_mjx.experts.{name}')
+    return module.load_policy(path or module.PACKAGE_DIR)
 
-        init_fn, chunk_fn = play.make_collector(env, recipe)
-    elif recipe.collector == 'soccer':  # data/soccer.py; `policy` is the pair (walk, dribble)
-        from hgr_mjx.data import soccer
 
-        init_fn, chunk_fn = soccer.make_collector(env, recipe, *policy)
-    else:
-        init_fn, chunk_fn = make_collector(env, recipe, policy)
-    keys = jax.random.split(key, num_episodes)
-    state = init_fn(keys)
-    length = recipe.episode_length
-    # Equal chunks, so one compiled chunk serves the whole run; rows past L are dropped.
-    num_chunks = -(-length // chunk_steps)
-    n = -(-length // num_chunks)
-    pieces: dict[str, list[np.ndarray]] = {}
-    for c in range(num_chunks):
-        state, rows = chunk_fn(state, jnp.int32(c * n), n)
-        for k, v in rows.items():
-            if k != 'success':
-                pieces.setdefault(k, []).append(np.asarray(v))
-        if progress is not None:
-            progress(min(n, length - c * n) * num_episodes)
+def stats(recipe: DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:
+    """How the training episodes went, beyond the mean goal count: for navigate, the goals reached in
+    each half of an episode (a steady rate means equal halves); for a walking expert, the fraction of
+    rows whose torso is upright (its z axis points up; a flipped ant cannot walk on)."""
     out = {}
-    for k, chunks in pieces.items():
-        arr = np.concatenate(chunks, axis=0)[:length]  # (L, B, ...)
-        arr = np.swapaxes(arr, 0, 1)  # (B, L, ...)
-        out[k] = arr.reshape((num_episodes * length,) + arr.shape[2:])
-    for k in ('observations', 'actions'):
-        if not np.all(np.isfinite(out[k])):
-            raise FloatingPointError(f'collection produced non-finite {k}')
-    out['goals_reached'] = np.asarray(state.goals_reached)
+    length = recipe.episode_length
+    if recipe.dataset_type == 'navigate':
+        goal = rows['goal'][: n_train * length].reshape(n_train, length, -1)
+        new_goal = np.any(goal[:, 1:] != goal[:, :-1], axis=-1)  # row t + 1 aims at a new goal: t succeeded
+        half = (length - 1) // 2
+        out['goals_reached_per_episode_half'] = [round(float(new_goal[:, :half].sum(1).mean()), 3),
+                                                 round(float(new_goal[:, half:].sum(1).mean()), 3)]
+    if recipe.needs_expert:
+        q = rows['qpos'][: n_train * length, 3:7]  # the torso quaternion (w, x, y, z)
+        up_z = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+        out['upright_fraction'] = round(float(np.mean(up_z > 0.0)), 4)
     return out

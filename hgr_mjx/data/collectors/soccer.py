@@ -25,7 +25,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hgr_mjx.data.collect import batched
+from hgr_mjx.data.collectors import maze
+from hgr_mjx.data.collectors.rollout import batched
 from hgr_mjx.data.recipes import DatasetRecipe
 from hgr_mjx.envs.locomaze import maps
 from hgr_mjx.envs.locomaze.soccer import BALL_QPOS, AntSoccer
@@ -86,9 +87,11 @@ def ant_observation(obs42: jax.Array) -> jax.Array:
 
 
 @functools.lru_cache(maxsize=None)
-def make_collector(env: AntSoccer, recipe: DatasetRecipe, walk: WalkPolicy, dribble: DribblePolicy
+def make_collector(env: AntSoccer, recipe: DatasetRecipe, policy: tuple[WalkPolicy, DribblePolicy]
                    ) -> tuple[Callable, Callable]:
-    """(init_fn, chunk_fn) for batched collection, as `collect.batched` returns them."""
+    """(init_fn, chunk_fn) for batched collection, as `rollout.batched` returns them; `policy` is the
+    pair (walk, dribble)."""
+    walk, dribble = policy
     if recipe.dataset_type not in ('navigate', 'stitch'):
         raise ValueError(f'{recipe.name}: AntSoccer has navigate and stitch datasets, not {recipe.dataset_type!r}')
     tables = env.tables
@@ -150,3 +153,15 @@ def soccer_stats(rows: dict, n_train: int, length: int) -> dict:
     return dict(dribble_fraction=round(float((mode == DRIBBLE).mean()), 4),
                 unstick_fraction=round(float((mode == UNSTICK).mean()), 4),
                 stuck_events_per_episode=round(float(rows['stuck'][:m].sum() / n_train), 3))
+
+
+def policy(recipe: DatasetRecipe, expert_dir: str | None = None, ball_expert_dir: str | None = None
+           ) -> tuple[WalkPolicy, DribblePolicy]:
+    """The pair (walk, dribble): the ant expert (`expert_dir` or its package) and the dribbling expert
+    (`ball_expert_dir` or its package)."""
+    return maze.load_expert('ant', expert_dir), maze.load_expert('antball', ball_expert_dir)
+
+
+def stats(recipe: DatasetRecipe, rows: dict, n_train: int) -> dict:
+    """`soccer_stats`, then the mazes' (`maze.stats`: goals per half on navigate, the ant upright)."""
+    return {**soccer_stats(rows, n_train, recipe.episode_length), **maze.stats(recipe, rows, n_train)}

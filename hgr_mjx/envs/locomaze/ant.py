@@ -20,8 +20,7 @@ import mujoco
 from mujoco import mjx
 
 from hgr_mjx.envs.locomaze import mjcf
-from hgr_mjx.envs.core import EnvState
-from hgr_mjx.envs.locomaze.maze import MazeEnv
+from hgr_mjx.envs.locomaze.maze import WalkingMaze
 
 SUBSTEPS = 5
 ANT_LS_ITERATIONS, ANT_SOLVER_ITERATIONS = 4, 4  # solver caps, see `AntMaze`
@@ -44,7 +43,7 @@ def ant_reset_data(model: mjx.Model, mj_model: mujoco.MjModel, key: jax.Array) -
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class AntMaze(MazeEnv):
+class AntMaze(WalkingMaze):
     """An ant maze (see `MazeEnv` for the attributes), with MJX's contact and solver caps.
 
     max_geom_pairs 16: MJX keeps the 16 nearest candidate pairs of each collision function per
@@ -79,26 +78,6 @@ class AntMaze(MazeEnv):
     def reset_model(self, key: jax.Array) -> mjx.Data:
         """OGBench's AntEnv.reset_model: noisy qpos0, small random velocities."""
         return ant_reset_data(self.model, self.mj_model, key)
-
-    def goal_pose(self, key: jax.Array) -> mjx.Data:
-        """A reset state after GOAL_RANDOM_STEPS uniformly random actions (OGBench's goal pose)."""
-        k_reset, k_act = jax.random.split(key)
-        data = self.reset_model(k_reset)
-        actions = jax.random.uniform(k_act, (self.GOAL_RANDOM_STEPS, self.action_size), minval=-1.0, maxval=1.0)
-        data, _ = jax.lax.scan(lambda d, a: (self.physics_step(d, a), None), data, actions)
-        return data
-
-    def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
-        """OGBench's goal observation: a reset state after GOAL_RANDOM_STEPS random actions, moved to the goal xy."""
-        return self.observe(self.set_xy(self.goal_pose(key), goal_xy))
-
-    def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
-        """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
-        k_cells, k_goal, k_reset, k_next = jax.random.split(key, 4)
-        init_xy, goal_xy = self.cell_targets(*jax.random.split(k_cells), init_ij, goal_ij)
-        goal_obs = self.goal_observation(k_goal, goal_xy)
-        data = self.set_xy(self.reset_model(k_reset), init_xy)
-        return self.episode_state(k_next, data, goal_obs, goal_xy)
 
 
 VARIANTS = ('medium', 'large', 'giant', 'teleport')  # OGBench's antmaze-<variant>-v0

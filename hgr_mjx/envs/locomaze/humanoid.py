@@ -20,14 +20,14 @@ import mujoco
 from mujoco import mjx
 
 from hgr_mjx.envs.locomaze import humanoid_body
-from hgr_mjx.envs.locomaze.ant import AntMaze
+from hgr_mjx.envs.locomaze.maze import WalkingMaze
 
 VARIANTS = ('medium', 'large', 'giant')  # OGBench's humanoidmaze-<variant>-v0
 EPISODE_STEPS = {'medium': 2000, 'large': 2000, 'giant': 4000}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class HumanoidMaze(AntMaze):
+class HumanoidMaze(WalkingMaze):
     """A humanoid maze. max_episode_steps None = OGBench's (2000; 4000 for giant).
 
     Solver caps: at most `humanoid_body.LS_ITERATIONS` line-search steps and `humanoid_body.SOLVER_ITERATIONS`

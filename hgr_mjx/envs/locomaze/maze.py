@@ -3,7 +3,9 @@
 A subclass builds its MuJoCo model (`build_model`), steps its physics (`physics_step`), reads its
 observation (`observe`) and makes its episodes' start and goal states (`reset_to_cells`). The
 base class gives the tasks, the cell noise, the post-step success test, OGBench's teleports and
-the done masks. Every method is a pure function of its arguments, so it vmaps and jits.
+the done masks. `WalkingMaze` adds what the walkers share (the ant, the humanoid, and the ant of
+AntSoccer): OGBench's goal pose and reset, given a body's `reset_model`. Every method is a pure
+function of its arguments, so it vmaps and jits.
 """
 
 from __future__ import annotations
@@ -160,3 +162,34 @@ class MazeEnv:
             done = done | success
         new = state.replace(data=data, obs=obs, t=t, done=done, success=success, key=key)
         return freeze_done(state, new)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WalkingMaze(MazeEnv):
+    """A maze a body walks in (the ant's, the humanoid's): a subclass gives the body's model, step,
+    observation and `reset_model` (OGBench's noisy reset), and `GOAL_RANDOM_STEPS`."""
+
+    GOAL_RANDOM_STEPS = 0  # uniformly random actions before the goal observation is taken
+
+    def reset_model(self, key: jax.Array) -> mjx.Data:
+        raise NotImplementedError
+
+    def goal_pose(self, key: jax.Array) -> mjx.Data:
+        """A reset state after GOAL_RANDOM_STEPS uniformly random actions (OGBench's goal pose)."""
+        k_reset, k_act = jax.random.split(key)
+        data = self.reset_model(k_reset)
+        actions = jax.random.uniform(k_act, (self.GOAL_RANDOM_STEPS, self.action_size), minval=-1.0, maxval=1.0)
+        data, _ = jax.lax.scan(lambda d, a: (self.physics_step(d, a), None), data, actions)
+        return data
+
+    def goal_observation(self, key: jax.Array, goal_xy: jax.Array) -> jax.Array:
+        """OGBench's goal observation: a reset state after GOAL_RANDOM_STEPS random actions, moved to the goal xy."""
+        return self.observe(self.set_xy(self.goal_pose(key), goal_xy))
+
+    def reset_to_cells(self, key: jax.Array, init_ij: jax.Array, goal_ij: jax.Array) -> EnvState:
+        """OGBench's reset with `task_info` (init and goal cells), as the data generators use it."""
+        k_cells, k_goal, k_reset, k_next = jax.random.split(key, 4)
+        init_xy, goal_xy = self.cell_targets(*jax.random.split(k_cells), init_ij, goal_ij)
+        goal_obs = self.goal_observation(k_goal, goal_xy)
+        data = self.set_xy(self.reset_model(k_reset), init_xy)
+        return self.episode_state(k_next, data, goal_obs, goal_xy)

@@ -222,10 +222,6 @@ def recorded_protocol(rec: dict) -> Protocol:
                     max_episode_steps=limit)
 
 
-def _plain(x):
-    return json.loads(json.dumps(x))
-
-
 def cell_specs(cell: Cell, task: tasks.Task) -> list[tuple[str | None, object]]:
     """(variant name or None, AgentSpec) of each lane group of a training cell."""
     base = dict(compute_dtype=cell.protocol.compute_dtype, **cell.overrides)
@@ -279,7 +275,7 @@ def pending_variants(cell: Cell, records: list[dict]) -> list[str | None]:
     task = tasks.get(cell.dataset)
     pending = []
     for v, spec in cell_specs(cell, task):
-        config = _plain(dataclasses.asdict(spec.config))  # once per variant, not per record
+        config = study.recorded_config(spec)  # once per variant, not per record
         if not any(matches(r, cell, v, config) for r in records):
             pending.append(v)
     return pending

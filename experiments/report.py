@@ -15,7 +15,6 @@ ablation study.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import glob
 import json
 import os
@@ -83,10 +82,6 @@ def load(results_dir: str, prefix: str) -> list[dict]:
 LEGACY_VALUES = {'inputs': {'observations': 'literal', 'codes': 'literal'}}
 
 
-def _plain(x):
-    return json.loads(json.dumps(x))
-
-
 def config_names(rec: dict) -> list[str | None]:
     """The names under which today's code makes `rec`'s agent config, on every field the record has:
     None (the agent's defaults), then the `VARIANTS` whose overrides are all fields of the record, its
@@ -100,7 +95,7 @@ def config_names(rec: dict) -> list[str | None]:
         recorded = {k: LEGACY_VALUES[k].get(v, v) if k in LEGACY_VALUES else v
                     for k, v in rec.get('agent_config', {}).items()}
         base = {'compute_dtype': recorded.get('compute_dtype', 'float32')}
-        default = _plain(dataclasses.asdict(study.agent_spec(task, rec['agent'], base).config))
+        default = study.recorded_config(study.agent_spec(task, rec['agent'], base))
     except (KeyError, ValueError):
         return []
     if own is not None and own not in VARIANTS and not set(default) <= set(recorded):
@@ -111,7 +106,8 @@ def config_names(rec: dict) -> list[str | None]:
         overrides = VARIANTS.get(name, {})
         if not set(overrides) <= set(recorded):
             continue
-        cfg = _plain(dataclasses.asdict(study.agent_spec(task, rec['agent'], {**base, **overrides}).config))
+        cfg = default if name is None else study.recorded_config(study.agent_spec(task, rec['agent'],
+                                                                                  {**base, **overrides}))
         if all(cfg[k] == v for k, v in recorded.items() if k in cfg):
             found.append(name)
     return found

@@ -207,6 +207,12 @@ def dataset_file(task: tasks.Task, source: str, path: str | None = None) -> dict
     return out
 
 
+def recorded_config(spec: registry.AgentSpec) -> dict:
+    """`spec`'s agent config as a JSON record holds it (tuples as lists), so that a record read back
+    from its file and one just made compare equal."""
+    return json.loads(json.dumps(dataclasses.asdict(spec.config)))
+
+
 def paper_record(task: tasks.Task, data: dict, spec: registry.AgentSpec, variant: str | None,
                  rc: pipeline.RunConfig, seeds: int, base_seed: int, matmul_precision: str, env, mesh,
                  result: pipeline.RunResult, compile_s: float, wall_s: float, lanes: int | None = None) -> dict:
@@ -216,7 +222,7 @@ def paper_record(task: tasks.Task, data: dict, spec: registry.AgentSpec, variant
     total_steps = rc.steps + (spec.pretrain[1].steps if spec.pretrain else 0)
     return dict(dataset=task.name, dataset_file=data, agent=spec.name, variant=variant,
                 protocol=protocol_label(rc.steps, seeds, rc.report_steps, rc.eval_episodes, spec.config.compute_dtype),
-                seeds=seeds, base_seed=base_seed, agent_config=dataclasses.asdict(spec.config),
+                seeds=seeds, base_seed=base_seed, agent_config=recorded_config(spec),
                 run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps),
                 matmul_precision=matmul_precision, devices=int(mesh.devices.size), mesh=dict(mesh.shape),
                 compile_s=round(compile_s, 2), wall_s=round(wall_s, 2),

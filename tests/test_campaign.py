@@ -29,7 +29,7 @@ def _record(cell: campaign.Cell, variant=None, compile_s=50.0, wall_s=100.0, dev
     """A paper record of `cell` (or of its variant) as study.paper_record writes it, with `changes`."""
     p = dataclasses.replace(cell.protocol, **{k: v for k, v in changes.items() if k in campaign.PROTOCOL_KEYS})
     spec = dict(campaign.cell_specs(cell, tasks.get(cell.dataset)))[variant]
-    config = json.loads(json.dumps(dataclasses.asdict(spec.config)))
+    config = study.recorded_config(spec)
     config.update(changes.get('agent_config', {}), compute_dtype=p.compute_dtype)
     return dict(benchmark='paper_x', dataset=cell.dataset, agent=cell.agent, variant=variant, seeds=p.seeds,
                 base_seed=p.base_seed, matmul_precision=p.matmul_precision, agent_config=config,

@@ -4,7 +4,6 @@ number with its protocol, merges studies and rows variants apart."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shutil
 import sys
@@ -180,7 +179,7 @@ def _method_record(tmp_path, name: str | None, per_seed: list[float], recorded_n
     None: today's defaults) with `config_changes`, written and loaded as the report loads it."""
     task = tasks.get('pointmaze-large-stitch')
     spec = study.agent_spec(task, 'hiql-contrastive', {'compute_dtype': 'bfloat16', **ablations.VARIANTS.get(name, {})})
-    config = {**json.loads(json.dumps(dataclasses.asdict(spec.config))), **config_changes}
+    config = {**study.recorded_config(spec), **config_changes}
     rec = dict(_paper_run('hiql-contrastive', float(np.mean(per_seed))), benchmark='paper_x',
                dataset='pointmaze-large-stitch', variant=recorded_name, agent_config=config,
                reported_per_seed=per_seed)

@@ -28,9 +28,7 @@ def expert_records(recipe: recipes.DatasetRecipe, expert_dir: str | None = None,
     `expert_dir` / `ball_expert_dir` name others): whether it is the shipped one, and its measured
     quality, training steps, learner and revision from its expert.json. {} for the point's scripted
     direction."""
-    import importlib
-
-    package = {name: importlib.import_module(f'hgr_mjx.experts.{name}').PACKAGE_DIR for name in recipe.experts}
+    package = {name: collectors.maze.expert_package(name).PACKAGE_DIR for name in recipe.experts}
     chosen = dict(ant=expert_dir, humanoid=expert_dir, antball=ball_expert_dir)  # the locomotion expert, the ball's
     out = {}
     for name in recipe.experts:

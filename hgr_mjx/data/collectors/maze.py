@@ -131,10 +131,15 @@ def policy(recipe: DatasetRecipe, expert_dir: str | None = None, ball_expert_dir
 def load_expert(name: str, path: str | None = None):
     """Expert `name`'s policy ('ant', 'antball', 'humanoid': `hgr_mjx/experts/<name>/`), from `path`
     or its package."""
+    module = expert_package(name)
+    return module.load_policy(path or module.PACKAGE_DIR)
+
+
+def expert_package(name: str):
+    """The package of expert `name` (`hgr_mjx/experts/<name>/`: its loader and its shipped files)."""
     import importlib
 
-    module = importlib.import_module(f'hgr_mjx.experts.{name}')
-    return module.load_policy(path or module.PACKAGE_DIR)
+    return importlib.import_module(f'hgr_mjx.experts.{name}')
 
 
 def stats(recipe: DatasetRecipe, rows: dict[str, np.ndarray], n_train: int) -> dict:

@@ -7,8 +7,9 @@ checkpoints; it evaluates each point as it is reached. Both split keys the same 
 updates alike, so for the same key they give the same numbers (tests/test_train.py).
 
 Keys per seed: (k_pretrain, k_agent, k_eval) = split(key, 3); evaluation point i uses
-fold_in(k_eval, i), so evaluation never perturbs the training RNG stream. Points past the last
-one (`final_points`) give the final policy's extra episodes.
+fold_in(k_eval, i), so evaluation never perturbs the training RNG stream. The final policy's extra
+episodes are the last point's next episodes (`final_offsets`; `evaluation.episode_keys`), so
+`python -m hgr_mjx.evaluate RUN --episodes F` repeats them.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from hgr_mjx import diagnostics
 from hgr_mjx.agents.common import AgentState
 from hgr_mjx.agents.registry import AgentSpec
 from hgr_mjx.data.dataset import Dataset
-from hgr_mjx.evaluate import EvalResult, evaluate
+from hgr_mjx.evaluation import EvalResult, evaluate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,25 +159,35 @@ def policy_params(params: dict) -> dict:
 
 
 def evaluate_point(env, spec: AgentSpec, params: dict, k_eval: jax.Array, point: int | jax.Array, episodes: int,
-                   record: bool = False) -> EvalResult:
-    """Evaluation point `point` of a run whose evaluation key is `k_eval`."""
+                   record: bool | str = False, task_ids: tuple[int, ...] | None = None,
+                   first_episode: int | jax.Array = 0) -> EvalResult:
+    """Evaluation point `point` of a run whose evaluation key is `k_eval`: episodes first_episode ..
+    first_episode + episodes - 1 of each task in `task_ids` (default all). record: True keeps the
+    trajectories and frames, 'frames' the first episodes' qpos alone (`evaluation.evaluate`)."""
     def act(p, obs, goal, key, temperature):
         return spec.module.act(p, obs, goal, key, temperature, spec.config)
 
     return evaluate(env, act, policy_params(params), jax.random.fold_in(k_eval, point), episodes,
-                    record_trajectories=record)
+                    record_trajectories=record is True, task_ids=task_ids, first_episode=first_episode,
+                    record_frames=bool(record))
 
 
-def final_points(rc: RunConfig) -> tuple[int, ...]:
-    """The evaluation points past the last one that give the final policy's extra episodes."""
-    n = len(rc.eval_steps)
-    extra = rc.final_eval_episodes // rc.eval_episodes - 1 if rc.final_eval_episodes else 0
-    return tuple(range(n, n + extra))
+def final_offsets(rc: RunConfig) -> tuple[int, ...]:
+    """The first episodes of the final policy's extra batches of eval_episodes each: the last point's
+    episodes E, 2E, .., up to final_eval_episodes (none without final_eval_episodes)."""
+    return tuple(range(rc.eval_episodes, rc.final_eval_episodes, rc.eval_episodes))
+
+
+def checkpoint_point(rc: RunConfig, step: int) -> int:
+    """The evaluation point whose key evaluates a checkpoint at `step`: its own on the grid of
+    evaluation points; one past every point the run uses for a step off the grid (a checkpoint of
+    --stop-after), so that such an evaluation shares no episodes with the run's."""
+    return rc.eval_steps.index(step) if step in rc.eval_steps else len(rc.eval_steps) + step
 
 
 def final_success(last: jax.Array, extra: jax.Array) -> jax.Array:
     """The final policy's success (..., T, final_eval_episodes): the last point's (..., T, E) and the
-    extra points' (..., X, T, E) episodes, per task in point order."""
+    extra batches' (..., X, T, E) episodes, per task in episode order."""
     parts = [last] + [extra[..., i, :, :] for i in range(extra.shape[-3])]
     return jnp.concatenate(parts, axis=-1)
 
@@ -234,13 +245,15 @@ def train_and_evaluate(key: jax.Array, state: AgentState, spec: AgentSpec, env, 
     first = policy_params(state.params)
     state, (snapshots, metrics) = jax.lax.scan(period, state, None, length=len(rc.eval_steps) - 1)
     snapshots = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, snapshots)
-    extra = final_points(rc)
-    points = jnp.arange(len(rc.eval_steps) + len(extra))
+    extra = final_offsets(rc)
+    n = len(rc.eval_steps)
+    points = jnp.asarray(list(range(n)) + [n - 1] * len(extra))
+    firsts = jnp.asarray([0] * n + list(extra))
     snapshots = jax.tree_util.tree_map(lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], len(extra), axis=0)]),
                                        snapshots)
     k_eval = run_keys(key).eval
-    res = jax.vmap(lambda p, i: evaluate_point(env, spec, p, k_eval, i, rc.eval_episodes))(snapshots, points)
-    n = len(rc.eval_steps)
+    res = jax.vmap(lambda p, i, f: evaluate_point(env, spec, p, k_eval, i, rc.eval_episodes, first_episode=f))(
+        snapshots, points, firsts)
     final = final_success(res.success[n - 1], res.success[n:]) if rc.final_eval_episodes else None
     return RunResult(state=state, eval_success=res.success[:n], eval_length=res.length[:n], pretrain_metrics={},
                      train_metrics=metrics, diagnostic=diagnostics.diagnose(spec.module, spec.config, state.params, probe),
@@ -284,8 +297,8 @@ class Programs(NamedTuple):
     agent_init: Callable  # (keys, pre-training states) -> agent states
     train_data: Callable | None  # ds -> what the agent samples from (None: ds itself)
     train_chunk: Callable  # (states, data) -> (states, metrics): one chunk of updates
-    evaluate: Callable  # (params, eval keys, point) -> EvalResult with trajectories
-    final_extra: Callable | None  # (params, eval keys) -> success (S, X, T, E) of the final policy's extra points
+    evaluate: Callable  # (params, eval keys, point) -> EvalResult with trajectories (`evaluation_program`)
+    final_extra: Callable | None  # (params, eval keys) -> success (S, X, T, E) of the final policy's extra batches
     probe: Callable  # ds -> the env's diagnostics.Probe (None without a maze)
     pretrain_diagnostic: Callable | None  # (pre-training states, probe) -> per-seed diagnostic
     diagnostic: Callable  # (params, probe) -> per-seed diagnostic of the agent
@@ -295,6 +308,16 @@ class Programs(NamedTuple):
 def _data_fn(module, cfg) -> Callable | None:
     """`prepared` jitted, for a module with `prepare`; None for one without (no copy of the data)."""
     return None if getattr(module, 'prepare', None) is None else jax.jit(lambda d: prepared(module, cfg, d))
+
+
+@functools.lru_cache(maxsize=8)
+def evaluation_program(spec: AgentSpec, env, episodes: int, task_ids: tuple[int, ...] | None = None,
+                       lanes: Callable = jax.vmap, record: bool | str = True) -> Callable:
+    """(params, eval keys, point) -> per-seed EvalResult: an evaluation point as a run evaluates it
+    (with trajectories; `record` as `evaluate_point`), jitted once per (agent, env, episodes, tasks,
+    lanes, record); the program of a run and of `evaluate_checkpoint` alike."""
+    return jax.jit(lanes(lambda p, k, i: evaluate_point(env, spec, p, k, i, episodes, record=record,
+                                                        task_ids=task_ids), in_axes=(0, 0, None)))
 
 
 @functools.lru_cache(maxsize=8)
@@ -311,7 +334,7 @@ def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, la
         pre_diag = jax.jit(lanes(lambda s, pr: diagnostics.diagnose(module, cfg, s.params, pr), in_axes=(0, None)))
         pre_data = _data_fn(module, cfg)
     score_fn = getattr(spec.module, 'scores', None)
-    extra = jnp.asarray(final_points(rc))
+    extra, last = jnp.asarray(final_offsets(rc)), len(rc.eval_steps) - 1
     return Programs(
         eval_keys=jax.jit(lanes(lambda k: run_keys(k).eval)),
         pretrain_init=jax.jit(lanes(lambda k: pretrain_init(k, spec, obs_dim))),
@@ -321,10 +344,9 @@ def programs(spec: AgentSpec, env, rc: RunConfig, obs_dim: int, act_dim: int, la
         train_data=_data_fn(spec.module, spec.config),
         train_chunk=jax.jit(lanes(lambda s, d: train_steps(spec.module, spec.config, s, d, rc.chunk_steps),
                                   in_axes=(0, None)), donate_argnums=0),
-        evaluate=jax.jit(lanes(lambda p, k, i: evaluate_point(env, spec, p, k, i, rc.eval_episodes, record=True),
-                               in_axes=(0, 0, None))),
+        evaluate=evaluation_program(spec, env, rc.eval_episodes, None, lanes),
         final_extra=jax.jit(lanes(lambda p, k: jax.vmap(
-            lambda i: evaluate_point(env, spec, p, k, i, rc.eval_episodes).success)(extra)))
+            lambda f: evaluate_point(env, spec, p, k, last, rc.eval_episodes, first_episode=f).success)(extra)))
         if rc.final_eval_episodes else None,
         probe=jax.jit(lambda d: diagnostics.maze_probe(env, d)),
         pretrain_diagnostic=pre_diag,
@@ -387,3 +409,14 @@ def drive(keys: jax.Array, spec: AgentSpec, env, ds: Dataset, rc: RunConfig,
         diag = fns.diagnostic(state.params, probe)
         scores = fns.scores(jax.tree_util.tree_map(lambda a: a[0], state.params), probe)
     yield Event('final', step, state, metrics=diag, result=last, final=final, scores=scores)
+
+
+def evaluate_checkpoint(keys: jax.Array, spec: AgentSpec, env, params: dict, point: int, episodes: int,
+                        task_ids: tuple[int, ...] | None = None, lanes: Callable = jax.vmap,
+                        record: bool | str = False) -> EvalResult:
+    """Evaluate a saved run's per-seed `params` (leading axis S) at evaluation point `point`
+    (`checkpoint_point`) with `episodes` per task of `task_ids` (default all): with the run's keys,
+    episode count and all its tasks, the numbers the run recorded at that point; each task's
+    episodes are the run's first ones plus new ones (`evaluation.episode_keys`)."""
+    k_eval = jax.jit(lanes(lambda k: run_keys(k).eval))(keys)
+    return evaluation_program(spec, env, episodes, task_ids, lanes, record)(params, k_eval, point)

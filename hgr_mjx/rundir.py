@@ -7,6 +7,9 @@
   segments.json   one entry per sitting (a first start or a --resume): steps, wall time, device, revision
   checkpoints/    orbax checkpoints of the full state (parameters and targets, optimiser, RNG, step)
   success.png, trajectories.png   plots (hgr_mjx/plots.py)
+  tensorboard/    TensorBoard event files: mean/ and seed_<i>/ (hgr_mjx/tensorboard.py)
+  videos/         one video per task of its first episode, with --video (hgr_mjx/videos.py)
+  eval_<step>.json   a later evaluation of checkpoint <step> (python -m hgr_mjx.evaluate)
 
 Orbax writes each checkpoint to a temporary directory and renames it when complete, so a kill
 leaves the last finished checkpoint intact, and `--resume` goes on from it with nothing lost.
@@ -23,12 +26,19 @@ import orbax.checkpoint as ocp
 
 from hgr_mjx.files import atomic_output, write_json
 
+# The layout of config.json and the checkpoints this version writes and reads; raised whenever either changes.
+RUN_FORMAT = 1
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be loaded: not a run, from another version, or a bad checkpoint."""
+
 
 class RunDir:
     """The files of one run directory, with its orbax checkpoint manager."""
 
     def __init__(self, path: str, max_checkpoints: int = 2):
-        self.path = path
+        self.path, self.max_checkpoints = path, max_checkpoints
         os.makedirs(path, exist_ok=True)
         self.checkpoints = ocp.CheckpointManager(os.path.abspath(os.path.join(path, 'checkpoints')),
                                                  options=ocp.CheckpointManagerOptions(max_to_keep=max_checkpoints,
@@ -45,17 +55,30 @@ class RunDir:
         self.checkpoints.save(step, args=ocp.args.StandardSave(state))
         self.checkpoints.wait_until_finished()
 
-    def restore(self, like) -> tuple[int | None, object]:
-        """(step, state) of the latest checkpoint, shaped like `like`; (None, like) if there is none."""
-        step = self.latest_step()
+    def steps(self) -> list[int]:
+        """The steps of the finished checkpoints, oldest first."""
+        return sorted(self.checkpoints.all_steps())
+
+    def restore(self, like, step: int | None = None) -> tuple[int | None, object]:
+        """(step, state) of checkpoint `step` (default the latest), shaped like `like`; (None, like) if
+        there is none. RunDirError names a missing step, a state of another shape, or unreadable files."""
+        steps = self.steps()
         if step is None:
-            return None, like
+            if not steps:
+                return None, like
+            step = steps[-1]
+        elif step not in steps:
+            raise RunDirError(f'{self.path}: no checkpoint at step {step}; it holds {steps or "none"} '
+                              f'(a run keeps its last {self.max_checkpoints})')
         try:
             return step, self.checkpoints.restore(step, args=ocp.args.StandardRestore(like))
-        except ValueError as e:  # orbax: tree structures or shapes differ
-            raise ValueError(f"checkpoint {step} in {self.checkpoints.directory} does not match this run's state: "
-                             f"another agent, config or seed count, or an older hgr_mjx. Resume with the run's own "
-                             f"settings, or start a new run directory. ({e})") from e
+        except Exception as e:  # noqa: BLE001 - a damaged checkpoint fails inside orbax or tensorstore, each its own way
+            if isinstance(e, ValueError) and not isinstance(e, json.JSONDecodeError) and _is_mismatch(e):
+                raise RunDirError(f"checkpoint {step} in {self.checkpoints.directory} does not match this run's "
+                                  f"state: another agent, config or seed count, or an older hgr_mjx. Resume with the "
+                                  f"run's own settings, or start a new run directory. ({e})") from e
+            raise RunDirError(f'checkpoint {step} in {self.checkpoints.directory} cannot be read; it is corrupt or '
+                              f'incomplete ({type(e).__name__}: {str(e)[:300]})') from e
 
     # ---- JSON files ------------------------------------------------------------------------------
     def write(self, name: str, obj) -> None:
@@ -74,22 +97,50 @@ class RunDir:
         return [p for p in self.read('eval.json', {}).get('points', []) if p['step'] <= resume_step]
 
 
-def load_run(path: str):
-    """(agent spec, config.json, step, per-seed AgentState) of the latest checkpoint of a
-    `hgr_mjx.train` run directory; FileNotFoundError if it has no config or no checkpoint."""
+def _is_mismatch(e: ValueError) -> bool:
+    """Whether orbax refused a restore because the saved tree's structure or shapes differ from the
+    requested one (rather than because the files are damaged)."""
+    text = str(e).lower()
+    return any(w in text for w in ('structure', 'shape', 'do not match', 'does not match', 'mismatch'))
+
+
+def read_config(path: str) -> dict:
+    """config.json of a `hgr_mjx.train` run directory written by this version's RUN_FORMAT; RunDirError
+    if there is none, it is not JSON, or another version wrote it."""
+    file = os.path.join(path, 'config.json')
+    if not os.path.isdir(path):
+        raise RunDirError(f'{path}: no such run directory')
+    if not os.path.exists(file):
+        raise RunDirError(f'{path}: no config.json; not a hgr_mjx.train run directory')
+    try:
+        with open(file) as f:
+            cfg = json.load(f)
+    except json.JSONDecodeError as e:
+        raise RunDirError(f'{file} is not valid JSON ({e}); the run directory is damaged') from e
+    found = cfg.get('run_format') if isinstance(cfg, dict) else None
+    if found != RUN_FORMAT:
+        raise RunDirError(f'{path} was written by another version of hgr_mjx (run format {found}; this version '
+                          f'reads {RUN_FORMAT}); evaluate it with the version that trained it, or train it again')
+    return cfg
+
+
+def load_run(path: str, step: int | None = None):
+    """(agent spec, config.json, step, per-seed AgentState) of checkpoint `step` (default the latest) of a
+    `hgr_mjx.train` run directory; RunDirError (a ValueError) if it has no such checkpoint or cannot
+    be read."""
     from hgr_mjx import pipeline
     from hgr_mjx.agents import registry
 
-    if not os.path.exists(os.path.join(path, 'config.json')):
-        raise FileNotFoundError(f'{path}: no config.json; not a hgr_mjx.train run directory')
+    cfg = read_config(path)
     run_dir = RunDir(path)
-    cfg = run_dir.read('config.json')
     spec = registry.make_agent(cfg['agent'], cfg['agent_config'])
-    like = pipeline.initial_state(pipeline.seed_keys(cfg['seed'], cfg['seeds']), spec, cfg['env']['observation_size'],
-                                  cfg['env']['action_size'])
-    step, state = run_dir.restore(like)
+    keys = pipeline.seed_keys(cfg['seed'], cfg['seeds'])
+    dims = cfg['env']['observation_size'], cfg['env']['action_size']
+    like = pipeline.initial_state(keys, spec, *dims)
+    step, state = run_dir.restore(like, step)
     if step is None:
-        raise FileNotFoundError(f'{path}: no checkpoint to load')
+        raise RunDirError(f'{path}: no checkpoint to load (a run writes its first at its first evaluation point '
+                          f'after step 0)')
     return spec, cfg, step, state
 
 
@@ -166,13 +217,20 @@ class Recorder:
     (none at step 0), segments.json at each checkpoint and at the end, and the final summary. It times
     the training chunks too (the first chunk of a sitting, which includes the compile, is left out).
 
+    With `tensorboard`, every metric and evaluation also goes to TensorBoard event files
+    (hgr_mjx/tensorboard.py; a resumed run's purge step hides what followed its checkpoint).
+
     `record(event, now)` takes each event with the `time.perf_counter()` of its arrival; `stop(event)`
-    checkpoints a sitting cut short (unless this step's checkpoint is written)."""
+    checkpoints a sitting cut short (unless this step's checkpoint is written); `close()` ends it."""
 
     def __init__(self, run_dir: RunDir, rc, protocol: dict, pretrain_steps: int, step0: int, resumed: bool,
-                 device: str, git_revision: str | None, t_start: float):
+                 device: str, git_revision: str | None, t_start: float, tensorboard: bool = True):
+        from hgr_mjx.tensorboard import EventLog
+
         self.run_dir, self.rc, self.protocol, self.pretrain_steps = run_dir, rc, protocol, pretrain_steps
         self.step0, self.t_start = step0, t_start
+        self.events = (EventLog(run_dir.file('tensorboard'), protocol['seeds'], step0 + 1 if resumed else None)
+                       if tensorboard else None)
         self.points = run_dir.eval_points(step0 if resumed else None)
         self.metrics = MetricsWriter(run_dir.file('metrics.jsonl'), step0 if resumed else None)
         self.segments = Segments(run_dir.file('segments.json'), step0, resumed, device, git_revision)
@@ -191,13 +249,16 @@ class Recorder:
         if ev.kind == 'pretrain':
             if ev.step == self.pretrain_steps:
                 self.run_dir.write('pretrain.json', {k: np.asarray(v).tolist() for k, v in ev.metrics.items()})
+            self._log(ev.step - self.pretrain_steps, {f'pretrain/{k}': v for k, v in ev.metrics.items()})
         elif ev.kind == 'train':
             dt = now - self.chunk_t0
             if ev.step - self.rc.chunk_steps > self.step0:  # the first chunk of a sitting includes the compile
                 self.timed_steps, self.timed_secs = self.timed_steps + self.rc.chunk_steps, self.timed_secs + dt
             self.last_chunk_s = dt
             shown = {k: float(np.mean(v)) for k, v in ev.metrics.items()}
-            self.metrics.write(dict(step=ev.step, steps_per_s=self.steps_per_s or self.rc.chunk_steps / dt, **shown))
+            rate = self.steps_per_s or self.rc.chunk_steps / dt
+            self.metrics.write(dict(step=ev.step, steps_per_s=rate, **shown))
+            self._log(ev.step, {**ev.metrics, 'steps_per_s': rate})
         elif ev.kind == 'eval':
             self.eval_s = now - self.chunk_t0
             self.points.append(eval_point(ev.step, ev.result))
@@ -208,6 +269,11 @@ class Recorder:
                 self.saved_step = ev.step
                 self.segments.update(ev.step, now - self.t_start, self.timed_steps, self.timed_secs)
             shown = self.points[-1]
+            task = np.asarray(shown['task_success'])  # (S, T)
+            self._log(ev.step, {'eval/success': task.mean(-1), 'eval/mean_length': shown['mean_length_per_seed'],
+                                **{f'eval/task_{t + 1}': task[:, t] for t in range(task.shape[1])}})
+            if self.events is not None:
+                self.events.flush()
         else:  # 'final'
             self.summary = eval_summary(self.points, self.rc.eval_episodes, self.rc.report_steps, self.protocol,
                                         ev.final)
@@ -215,6 +281,9 @@ class Recorder:
                 self.summary['diagnostic'] = {k: np.asarray(v).tolist() for k, v in ev.metrics.items()}
             self.run_dir.write('eval.json', self.summary)
             self.segments.update(ev.step, now - self.t_start, self.timed_steps, self.timed_secs, done=True)
+            if 'final' in self.summary:
+                self._log(ev.step, {'eval/final_success': self.summary['final']['per_seed']})
+            self.close()
         self.chunk_t0 = time.perf_counter()
         return shown
 
@@ -223,3 +292,17 @@ class Recorder:
         if self.saved_step != ev.step:
             self.run_dir.save(ev.step, ev.state)
         self.segments.update(ev.step, time.perf_counter() - self.t_start, self.timed_steps, self.timed_secs)
+        self.close()
+
+    def close(self) -> None:
+        """Flush and close the TensorBoard writers (idempotent)."""
+        if self.events is not None:
+            self.events.close()
+            self.events = None
+
+    def _log(self, step: int, values: dict) -> None:
+        """TensorBoard scalars: per-seed arrays (S,) and plain scalars; anything else is not a curve."""
+        if self.events is None:
+            return
+        seeds = self.events.seeds
+        self.events.scalars(step, {k: v for k, v in values.items() if np.ndim(v) == 0 or np.shape(v) == (seeds,)})

@@ -11,6 +11,9 @@ import jax
 # ignores them). The fusion emitters make MJX's kinematics and the cube's step 2-3x slower to run and to
 # compile on jaxlib 0.10 (docs/benchmarks.md): off everywhere.
 CPU_XLA_FLAGS = ('--xla_cpu_use_fusion_emitters=false',)
+# XLA of jaxlib 0.11 no longer has that flag and aborts the process on it (seen on the GPU machine's jax 0.11.2),
+# so the flags apply up to jaxlib 0.10 only.
+CPU_XLA_FLAGS_UP_TO_JAXLIB = (0, 10)
 # With the concurrency-optimised scheduler, XLA's CPU runtime deadlocks on the humanoid's batched MJX step at
 # 128 envs (every worker parked, the step never returns; 64 envs run), so a 128-episode humanoid measurement
 # or SAC's 128 envs hung on a 2-core CPU. Off for the humanoid expert only: the test suite ran about 2x slower
@@ -18,12 +21,20 @@ CPU_XLA_FLAGS = ('--xla_cpu_use_fusion_emitters=false',)
 SERIAL_SCHEDULER = '--xla_cpu_enable_concurrency_optimized_scheduler=false'
 
 
+def _jaxlib_version() -> tuple[int, ...]:
+    """The installed jaxlib's version numbers, read without starting JAX."""
+    from importlib.metadata import version
+
+    return tuple(int(p) for p in version('jaxlib').split('.')[:3] if p.isdigit())
+
+
 def use_cpu_xla_flags(serial_scheduler: bool = False) -> str:
     """Append the `CPU_XLA_FLAGS` (and, if asked, `SERIAL_SCHEDULER`) not yet in $XLA_FLAGS to it, and return
     it; a flag the user set stays as set. XLA reads it once, when JAX starts its backends (the first array),
     so entry points call this first."""
     flags = os.environ.get('XLA_FLAGS', '').split()
-    wanted = CPU_XLA_FLAGS + ((SERIAL_SCHEDULER,) if serial_scheduler else ())
+    known = _jaxlib_version()[:2] <= CPU_XLA_FLAGS_UP_TO_JAXLIB
+    wanted = (CPU_XLA_FLAGS if known else ()) + ((SERIAL_SCHEDULER,) if serial_scheduler else ())
     os.environ['XLA_FLAGS'] = ' '.join(flags + [f for f in wanted if f.split('=')[0] not in
                                                 {g.split('=')[0] for g in flags}])
     return os.environ['XLA_FLAGS']

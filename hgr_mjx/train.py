@@ -86,6 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help='devices to spread the seeds and evaluation episodes over (default: all; hgr_mjx/sharding.py)')
     p.add_argument('--distributed', action='store_true',
                    help='call jax.distributed.initialize() first, for one run over several hosts')
+    p.add_argument('--video', action='store_true',
+                   help="write videos/task_<k>.mp4 (or .gif) of seed 0's first episode of each task at the final "
+                        "evaluation point; needs an OpenGL backend (MUJOCO_GL=egl or osmesa), skipped with the "
+                        "reason without one")
+    p.add_argument('--no-tensorboard', dest='tensorboard', action='store_false',
+                   help='do not write TensorBoard event files (default: <out>/tensorboard/, one run per seed and '
+                        'the mean; view with: tensorboard --logdir runs/)')
     return p
 
 
@@ -146,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     from hgr_mjx.data import generate
     from hgr_mjx.data.dataset import DatasetError
     from hgr_mjx.records import git_revision
-    from hgr_mjx.rundir import RunDir
+    from hgr_mjx.rundir import RUN_FORMAT, RunDir
     from hgr_mjx.runtime import enable_compilation_cache, set_matmul_precision, versions, xla_flags
 
     sharding.initialize_distributed(args.distributed)
@@ -166,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     run_dir.write('config.json', dict(
-        task=task.name, agent=args.agent, preset=args.preset, seeds=args.seeds, seed=args.seed,
+        run_format=RUN_FORMAT, task=task.name, agent=args.agent, preset=args.preset, seeds=args.seeds, seed=args.seed,
         dataset=dict(name=task.dataset.name, path=os.path.abspath(ds_path), source=ds_source),
         devices=int(mesh.devices.size), mesh=dict(mesh.shape), agent_config=dataclasses.asdict(spec.config),
         run_config=dataclasses.asdict(rc), env=dict(name=env.name, max_episode_steps=env.max_episode_steps,
@@ -209,7 +216,7 @@ def _train(args, task, spec, rc, env, ds, run_dir, mesh, t_start: float) -> int:
                     eval_episodes=rc.eval_episodes, compute_dtype=spec.config.compute_dtype)
     pretrain_steps = spec.pretrain[1].steps if spec.pretrain else 0
     rec = Recorder(run_dir, rc, protocol, pretrain_steps, step0, start is not None, versions()['device'],
-                   git_revision(), t_start)
+                   git_revision(), t_start, tensorboard=args.tensorboard)
     pre_bar = bar = None
 
     def stop_now(next_step: int) -> bool:
@@ -224,29 +231,32 @@ def _train(args, task, spec, rc, env, ds, run_dir, mesh, t_start: float) -> int:
         print(f'stop: checkpoint at step {ev.step}; continue with --resume', flush=True)
         return STOPPED
 
-    for ev in pipeline.drive(keys, spec, env, ds, rc, start, sharding.vmap_lanes):
-        shown = rec.record(ev, time.perf_counter())
-        if ev.kind != 'pretrain' and bar is None:
-            bar = tqdm(total=rc.steps, initial=step0, desc=args.agent, unit='step', dynamic_ncols=True)
-        if ev.kind == 'pretrain':
-            pre_bar = pre_bar or tqdm(total=pretrain_steps, desc='pretrain', unit='step', dynamic_ncols=True)
-            pre_bar.update(ev.step - pre_bar.n)
-            pre_bar.set_postfix(loss=f'{float(ev.metrics["rep/loss"].mean()):.3f}',
-                                acc=f'{float(ev.metrics["rep/accuracy"].mean()):.2f}')
-            if ev.step == pretrain_steps:
-                pre_bar.close()
-        elif ev.kind == 'train':
-            bar.update(rc.chunk_steps)
-            bar.set_postfix({k: f'{v:.3f}' for k, v in shown.items() if k.endswith('/loss')})
-            if ev.step not in rc.eval_steps and stop_now(ev.step + rc.chunk_steps):
-                return stop(ev)
-        elif ev.kind == 'eval':
-            bar.write(f'step {ev.step}: success {100 * float(np.mean(shown["overall"])):.1f}%')
-            if step0 < ev.step < rc.steps and stop_now(ev.step + rc.chunk_steps):  # after progress in this sitting
-                return stop(ev)
-        else:  # 'final'
-            bar.close()
-            _outputs(run_dir, task, args, env, rec.points, rec.summary, ev, protocol_label(**protocol))
+    try:
+        for ev in pipeline.drive(keys, spec, env, ds, rc, start, sharding.vmap_lanes):
+            shown = rec.record(ev, time.perf_counter())
+            if ev.kind != 'pretrain' and bar is None:
+                bar = tqdm(total=rc.steps, initial=step0, desc=args.agent, unit='step', dynamic_ncols=True)
+            if ev.kind == 'pretrain':
+                pre_bar = pre_bar or tqdm(total=pretrain_steps, desc='pretrain', unit='step', dynamic_ncols=True)
+                pre_bar.update(ev.step - pre_bar.n)
+                pre_bar.set_postfix(loss=f'{float(ev.metrics["rep/loss"].mean()):.3f}',
+                                    acc=f'{float(ev.metrics["rep/accuracy"].mean()):.2f}')
+                if ev.step == pretrain_steps:
+                    pre_bar.close()
+            elif ev.kind == 'train':
+                bar.update(rc.chunk_steps)
+                bar.set_postfix({k: f'{v:.3f}' for k, v in shown.items() if k.endswith('/loss')})
+                if ev.step not in rc.eval_steps and stop_now(ev.step + rc.chunk_steps):
+                    return stop(ev)
+            elif ev.kind == 'eval':
+                bar.write(f'step {ev.step}: success {100 * float(np.mean(shown["overall"])):.1f}%')
+                if step0 < ev.step < rc.steps and stop_now(ev.step + rc.chunk_steps):  # after progress in this sitting
+                    return stop(ev)
+            else:  # 'final'
+                bar.close()
+                _outputs(run_dir, task, args, env, rec.points, rec.summary, ev, protocol_label(**protocol))
+    finally:
+        rec.close()  # the TensorBoard writers, also when the run stops on an error
     return 0
 
 
@@ -260,6 +270,13 @@ def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> No
     title = f'{task.name}, {args.agent}, {label}'
     plots.plot_success(run_dir.file('success.png'), steps, overall, title)
     plots.episode_pictures(env, last, run_dir.file, title + ', seed 0')
+    if args.video:
+        from hgr_mjx.videos import episode_videos
+
+        paths, why = episode_videos(env, np.asarray(last.frames[0]), np.asarray(last.targets[0][:, 0]),
+                                    np.asarray(last.length[0][:, 0]), range(1, env.num_tasks + 1),
+                                    run_dir.file('videos'))
+        print(f'videos: {", ".join(paths)}' if paths else f'videos: skipped: {why}')
     if final.scores:
         corr = {k.rsplit('_', 1)[-1]: float(np.asarray(v)[0]) for k, v in final.metrics.items()}
         plots.plot_representation(run_dir.file('representation.png'), env.maze_type, final.scores,

@@ -1,4 +1,4 @@
-"""Hand-made policies the tests share (act_fn signature of `hgr_mjx.evaluate`)."""
+"""Hand-made policies the tests share (act_fn signature of `hgr_mjx.evaluation`)."""
 
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ import numpy as np
 from hgr_mjx import pipeline, sharding
 from hgr_mjx.agents import registry
 from hgr_mjx.data.dataset import from_npz
-from hgr_mjx.evaluate import evaluate
+from hgr_mjx.evaluation import evaluate
 from hgr_mjx.envs.registry import make_env
 from tests.policies import oracle_policy
 

@@ -12,7 +12,7 @@ import ogbench.locomaze  # noqa: F401
 import pytest
 
 from hgr_mjx.envs.locomaze.point import PointMaze
-from hgr_mjx.evaluate import evaluate, rollout
+from hgr_mjx.evaluation import evaluate, rollout
 from hgr_mjx.envs.registry import make_env
 from tests.policies import oracle_policy
 

@@ -10,16 +10,17 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # floors, lowest first: a module may import its own floor and those below it
 FLOORS = (
-    ('hgr_mjx', 'hgr_mjx.files', 'hgr_mjx.argtypes', 'hgr_mjx.runtime', 'hgr_mjx.records', 'hgr_mjx.sharding'),
+    ('hgr_mjx', 'hgr_mjx.files', 'hgr_mjx.argtypes', 'hgr_mjx.runtime', 'hgr_mjx.records', 'hgr_mjx.sharding',
+     'hgr_mjx.tensorboard'),
     ('hgr_mjx.envs',),
-    ('hgr_mjx.plots',),
+    ('hgr_mjx.plots', 'hgr_mjx.videos'),
     ('hgr_mjx.experts',),
     ('hgr_mjx.data',),
     ('hgr_mjx.agents',),
-    ('hgr_mjx.diagnostics', 'hgr_mjx.evaluate'),
+    ('hgr_mjx.diagnostics', 'hgr_mjx.evaluation'),
     ('hgr_mjx.pipeline',),
     ('hgr_mjx.tasks', 'hgr_mjx.rundir'),
-    ('hgr_mjx.study', 'hgr_mjx.train'),
+    ('hgr_mjx.study', 'hgr_mjx.train', 'hgr_mjx.evaluate'),
 )
 
 

@@ -259,8 +259,10 @@ def test_default_chunk_divides_the_eval_interval():
 
 
 def test_cpu_xla_flags_are_added_once_and_yield_to_the_users(monkeypatch):
+    from hgr_mjx import runtime
     from hgr_mjx.runtime import CPU_XLA_FLAGS, SERIAL_SCHEDULER, use_cpu_xla_flags
 
+    monkeypatch.setattr(runtime, '_jaxlib_version', lambda: (0, 10, 2))
     monkeypatch.setenv('XLA_FLAGS', '--xla_cpu_use_fusion_emitters=true --xla_force_host_platform_device_count=2')
     once = use_cpu_xla_flags(serial_scheduler=True)
     assert use_cpu_xla_flags(serial_scheduler=True) == once == os.environ['XLA_FLAGS']
@@ -268,3 +270,113 @@ def test_cpu_xla_flags_are_added_once_and_yield_to_the_users(monkeypatch):
                             SERIAL_SCHEDULER]  # the user's own setting of a flag stays
     monkeypatch.delenv('XLA_FLAGS')
     assert use_cpu_xla_flags().split() == list(CPU_XLA_FLAGS)
+    # jaxlib 0.11's XLA aborts on the fusion-emitter flag: only the scheduler flag, when asked, is added there
+    monkeypatch.setattr(runtime, '_jaxlib_version', lambda: (0, 11, 2))
+    monkeypatch.delenv('XLA_FLAGS')
+    assert use_cpu_xla_flags() == '' and use_cpu_xla_flags(serial_scheduler=True) == SERIAL_SCHEDULER
+    monkeypatch.undo()
+    import jaxlib
+
+    assert runtime._jaxlib_version() == tuple(int(p) for p in jaxlib.__version__.split('.')[:3])
+
+
+# ---- python -m hgr_mjx.evaluate: a saved run evaluated again ---------------------------------------
+
+def test_evaluate_repeats_the_recorded_numbers_and_writes_videos(full_run, capsys):
+    """With the run's episode count and all tasks, the latest checkpoint's numbers are the run's last
+    point's, bit for bit; --tasks 2 4 --episodes 6 repeats those tasks' episodes of the run's final
+    evaluation (its 2 episodes per task, then 4 more). --video writes a video per task, or says why not."""
+    from hgr_mjx import evaluate
+
+    ev = json.loads((full_run / 'eval.json').read_text())
+    assert evaluate.main([str(full_run), '--video']) == 0
+    shown = capsys.readouterr().out
+    assert 'the same' in shown
+    out = json.loads((full_run / 'eval_40.json').read_text())
+    assert (out['step'], out['episodes'], out['task_ids'], out['on_grid']) == (40, 2, [1, 2, 3, 4, 5], True)
+    assert out['task_success'] == ev['points'][-1]['task_success'] == out['recorded_task_success']
+    assert out['protocol'] == 'checkpoint at 40 steps, 1 seed(s), 2 ep./task, tasks 1/2/3/4/5, float32'
+    if 'videos: skipped' in shown:
+        assert 'MUJOCO_GL' in shown and out['videos'] == []
+    else:
+        assert len(out['videos']) == 5 and all((full_run / v).stat().st_size > 0 for v in out['videos'])
+    assert evaluate.main([str(full_run), '--tasks', '2', '4', '--episodes', '6', '--step', '40']) == 0
+    sub = json.loads((full_run / 'eval_40.json').read_text())
+    assert sub['task_ids'] == [2, 4] and sub['episodes'] == 6
+    np.testing.assert_allclose(sub['task_success'][0], np.asarray(ev['final']['task_success'][0])[[1, 3]])
+
+
+def _copy_run(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns('tensorboard', '*.png'))
+    return dst
+
+
+@pytest.mark.parametrize('case, message', [
+    ('missing', 'no such run directory'),
+    ('not a run', 'no config.json; not a hgr_mjx.train run directory'),
+    ('bad json', 'is not valid JSON'),
+    ('old version', 'written by another version of hgr_mjx .run format None'),
+    ('no step', r'no checkpoint at step 30; it holds \[20, 40\]'),
+    ('corrupt', 'checkpoint 40 in .* cannot be read; it is corrupt or incomplete'),
+    ('task ids', r'task ids must be distinct, in 1..5; got \[2, 9\]'),
+])
+def test_evaluate_errors_name_the_problem(full_run, tmp_path, case, message, capsys):
+    from hgr_mjx import evaluate
+
+    run, extra = tmp_path / 'run', []
+    if case == 'not a run':
+        run.mkdir()
+    elif case != 'missing':
+        _copy_run(full_run, run)
+    cfg = run / 'config.json'
+    if case == 'bad json':
+        cfg.write_text(cfg.read_text()[:-20])
+    elif case == 'old version':
+        cfg.write_text(json.dumps({k: v for k, v in json.loads(cfg.read_text()).items() if k != 'run_format'}))
+    elif case == 'no step':
+        extra = ['--step', '30']
+    elif case == 'corrupt':
+        files = [p for p in (run / 'checkpoints' / '40').rglob('*') if p.is_file() and p.stat().st_size > 64]
+        assert files
+        for p in files:
+            p.write_bytes(b'\0' * 16)
+    elif case == 'task ids':
+        extra = ['--tasks', '2', '9']
+    assert evaluate.main([str(run)] + extra) == 2
+    assert re.search(message, capsys.readouterr().err)
+
+
+def test_evaluate_help_explains_every_flag():
+    from hgr_mjx import evaluate
+
+    out = subprocess.run([sys.executable, '-m', 'hgr_mjx.evaluate', '--help'], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    for a in evaluate.build_parser()._actions:
+        assert (a.option_strings[-1] if a.option_strings else a.metavar) in out
+
+
+# ---- TensorBoard event files --------------------------------------------------------------------
+
+def test_tensorboard_files_hold_every_metric_and_evaluation(full_run):
+    from hgr_mjx.tensorboard import read_scalars
+
+    mean = read_scalars(str(full_run / 'tensorboard' / 'mean'))
+    seed = read_scalars(str(full_run / 'tensorboard' / 'seed_0'))
+    lines = [json.loads(line) for line in (full_run / 'metrics.jsonl').read_text().splitlines()]
+    for key in lines[0]:
+        if key == 'step':
+            continue
+        np.testing.assert_allclose([v for _, v in mean[key]], [line[key] for line in lines], rtol=1e-5)
+        assert [s for s, _ in mean[key]] == [line['step'] for line in lines]
+        if key != 'steps_per_s':  # one seed: its curve is the mean
+            np.testing.assert_allclose([v for _, v in seed[key]], [line[key] for line in lines], rtol=1e-5)
+    ev = json.loads((full_run / 'eval.json').read_text())
+    assert [s for s, _ in mean['eval/success']] == [0, 20, 40]
+    np.testing.assert_allclose([v for _, v in mean['eval/success']], [p['overall'][0] for p in ev['points']])
+    np.testing.assert_allclose([v for _, v in seed['eval/task_3']], [p['task_success'][0][2] for p in ev['points']])
+    np.testing.assert_allclose(mean['eval/final_success'][0][1], ev['final']['mean'])
+    pre = json.loads((full_run / 'pretrain.json').read_text())
+    assert mean['pretrain/rep/loss'][-1][0] == 0 and all(s <= 0 for s, _ in mean['pretrain/rep/loss'])
+    np.testing.assert_allclose(mean['pretrain/rep/loss'][-1][1], pre['rep/loss'][0], rtol=1e-5)

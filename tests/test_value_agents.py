@@ -12,7 +12,7 @@ from hgr_mjx import pipeline, tasks
 from hgr_mjx.agents import common, crl, gcbc, gciql, qrl, registry
 from hgr_mjx.data.dataset import from_npz
 from hgr_mjx.envs.locomaze import maps
-from hgr_mjx.evaluate import rollout
+from hgr_mjx.evaluation import rollout
 from hgr_mjx.envs.registry import make_env
 from tests.test_agents import _hand_batch, tiny
 

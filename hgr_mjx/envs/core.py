@@ -65,6 +65,11 @@ class Env(Protocol):
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState: ...
 
+    def render_frames(self, qpos, target) -> tuple:
+        """(images (F, H, W, 3) uint8, None) of an episode's qpos (F, nq) with its target (what success
+        is judged on) marked, or (None, why) where no OpenGL backend starts (`envs/gl.py`)."""
+        ...
+
 
 def check_action(action: jax.Array, action_size: int) -> None:
     """Refuse a wrongly shaped action, and a NaN/inf action whenever the value is concrete.

@@ -28,11 +28,24 @@ def open_renderer(model: mujoco.MjModel, height: int, width: int) -> tuple[mujoc
         return None, f'no OpenGL backend for mujoco.Renderer ({type(e).__name__}); set MUJOCO_GL=egl or osmesa'
 
 
-def render_qpos(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, camera, height: int, width: int
-                ) -> tuple[np.ndarray | None, str | None]:
+# a marker drawn into the scene of every frame: (mjtGeom type, size (3,), pos (3,), rgba (4,))
+Marker = tuple[int, tuple[float, float, float], tuple[float, float, float], tuple[float, float, float, float]]
+
+
+def _add_marker(scene: mujoco.MjvScene, marker: Marker) -> None:
+    kind, size, pos, rgba = marker
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], kind, np.asarray(size, np.float64), np.asarray(pos, np.float64),
+                        np.eye(3).flatten(), np.asarray(rgba, np.float32))
+    scene.ngeom += 1
+
+
+def render_qpos(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, camera, height: int, width: int,
+                markers: tuple[Marker, ...] = ()) -> tuple[np.ndarray | None, str | None]:
     """((F, height, width, 3) uint8 frames, None): each qpos (F, nq) set into `data` (whose other
     fields, e.g. mocap targets, stay as given), a forward pass, and a picture from `camera` (a
-    camera name or an `mujoco.MjvCamera`); or (None, why) where no backend starts."""
+    camera name or an `mujoco.MjvCamera`) with `markers` drawn in; or (None, why) where no backend starts."""
     renderer, why = open_renderer(model, height, width)
     if renderer is None:
         return None, why
@@ -42,6 +55,8 @@ def render_qpos(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, ca
             data.qpos[:] = q
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=camera)
+            for m in markers:
+                _add_marker(renderer.scene, m)
             frames.append(renderer.render().copy())
     finally:
         renderer.close()

@@ -122,6 +122,13 @@ class MazeEnv:
         dest = pads_out[jax.random.randint(key, (), 0, pads_out.shape[0])]
         return self.set_xy(data, jnp.where(near, dest, xy))
 
+    def render_frames(self, qpos, target):
+        """(images (F, H, W, 3), None) from above of qpos (F, nq) with the goal disc at `target`, or
+        (None, why) without an OpenGL backend (`locomaze/render.py`)."""
+        from hgr_mjx.envs.locomaze import render as maze_render
+
+        return maze_render.render(self.mj_model, self.maze_type, qpos, target, self.GOAL_TOLERANCE)
+
     def is_success(self, xy: jax.Array, target: jax.Array) -> jax.Array:
         return jnp.linalg.norm(xy - target, axis=-1) <= self.GOAL_TOLERANCE
 

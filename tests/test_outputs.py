@@ -1,0 +1,60 @@
+"""The run's outputs beside its JSON files: TensorBoard event files and episode videos."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hgr_mjx import videos
+from hgr_mjx.tensorboard import EventLog, read_scalars
+
+
+def test_event_log_per_seed_mean_and_purge_on_resume(tmp_path):
+    """Each seed's writer gets its values and the mean writer their mean; a writer restarted with a
+    purge step hides what an earlier sitting wrote from that step on, as TensorBoard does."""
+    log = EventLog(str(tmp_path), seeds=2)
+    for step in range(1, 6):
+        log.scalars(step, {'loss': np.array([step, 3.0 * step]), 'steps_per_s': 10.0 * step})
+    log.close()
+    log = EventLog(str(tmp_path), seeds=2, purge_step=4)  # resumed from a checkpoint at step 3
+    log.scalars(4, {'loss': np.array([-1.0, -3.0])})
+    log.close()
+    mean, seed1 = read_scalars(str(tmp_path / 'mean')), read_scalars(str(tmp_path / 'seed_1'))
+    assert mean['loss'] == [(1, 2.0), (2, 4.0), (3, 6.0), (4, -2.0)]
+    assert seed1['loss'] == [(1, 3.0), (2, 6.0), (3, 9.0), (4, -3.0)]
+    assert mean['steps_per_s'] == [(1, 10.0), (2, 20.0), (3, 30.0)] and 'steps_per_s' not in seed1
+    with pytest.raises(ValueError, match=r'loss: expected a scalar or one value per seed \(2,\)'):
+        EventLog(str(tmp_path / 'x'), seeds=2).scalars(1, {'loss': np.zeros(3)})
+    with pytest.raises(FileNotFoundError, match='no TensorBoard event files'):
+        read_scalars(str(tmp_path / 'nothing'))
+
+
+def test_write_video_round_trip(tmp_path):
+    import imageio.v3 as iio
+
+    frames = np.zeros((7, 16, 24, 3), np.uint8)
+    frames[:, :, :, 0] = np.arange(7)[:, None, None] * 30  # a red ramp over time
+    path = videos.write_video(str(tmp_path / 'clip'), frames)
+    assert path.endswith('.' + videos.encoder())
+    back = iio.imread(path, index=None)
+    assert back.shape[:3] == (7, 16, 24)
+    np.testing.assert_allclose(back[..., 0].mean(axis=(1, 2)), frames[..., 0].mean(axis=(1, 2)), atol=12)
+    with pytest.raises(ValueError, match=r'frames must be \(F, H, W, 3\) uint8'):
+        videos.write_video(str(tmp_path / 'bad'), np.zeros((3, 4, 4), np.uint8))
+    assert videos.stride(999) == 4 and videos.stride(100) == 1 and (999 + 1) // videos.stride(999) <= videos.MAX_FRAMES
+
+
+def test_maze_frames_from_above_or_the_reason(tmp_path):
+    """A point-maze episode rendered from above, the goal disc drawn; where no OpenGL backend starts,
+    the reason (and the test is skipped with it)."""
+    from hgr_mjx.envs.registry import make_env
+
+    env = make_env('pointmaze-medium-v0')
+    qpos = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0]])
+    images, why = env.render_frames(qpos, np.array([8.0, 0.0]))
+    if images is None:
+        pytest.skip(why)
+    assert images.shape[0] == 3 and images.shape[-1] == 3 and images.dtype == np.uint8
+    assert images.shape[1] % 2 == 0 and not np.array_equal(images[0], images[2])  # the point moved
+    paths, why = videos.episode_videos(env, qpos[None], np.array([[8.0, 0.0]]), np.array([2]), [1], str(tmp_path))
+    assert why is None and len(paths) == 1

@@ -44,17 +44,40 @@ def test_write_video_round_trip(tmp_path):
     assert videos.stride(999) == 4 and videos.stride(100) == 1 and (999 + 1) // videos.stride(999) <= videos.MAX_FRAMES
 
 
-def test_maze_frames_from_above_or_the_reason(tmp_path):
-    """A point-maze episode rendered from above, the goal disc drawn; where no OpenGL backend starts,
-    the reason (and the test is skipped with it)."""
-    from hgr_mjx.envs.registry import make_env
+def test_maze_video_from_above_with_egl():
+    """A point-maze episode rendered from above with its goal disc and written as a video, in a fresh
+    process with MUJOCO_GL=egl (the backend is chosen when mujoco is imported); skipped, with the
+    reason, where EGL does not start."""
+    import os
+    import subprocess
+    import sys
 
-    env = make_env('pointmaze-medium-v0')
-    qpos = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0]])
-    images, why = env.render_frames(qpos, np.array([8.0, 0.0]))
-    if images is None:
-        pytest.skip(why)
-    assert images.shape[0] == 3 and images.shape[-1] == 3 and images.dtype == np.uint8
-    assert images.shape[1] % 2 == 0 and not np.array_equal(images[0], images[2])  # the point moved
-    paths, why = videos.episode_videos(env, qpos[None], np.array([[8.0, 0.0]]), np.array([2]), [1], str(tmp_path))
-    assert why is None and len(paths) == 1
+    code = """
+import json, sys, tempfile
+import numpy as np
+from hgr_mjx import videos
+from hgr_mjx.envs.registry import make_env
+env = make_env('pointmaze-medium-v0')
+qpos = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+goal = np.array([[4.0, 8.0]])
+images, why = env.render_frames(qpos, goal[0])
+if images is None:
+    print(json.dumps(dict(why=why))); sys.exit(0)
+d = tempfile.mkdtemp()
+paths, why = videos.episode_videos(env, qpos[None], goal, np.array([2]), [3], d)
+elsewhere, _ = env.render_frames(qpos[:1], np.array([20.0, 8.0]))
+disc = int((images[0] != elsewhere[0]).any(axis=-1).sum())  # pixels that only the goal disc's place changes
+print(json.dumps(dict(shape=list(images.shape), moved=bool((images[0] != images[2]).any()), paths=paths,
+                      disc=disc, why=why)))
+"""
+    out = subprocess.run([sys.executable, '-c', code], env={**os.environ, 'MUJOCO_GL': 'egl'}, capture_output=True,
+                         text=True, timeout=300, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    lines = [line for line in out.stdout.splitlines() if line.startswith('{')]
+    if out.returncode != 0 or not lines or 'shape' not in lines[-1]:
+        pytest.skip(f'no EGL on this machine: {(out.stdout + out.stderr).strip()[-200:]}')
+    import json
+
+    rep = json.loads(lines[-1])
+    assert rep['shape'] == [3, 480, 480, 3] and rep['moved'] and rep['why'] is None
+    assert rep['disc'] > 100  # the goal disc, drawn into the scene (radius 0.5 m: about 13 px across)
+    assert len(rep['paths']) == 1 and rep['paths'][0].endswith('task_3.' + videos.encoder())

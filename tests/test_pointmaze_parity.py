@@ -137,13 +137,16 @@ def test_success_and_termination_flags_match_ogbench(task_id, jitted_env):
     assert int(frozen.t) == int(state.t)
 
 
-def test_time_limit_ends_episode():
-    env = PointMaze('medium', max_episode_steps=3)
+def test_time_limit_ends_episode(jitted_env):
+    """The last 3 steps of an episode (the session's compiled step, its state set 3 steps before the limit)."""
+    env, step, _ = jitted_env('medium')
     state = env.state_at(jax.random.PRNGKey(0), jnp.array([0.0, 0.0]), jnp.zeros(2), jnp.array([20.0, 20.0]))
+    state = state.replace(t=jnp.asarray(env.max_episode_steps - 3, state.t.dtype))
     for _ in range(3):
         assert not bool(state.done)
-        state = env.step(state, jnp.zeros(2))
-    assert bool(state.done) and not bool(state.success)
+        state = step(state, jnp.zeros(2))
+    assert bool(state.done) and not bool(state.success) and int(state.t) == env.max_episode_steps
+    assert int(step(state, jnp.zeros(2)).t) == env.max_episode_steps  # frozen after the limit
 
 
 def test_teleport_matches_ogbench(jitted_env):

@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='devices to spread the seeds and episodes over, as training does (default: all)')
     p.add_argument('--video', action='store_true',
                    help='also write videos/task_<k>.mp4 (or .gif) of seed 0\'s first episode of each task; needs '
-                        'an OpenGL backend (MUJOCO_GL=egl or osmesa), and is skipped with the reason without one')
+                        'OpenGL (without a display, MUJOCO_GL=egl is chosen), skipped with the reason where none starts')
     return p
 
 
@@ -77,9 +77,10 @@ def table(task_ids, success: np.ndarray) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hgr_mjx.runtime import use_cpu_xla_flags
+    from hgr_mjx.runtime import use_cpu_xla_flags, use_headless_gl
 
     use_cpu_xla_flags()
+    use_headless_gl()  # videos and pictures on a machine without a display (runtime.use_headless_gl)
     args = build_parser().parse_args(argv)
 
     import jax

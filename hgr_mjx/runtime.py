@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 import jax
 
@@ -38,6 +39,17 @@ def use_cpu_xla_flags(serial_scheduler: bool = False) -> str:
     os.environ['XLA_FLAGS'] = ' '.join(flags + [f for f in wanted if f.split('=')[0] not in
                                                 {g.split('=')[0] for g in flags}])
     return os.environ['XLA_FLAGS']
+
+
+def use_headless_gl() -> str | None:
+    """Choose MuJoCo's EGL backend where no display is set and MUJOCO_GL is unset, before mujoco is
+    imported (it reads MUJOCO_GL once; its default, GLFW, aborts the process without a display, while
+    EGL, also Mesa's on a CPU, starts headless or fails with an error `envs/gl.py` reports). Returns
+    the backend in effect (None: mujoco's default)."""
+    if ('MUJOCO_GL' not in os.environ and sys.platform.startswith('linux') and not os.environ.get('DISPLAY')
+            and 'mujoco' not in sys.modules):
+        os.environ['MUJOCO_GL'] = 'egl'
+    return os.environ.get('MUJOCO_GL')
 
 
 def enable_compilation_cache(path: str | None = None) -> str:

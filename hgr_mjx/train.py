@@ -88,8 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='call jax.distributed.initialize() first, for one run over several hosts')
     p.add_argument('--video', action='store_true',
                    help="write videos/task_<k>.mp4 (or .gif) of seed 0's first episode of each task at the final "
-                        "evaluation point; needs an OpenGL backend (MUJOCO_GL=egl or osmesa), skipped with the "
-                        "reason without one")
+                        "evaluation point; needs OpenGL (without a display, MUJOCO_GL=egl is chosen), skipped "
+                        "with the reason where none starts")
     p.add_argument('--no-tensorboard', dest='tensorboard', action='store_false',
                    help='do not write TensorBoard event files (default: <out>/tensorboard/, one run per seed and '
                         'the mean; view with: tensorboard --logdir runs/)')
@@ -136,9 +136,10 @@ def resolve(args, extra: list[str]):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hgr_mjx.runtime import use_cpu_xla_flags
+    from hgr_mjx.runtime import use_cpu_xla_flags, use_headless_gl
 
     use_cpu_xla_flags()  # before JAX starts its backends (runtime.CPU_XLA_FLAGS)
+    use_headless_gl()  # videos and pictures on a machine without a display (runtime.use_headless_gl)
     t_start = time.perf_counter()  # --stop-after counts from here
     args, extra = build_parser().parse_known_args(argv)
     try:

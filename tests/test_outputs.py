@@ -81,3 +81,24 @@ print(json.dumps(dict(shape=list(images.shape), moved=bool((images[0] != images[
     assert rep['shape'] == [3, 480, 480, 3] and rep['moved'] and rep['why'] is None
     assert rep['disc'] > 100  # the goal disc, drawn into the scene (radius 0.5 m: about 13 px across)
     assert len(rep['paths']) == 1 and rep['paths'][0].endswith('task_3.' + videos.encoder())
+
+
+def test_the_clis_choose_egl_without_a_display():
+    """runtime.use_headless_gl: EGL where neither MUJOCO_GL nor a display is set and mujoco is not yet
+    imported; a user's MUJOCO_GL, or a mujoco already imported, is left alone."""
+    import os
+    import subprocess
+    import sys
+
+    code = ('import sys; from hgr_mjx.runtime import use_headless_gl; '
+            'sys.argv[1:] and __import__("mujoco"); print(use_headless_gl())')
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    bare = {k: v for k, v in os.environ.items() if k not in ('MUJOCO_GL', 'DISPLAY')}
+
+    def backend(env, *argv):
+        return subprocess.run([sys.executable, '-c', code, *argv], env=env, cwd=root, capture_output=True, text=True,
+                              check=True, timeout=120).stdout.split()[-1]
+
+    assert backend(bare) == 'egl'
+    assert backend({**bare, 'MUJOCO_GL': 'osmesa'}) == 'osmesa'
+    assert backend(bare, 'mujoco first') == 'None'

@@ -2,7 +2,8 @@
 
 MUJOCO_GL selects the backend when `mujoco` is imported: egl (GPU machines, and CPUs with Mesa's
 EGL), osmesa, or glfw by default. GLFW without a display aborts the whole process instead of
-raising, so with no display and no MUJOCO_GL nothing is tried.
+raising, so with no display and no MUJOCO_GL nothing is tried (the CLIs set EGL before mujoco is
+imported in that case: `runtime.use_headless_gl`).
 """
 
 from __future__ import annotations

@@ -8,15 +8,17 @@ there is none, `render` returns None and the reason instead of images.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import mujoco
 import numpy as np
 
 from hgr_mjx.envs import gl
-from hgr_mjx.envs.locomaze import maps
+from hgr_mjx.envs.locomaze import maps, mjcf
 
 GOAL_RGBA = (0.95, 0.25, 0.25, 0.55)
+WALL_RGBA = (0.3, 0.26, 0.2, 1.0)  # OGBench's walls are white, which from above is lost on the white background
 FOVY_DEG = 45.0  # MuJoCo's default free-camera field of view
 
 
@@ -44,4 +46,7 @@ def render(mj_model: mujoco.MjModel, maze_type: str, qpos: np.ndarray, goal_xy: 
     height = max(2, 2 * round(width * aspect / 2))
     gx, gy = np.asarray(goal_xy, np.float64)[:2]
     disc = (mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, 0.02, 0.0), (gx, gy, 0.03), GOAL_RGBA)
-    return gl.render_qpos(mj_model, mujoco.MjData(mj_model), qpos, cam, height, width, markers=(disc,))
+    model = copy.copy(mj_model)  # a picture copy: only the walls' colour changes
+    walls = [i for i in range(model.ngeom) if model.geom(i).name.startswith(mjcf.WALL_GEOM_PREFIX)]
+    model.geom_rgba[walls] = WALL_RGBA
+    return gl.render_qpos(model, mujoco.MjData(model), qpos, cam, height, width, markers=(disc,))

@@ -40,16 +40,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _run_config(cfg: dict):
-    from hgr_mjx.pipeline import RunConfig
-    from hgr_mjx.rundir import RunDirError
-
-    try:
-        return RunConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg['run_config'].items()})
-    except (KeyError, TypeError, ValueError) as e:
-        raise RunDirError(f"config.json's run_config cannot be read by this version of hgr_mjx ({e})") from e
-
-
 def _env(task, cfg: dict):
     """The run's env, with its episode limit when the run changed it (the smoke preset's)."""
     from hgr_mjx.rundir import RunDirError
@@ -89,18 +79,17 @@ def main(argv: list[str] | None = None) -> int:
     from hgr_mjx.evaluation import check_task_ids
     from hgr_mjx.files import write_json
     from hgr_mjx.records import git_revision
-    from hgr_mjx.rundir import RunDir, RunDirError, load_run, read_config
+    from hgr_mjx.rundir import RunDir, RunDirError, load_run, run_config
     from hgr_mjx.runtime import enable_compilation_cache, versions
 
     enable_compilation_cache()
     t0 = time.perf_counter()
     try:
-        cfg = read_config(args.run_dir)
+        spec, cfg, step, state = load_run(args.run_dir, args.step)
         task = tasks.get(cfg['task'])
         env = _env(task, cfg)
-        rc = _run_config(cfg)
+        rc = run_config(cfg)
         task_ids = check_task_ids(tuple(args.tasks) if args.tasks else None, env.num_tasks)
-        spec, cfg, step, state = load_run(args.run_dir, args.step)
         mesh = sharding.make_mesh(cfg['seeds'], args.devices)
     except (RunDirError, ValueError, KeyError) as e:
         msg = f'config.json lacks {e}: written by another version of hgr_mjx' if isinstance(e, KeyError) else e
@@ -136,10 +125,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f'the run recorded {100 * rec.mean():.1f} % at this step with the same episodes: '
               f'{"the same" if same else "DIFFERENT"}')
     if args.video:
-        from hgr_mjx.videos import episode_videos
+        from hgr_mjx.videos import seed_videos
 
-        paths, why = episode_videos(env, np.asarray(res.frames[0]), np.asarray(res.targets[0][:, 0]),
-                                    length[0][:, 0], task_ids, os.path.join(args.run_dir, 'videos'))
+        paths, why = seed_videos(env, res, task_ids, os.path.join(args.run_dir, 'videos'))
         out['videos'] = [os.path.relpath(p, args.run_dir) for p in paths]
         print(f'videos: {", ".join(paths)}' if paths else f'videos: skipped: {why}')
     path = os.path.join(args.run_dir, f'eval_{step}.json')

@@ -124,6 +124,17 @@ def read_config(path: str) -> dict:
     return cfg
 
 
+def run_config(cfg: dict):
+    """The `pipeline.RunConfig` a config.json records (its lists back to tuples); RunDirError if this
+    version cannot read it."""
+    from hgr_mjx.pipeline import RunConfig
+
+    try:
+        return RunConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg['run_config'].items()})
+    except (KeyError, TypeError, ValueError) as e:
+        raise RunDirError(f"config.json's run_config cannot be read by this version of hgr_mjx ({e})") from e
+
+
 def load_run(path: str, step: int | None = None):
     """(agent spec, config.json, step, per-seed AgentState) of checkpoint `step` (default the latest) of a
     `hgr_mjx.train` run directory; RunDirError (a ValueError) if it has no such checkpoint or cannot

@@ -272,11 +272,9 @@ def _outputs(run_dir, task, args, env, points, summary, final, label: str) -> No
     plots.plot_success(run_dir.file('success.png'), steps, overall, title)
     plots.episode_pictures(env, last, run_dir.file, title + ', seed 0')
     if args.video:
-        from hgr_mjx.videos import episode_videos
+        from hgr_mjx.videos import seed_videos
 
-        paths, why = episode_videos(env, np.asarray(last.frames[0]), np.asarray(last.targets[0][:, 0]),
-                                    np.asarray(last.length[0][:, 0]), range(1, env.num_tasks + 1),
-                                    run_dir.file('videos'))
+        paths, why = seed_videos(env, last, range(1, env.num_tasks + 1), run_dir.file('videos'))
         print(f'videos: {", ".join(paths)}' if paths else f'videos: skipped: {why}')
     if final.scores:
         corr = {k.rsplit('_', 1)[-1]: float(np.asarray(v)[0]) for k, v in final.metrics.items()}

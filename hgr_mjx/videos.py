@@ -23,11 +23,16 @@ FPS = 30
 MAX_FRAMES = 300
 
 
+def _mp4_plugin() -> str | None:
+    """imageio's plugin that encodes H.264 here: 'pyav' (the `av` package), 'FFMPEG' (`imageio-ffmpeg`), or None."""
+    if importlib.util.find_spec('av'):
+        return 'pyav'
+    return 'FFMPEG' if importlib.util.find_spec('imageio_ffmpeg') else None
+
+
 def encoder() -> str:
     """'mp4' where imageio can encode H.264 (pyav or imageio-ffmpeg installed), else 'gif'."""
-    if importlib.util.find_spec('av') or importlib.util.find_spec('imageio_ffmpeg'):
-        return 'mp4'
-    return 'gif'
+    return 'gif' if _mp4_plugin() is None else 'mp4'
 
 
 def write_video(stem: str, frames: np.ndarray, fps: int = FPS) -> str:
@@ -37,11 +42,11 @@ def write_video(stem: str, frames: np.ndarray, fps: int = FPS) -> str:
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8 or not len(frames):
         raise ValueError(f'frames must be (F, H, W, 3) uint8 with F > 0, got {frames.shape} {frames.dtype}')
-    kind = encoder()
+    plugin = _mp4_plugin()
+    kind = 'gif' if plugin is None else 'mp4'
     path = f'{stem}.{kind}'
     with atomic_output(path, suffix=f'.{kind}') as tmp:
-        if kind == 'mp4':
-            plugin = 'pyav' if importlib.util.find_spec('av') else 'FFMPEG'
+        if plugin is not None:
             kw = dict(codec='libx264', fps=fps) if plugin == 'pyav' else dict(fps=fps, macro_block_size=2)
             iio.imwrite(tmp, frames, plugin=plugin, extension='.mp4', **kw)
         else:
@@ -72,3 +77,10 @@ def episode_videos(env, frames: np.ndarray, targets: np.ndarray, lengths: np.nda
             return [], why
         paths.append(write_video(os.path.join(directory, f'task_{int(task)}'), images))
     return paths, None
+
+
+def seed_videos(env, result, task_ids, directory: str) -> tuple[list[str], str | None]:
+    """`episode_videos` of seed 0 of a per-seed EvalResult (leading axis S) recorded with frames: its
+    first episode of each task; rows follow `task_ids`."""
+    return episode_videos(env, np.asarray(result.frames[0]), np.asarray(result.targets[0][:, 0]),
+                          np.asarray(result.length[0][:, 0]), task_ids, directory)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hgr_mjx import pipeline, train
-from hgr_mjx.rundir import RunDir, load_run
+from hgr_mjx.rundir import RunDir, load_run, run_config
 from hgr_mjx.envs.registry import make_env
 
 BASE = ['--preset', 'smoke', '--agent', 'hiql-contrastive', '--seed', '3', '--final-eval-episodes', '6']
@@ -103,7 +103,7 @@ def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
 
     ds = from_npz(dataset_path)
     env = make_env('pointmaze-medium-v0', max_episode_steps=50)
-    rc = pipeline.RunConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg['run_config'].items()})
+    rc = run_config(cfg)
     keys = pipeline.seed_keys(3, 1)
     result = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))(keys, ds)
     for x, y in zip(jax.tree_util.tree_leaves(result.state.params), jax.tree_util.tree_leaves(cli_state.params)):

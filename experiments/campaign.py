@@ -13,7 +13,8 @@ records, else a per-family default), plus the compile and run time of the neares
 dataset and agent, else the same family and agent, else the same dataset; on this device kind
 where one exists), scaled by lanes x steps, times a margin of 1.15; a family default where no
 record exists. A cell starts only if the seconds since the start plus its estimate fit
---budget-s; the first that does not fit ends the sitting, so the order holds. Each result is
+--budget-s; the first that does not fit ends the sitting, so the order holds (with --fill, later
+cells that fit still run). Each result is
 written (atomically) the moment its cell ends, so a killed sitting keeps every finished cell, and
 a missing dataset is generated into $HGR_MJX_CACHE, where the next sitting on the same machine
 finds it. Each record carries the dataset's sidecar (the experts and their measured quality, goals
@@ -437,9 +438,10 @@ def plan(cells: list[Cell], records: list[dict], device: str | None) -> list[tup
 
 
 def run_campaign(cells: list[Cell], budget_s: float, out_dir: str, results_dirs: list[str],
-                 clock=time.monotonic) -> list[Line]:
+                 clock=time.monotonic, fill: bool = False) -> list[Line]:
     """Run the pending cells in order while each one's estimate fits the budget; returns every
-    cell's line (done cells included)."""
+    cell's line (done cells included). The first cell that does not fit ends the sitting, unless
+    `fill`: then it is passed over and later cells that fit what is left still run, in order."""
     start = clock()
     records = load_records(results_dirs + [out_dir])
     device = _device()
@@ -456,8 +458,9 @@ def run_campaign(cells: list[Cell], budget_s: float, out_dir: str, results_dirs:
             continue
         left = budget_s - (clock() - start)
         if stopped or seconds > left:
-            stopped = stopped or f'did not fit ({left:.0f} s left)'
-            lines.append(Line(cell, f'pending: {stopped}', seconds, source))
+            why = stopped or f'did not fit ({left:.0f} s left)'
+            stopped = None if fill else why
+            lines.append(Line(cell, f'pending: {why}', seconds, source))
             continue
         print(f'\n== stage {cell.stage}: {cell.label} (estimate {seconds:.0f} s from {source}; {left:.0f} s left)',
               flush=True)
@@ -512,6 +515,9 @@ def main(argv: list[str] | None = None) -> None:
                    help='directories of records that count as done (default benchmarks/results; --out always counts)')
     p.add_argument('--cells', default=CELLS_FILE, help='the campaign file (default experiments/campaign.yaml)')
     p.add_argument('--stages', nargs='+', type=int, default=None, help='only these stages (default: all)')
+    p.add_argument('--fill', action='store_true',
+                   help='pass over a cell that does not fit and run the later ones that do (default: the first '
+                        'cell that does not fit ends the sitting, so the order holds)')
     p.add_argument('--plan', action='store_true', help='print the pending cells and their estimates, run nothing')
     args = p.parse_args(argv)
     try:
@@ -533,7 +539,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     enable_compilation_cache()
     started = time.strftime('%Y%m%dT%H%MZ', time.gmtime())
-    lines = run_campaign(cells, args.budget_s, args.out, args.results)
+    lines = run_campaign(cells, args.budget_s, args.out, args.results, fill=args.fill)
     write_sitting(lines, args.out, args.budget_s, started)
     print()
     print_lines(lines)

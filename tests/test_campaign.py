@@ -165,6 +165,11 @@ def test_the_budget_rule_never_starts_a_cell_that_does_not_fit(tmp_path, monkeyp
     assert status == ['ran', 'waiting', 'failed', 'ran', 'pending', 'pending']
     assert 'out of memory' in lines[2].status and 'did not fit' in lines[4].status
     assert 'did not fit' in lines[5].status
+    # --fill passes over e and runs f, which fits the 150 s left
+    now[0], ran[:] = 0.0, []
+    lines = campaign.run_campaign(cells, 600, str(tmp_path / 'fill'), [], clock=lambda: now[0], fill=True)
+    assert ran == ['a', 'c', 'd', 'f']
+    assert [ln.status.split(':')[0] for ln in lines] == ['ran', 'waiting', 'failed', 'ran', 'pending', 'ran']
 
 
 def test_records_carry_the_dataset_sidecar_and_the_experts_quality(generated, tmp_path):

@@ -222,8 +222,10 @@ def test_resume_builds_the_saved_env(tmp_path, monkeypatch):
     assert set(meta['env']) == set(saved)  # the sitting in progress resumes on its own env
 
 
-def test_sac_humanoid_is_ogbench_recipe(tmp_path, monkeypatch):
-    """`--algorithm sac`: OGBench's humanoid SAC settings, on the task reward alone unless an aid is asked for."""
+def test_sac_humanoid_is_ogbench_recipe_shaped_for_the_gpu(tmp_path, monkeypatch):
+    """`--algorithm sac`: OGBench's humanoid SAC networks and task reward (no aid unless asked for), with
+    the GPU shape of issue 55: 1-4k envs, batches of 8-32k, a few updates per batched step, n-step returns,
+    normalised observations, a replay that fits whole rounds."""
     from hgr_mjx.experts import trainer
 
     built = []
@@ -237,5 +239,7 @@ def test_sac_humanoid_is_ogbench_recipe(tmp_path, monkeypatch):
     parser = humanoid.build_parser()
     cfg = trainer.config_from_args(parser.parse_args(['--algorithm', 'sac']), parser, 'sac')
     assert cfg == humanoid.SAC_DEFAULTS and cfg.critic_hidden == (1024,) * 3 and cfg.critic_layer_norm
-    assert cfg.q_aggregate == 'mean' and cfg.num_envs // cfg.updates_per_step == 4  # one update per 4 env steps
-    assert (cfg.learning_rate, cfg.batch_size, cfg.discount, cfg.replay_size) == (1e-4, 256, 0.99, 1_000_000)
+    assert cfg.q_aggregate == 'mean' and cfg.discount == 0.99 and cfg.tau == 0.005
+    assert 1024 <= cfg.num_envs <= 4096 and 8192 <= cfg.batch_size <= 32768 and 1 <= cfg.updates_per_step <= 8
+    assert cfg.n_step > 1 and cfg.normalize_obs and cfg.replay_size % cfg.num_envs == 0
+    assert cfg.replay_size >= 1_000_000  # OGBench's 1M transitions

@@ -19,10 +19,25 @@ TINY = sac.Config(num_envs=16, unroll_length=8, updates_per_step=4, batch_size=6
                   learning_rate=3e-3, replay_size=4096, seed_steps=256, actor_hidden=(32,), critic_hidden=(32,))
 
 
-def test_sac_learns_to_follow_the_direction():
+def _episode_return(act, env, episodes: int = 256) -> float:
+    """Mean return of `act` over the toy's 10-step episodes (a random policy scores about 0)."""
+    s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), episodes))
+    total, alive = jnp.zeros(episodes), jnp.ones(episodes)
+    for _ in range(10):
+        s = jax.vmap(env.step)(s, act(s.obs))
+        total, alive = total + alive * s.reward, alive * (1 - s.done)
+    return float(total.mean())
+
+
+@pytest.mark.parametrize('cfg, alignment', [(TINY, 0.8), (dataclasses.replace(TINY, n_step=3, normalize_obs=True), 0.5)],
+                         ids=['ogbench', 'gpu-shaped'])
+def test_sac_learns_to_follow_the_direction(cfg, alignment):
+    """OGBench's SAC, and the humanoid's GPU shape (3-step returns, normalised observations), learn the toy
+    task. Both reach the same return (about 6 of 10 steps' reward); the longer returns see sooner that
+    pushing x past 3 ends the episode, so they follow z less closely."""
     env = ToyDirection()
-    state = sac.init(jax.random.PRNGKey(0), env, TINY)
-    step = jax.jit(lambda s: sac.iteration(s, env, TINY))
+    state = sac.init(jax.random.PRNGKey(0), env, cfg)
+    step = jax.jit(lambda s: sac.iteration(s, env, cfg))
     state, first = step(state)  # 128 env steps, below seed_steps: random actions, no update yet
     assert float(first['critic_loss']) == 0.0 and int(state.replay.size) == 128
     assert abs(float(first['reward_per_step'])) < 0.2
@@ -30,10 +45,12 @@ def test_sac_learns_to_follow_the_direction():
         state, m = step(state)
     assert int(state.env_steps) == 41 * 128 and int(state.replay.size) == 4096  # the ring is full
     assert float(m['alpha']) < 1.0 and float(m['critic_loss']) > 0  # the temperature fell towards the target
+    act = jax.jit(lambda o: sac.act(sac.policy_of(state), o, cfg, 2))
     obs = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(1), 256)).obs
-    a = sac.deterministic_action(state.params['actor'], obs, TINY, 2)
+    a = act(obs)
     assert np.all(np.abs(np.asarray(a)) < 1.0)
-    assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > 0.8  # the expert follows z
+    assert float(jnp.mean(jnp.sum(a * obs[:, :2], -1))) > alignment  # the expert follows z
+    assert _episode_return(act, env) > 5.0
 
 
 def test_replay_ring_overwrites_the_oldest():
@@ -42,13 +59,48 @@ def test_replay_ring_overwrites_the_oldest():
     for k in range(3):  # 3 batches of 2: the sixth transition overwrites the first
         v = jnp.arange(2.0) + 2 * k
         replay = sac.insert(replay, jnp.tile(v[:, None], (1, 3)), jnp.zeros((2, 2)), v, -v[:, None] * jnp.ones(3),
-                            jnp.ones(2))
+                            jnp.ones(2), jnp.zeros(2))
     assert int(replay.size) == 5 and int(replay.insert_at) == 1
     np.testing.assert_array_equal(replay.reward, [5.0, 1.0, 2.0, 3.0, 4.0])
     np.testing.assert_array_equal(replay.next_obs[:, 0], -np.asarray(replay.reward))
     batch = sac.sample(sac.insert(sac.empty_replay(cfg, 3, 2), jnp.ones((2, 3)), jnp.zeros((2, 2)),
-                              jnp.array([7.0, 8.0]), jnp.ones((2, 3)), jnp.ones(2)), jax.random.PRNGKey(0), 64)
+                              jnp.array([7.0, 8.0]), jnp.ones((2, 3)), jnp.ones(2), jnp.zeros(2)),
+                       jax.random.PRNGKey(0), 64, discount=0.9)
     assert set(np.asarray(batch['reward']).tolist()) == {7.0, 8.0}  # only filled slots are drawn
+    np.testing.assert_allclose(batch['discount'], 0.9)
+
+
+def test_n_step_returns_stay_in_the_env_and_stop_at_episode_ends_and_the_newest():
+    """Two envs, 4 rounds in a ring of 5 rounds: each slot's 3-step return sums its own env's next rewards,
+    stops after a termination (no bootstrap) or a time-out (bootstrap) and at the newest round."""
+    n_envs, gamma = 2, 0.5
+    cfg = dataclasses.replace(TINY, num_envs=n_envs, replay_size=10, seed_steps=0, n_step=3)
+    replay = sac.empty_replay(cfg, 1, 1)
+    # env 0: rewards 1, 2, 4, 8 with a time-out after the second; env 1: 10, 20, 40, 80, terminated at the third
+    rewards = [(1.0, 10.0), (2.0, 20.0), (4.0, 40.0), (8.0, 80.0)]
+    mask = [(1, 1), (1, 1), (1, 0), (1, 1)]
+    ended = [(0, 0), (1, 0), (0, 1), (0, 0)]
+    for t in range(4):
+        r = jnp.array(rewards[t])
+        replay = sac.insert(replay, jnp.full((2, 1), float(t)), jnp.zeros((2, 1)), r, jnp.full((2, 1), t + 1.0),
+                            jnp.array(mask[t], float), jnp.array(ended[t], float))
+    b = sac.sample(replay, jax.random.PRNGKey(0), 256, gamma, n_step=3, num_envs=n_envs)
+    got = {(float(o), float(r)) for o, r in zip(b['obs'][:, 0], b['reward'])}
+    want = {  # (round, R): env 0 then env 1 of each round
+        (0.0, 1 + 0.5 * 2), (0.0, 10 + 0.5 * 20 + 0.25 * 40),
+        (1.0, 2.0), (1.0, 20 + 0.5 * 40),
+        (2.0, 4 + 0.5 * 8), (2.0, 40.0),
+        (3.0, 8.0), (3.0, 80.0)}
+    assert got == want
+    for o, r, nxt, d in zip(b['obs'][:, 0], b['reward'], b['next_obs'][:, 0], b['discount']):
+        o, r, nxt, d = float(o), float(r), float(nxt), float(d)
+        steps = {(0.0, 2.0): 2, (0.0, 30.0): 3, (1.0, 2.0): 1, (1.0, 40.0): 2, (2.0, 8.0): 2, (2.0, 40.0): 1,
+                 (3.0, 8.0): 1, (3.0, 80.0): 1}[(o, r)]
+        assert nxt == o + steps  # the last summed transition's next observation
+        terminated = (o, r) in {(0.0, 30.0), (1.0, 40.0), (2.0, 40.0)}
+        assert d == pytest.approx(0.0 if terminated else gamma ** steps)
+    with pytest.raises(ValueError, match='multiple of num_envs'):
+        dataclasses.replace(TINY, num_envs=3, replay_size=10, seed_steps=0, n_step=2)
 
 
 def test_tanh_gaussian_log_prob_is_the_density_of_the_action():
@@ -75,13 +127,13 @@ def test_losses_follow_their_formulas():
     cfg = dataclasses.replace(TINY, actor_hidden=(8,), critic_hidden=(8,), discount=0.9)
     params = sac.init_params(jax.random.PRNGKey(0), cfg, 3, 2)
     batch = dict(obs=jnp.ones((4, 3)), action=jnp.zeros((4, 2)), reward=jnp.arange(4.0), next_obs=jnp.ones((4, 3)),
-                 mask=jnp.array([1.0, 0.0, 1.0, 0.0]))
+                 discount=0.9 * jnp.array([1.0, 0.0, 1.0, 0.0]))
     key = jax.random.PRNGKey(1)
     loss, _ = sac.critic_loss(params['critic'], params, batch, key, cfg, 2)
     critic = sac._nets(cfg, 2)[1]
     next_a, next_log_pi = sac.sample_action(params['actor'], batch['next_obs'], key, cfg, 2)
     next_q = critic.apply(params['target_critic'], batch['next_obs'], next_a).min(0)
-    y = batch['reward'] + 0.9 * batch['mask'] * (next_q - next_log_pi)  # alpha = 1 at init
+    y = batch['reward'] + batch['discount'] * (next_q - next_log_pi)  # alpha = 1 at init
     q = critic.apply(params['critic'], batch['obs'], batch['action'])
     np.testing.assert_allclose(float(loss), float(jnp.mean((q - y) ** 2)), rtol=1e-5)
     # d/d log alpha of alpha (H - target) is alpha (H - target): negative (alpha grows) when H < target = -1
@@ -96,8 +148,36 @@ def test_losses_follow_their_formulas():
         assert mv == pytest.approx(cfg.tau * gp, rel=1e-2)  # the target moves tau of the way
 
 
+def test_a_resumed_sitting_goes_on_from_the_saved_replay(tmp_path):
+    """The train state a sitting saves holds the replay (observations and actions in bfloat16) and the
+    normaliser; restored onto fresh envs, the next iteration updates at once instead of refilling."""
+    cfg = dataclasses.replace(TINY, n_step=3, normalize_obs=True)
+    env = ToyDirection()
+    step = jax.jit(lambda s: sac.iteration(s, env, cfg))
+    state = sac.init(jax.random.PRNGKey(0), env, cfg)
+    for _ in range(3):
+        state, _ = step(state)
+    assert int(state.replay.size) == 384 > cfg.seed_steps
+    trainer.save(str(tmp_path), sac.policy_of(state), dict(algorithm='sac', config=dataclasses.asdict(cfg)),
+                 train_state=sac.resumable(state))
+    fresh = sac.init(jax.random.PRNGKey(1), env, cfg)
+    assert int(fresh.replay.size) == 0
+    resumed = trainer.restore_train_state(str(tmp_path), fresh, 'toy')
+    for name in ('obs', 'action', 'next_obs', 'reward', 'mask', 'ended'):
+        np.testing.assert_allclose(getattr(resumed.replay, name), getattr(state.replay, name), rtol=1e-2, atol=1e-2)
+        assert getattr(resumed.replay, name).dtype == jnp.float32
+    assert int(resumed.replay.size) == 384 and int(resumed.replay.insert_at) == int(state.replay.insert_at)
+    np.testing.assert_array_equal(resumed.obs_norm.mean, state.obs_norm.mean)
+    assert int(resumed.env_steps) == int(state.env_steps)
+    _, m = step(resumed)
+    assert float(m['critic_loss']) > 0  # updated from the first round: the replay was not empty
+    obs = jax.random.normal(jax.random.PRNGKey(2), (5, 3))  # the saved policy normalises as the learner did
+    np.testing.assert_allclose(trainer.load_policy(str(tmp_path), 3, 2, 'toy')(obs),
+                               sac.act(sac.policy_of(state), obs, cfg, 2), rtol=1e-5, atol=1e-6)
+
+
 def test_trainer_runs_sac_sittings(tmp_path):
-    """`--algorithm sac`: a sitting saves the actor and the learner's name, resumes (a fresh replay), and its
+    """`--algorithm sac`: a sitting saves the actor and the learner's name, resumes (with its replay), and its
     policy loads; flags of the other learner, and an --algorithm that contradicts the saved one, are errors."""
     from hgr_mjx.experts.learners import ppo
 

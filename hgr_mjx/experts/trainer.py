@@ -1,11 +1,11 @@
 """What every expert shares: its command line, its training sittings, and its files.
 
 An expert is trained by one of the learners in `ALGORITHMS` (`ppo`, `sac`), each a module with a
-`Config`, `init`, `iteration`, `steps_per_iteration`, `resumable`, `policy_of`, `policy_like`
+`Config`, `init`, `iteration`, `steps_per_iteration`, `resumable`, `resume`, `policy_of`, `policy_like`
 and `act`. An expert directory holds the policy (orbax, `policy/`), `expert.json` (the learner's name
 and config, the training curve, the wall time, the measured quality, the command and revision),
 `curve.png` (that curve drawn, one panel per metric) and, with
-`--keep-train-state`, `train_state/` (the networks, the optimiser state, the step count; the learner's
+`--keep-train-state`, `train_state/` (the networks, the optimiser state, the step count, and SAC's replay; the learner's
 `resumable`) so that `--resume DIR` continues training in a later sitting. `main` runs one sitting: it
 trains until `--env-steps`, `--max-minutes` (training time) or `--wall-minutes` (set-up and compile too),
 saves, measures the deterministic policy with the expert's own `measure` (unless
@@ -65,8 +65,8 @@ def restore_train_state(path: str, fresh, prog: str):
     if not os.path.isdir(where):
         raise FileNotFoundError(f'no train state to resume at {where} (saved by `{prog} --keep-train-state`; '
                                 f'the package ships the policy only)')
-    saved = ocp.StandardCheckpointer().restore(where, algorithm(fresh).resumable(fresh))
-    return fresh.replace(**saved)
+    learner = algorithm(fresh)
+    return learner.resume(fresh, ocp.StandardCheckpointer().restore(where, learner.resumable(fresh)))
 
 
 def load_config(path: str, prog: str, what: str = 'an') -> tuple:

@@ -7,7 +7,7 @@ starts, so the policy learns to get up, then to walk along a direction redrawn e
 training aids for PPO: a dense head-height bonus, a share of upright starts and, off by default, restarts
 of upright starts that fall (`--height-bonus`, `--standing-starts`, `--fall-restart-height`;
 HumanoidDirection's docstring). `--algorithm sac` trains it with `experts.sac` instead, on OGBench's
-humanoid SAC recipe and the task reward alone (`SAC_DEFAULTS`).
+humanoid SAC recipe shaped for the GPU, and the task reward alone (`SAC_DEFAULTS`).
 Humanoid walking is slow to learn: train in sittings (`--max-minutes`, `--keep-train-state`,
 `--resume DIR`). Files, sittings and flags are `experts.trainer`'s; the policy goes into `--out`
 (default: `hgr_mjx/experts/humanoid/` inside the package).
@@ -58,10 +58,15 @@ DEFAULTS = ppo.Config(unroll_length=30, discount=0.995, learning_rate=1e-3, entr
 # head rose from 0.4 to 0.7 m in 14M steps (humanoid_expert_train_aids_*.json). A bonus of at most 0.5 keeps
 # standing (stand term 1) worth more than sitting or kneeling.
 HEIGHT_BONUS, STANDING_STARTS = 0.5, 0.5
-# `--algorithm sac`: OGBench's humanoid SAC (LayerNorm critics of (1024,) x 3, the mean of the two Qs, one update
-# per 4 env steps, here 32 per round of 128 envs) on the task reward alone, as OGBench trains it: no aids
-SAC_DEFAULTS = sac.Config(num_envs=128, updates_per_step=32, critic_hidden=(1024, 1024, 1024), critic_layer_norm=True,
-                          q_aggregate='mean')
+# `--algorithm sac`: OGBench's humanoid SAC (LayerNorm critics of (1024,) x 3, the mean of the two Qs) on the task
+# reward alone, OGBench's resets and no aids, shaped for one GPU (docs/deviations.md): 2048 envs side by side
+# and 4 updates of 8192 transitions per batched step (16 replayed samples per env step, OGBench's 256 per 4
+# steps are 64), so 40M env steps take about 78k updates where OGBench's take 10M; 3-step returns and
+# normalised observations, as such wide-batch runs need; learning rate 3e-4 for the larger batches. OGBench's
+# own shape is `--num-envs 1 --updates-per-step 1 ...` away, at 10M sequential updates.
+SAC_DEFAULTS = sac.Config(num_envs=2048, unroll_length=16, updates_per_step=4, batch_size=8192, learning_rate=3e-4,
+                          replay_size=2048 * 512, seed_steps=2048 * 32, n_step=3, normalize_obs=True,
+                          critic_hidden=(1024, 1024, 1024), critic_layer_norm=True, q_aggregate='mean')
 AIDS = {ppo.NAME: dict(height_bonus=HEIGHT_BONUS, standing_starts=STANDING_STARTS),
         sac.NAME: dict(height_bonus=0.0, standing_starts=0.0)}
 # Got up: the stand term above GOT_UP for GOT_UP_SECONDS on end. A reset drops the humanoid from a root

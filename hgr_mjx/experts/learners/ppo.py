@@ -25,6 +25,7 @@ from flax import struct
 
 from hgr_mjx.experts.learners import envloop
 from hgr_mjx.experts.learners.fields import setting
+from hgr_mjx.experts.learners.obs_norm import ObsNorm
 
 NAME = 'ppo'
 # fields a resumed sitting's --override may not change: the saved networks' shapes and their action distribution
@@ -91,31 +92,6 @@ class Policy(nn.Module):
 
 
 @struct.dataclass
-class ObsNorm:
-    count: jax.Array
-    mean: jax.Array
-    m2: jax.Array
-
-    @staticmethod
-    def init(size: int) -> 'ObsNorm':
-        return ObsNorm(jnp.zeros(()), jnp.zeros(size), jnp.zeros(size))
-
-    def update(self, x: jax.Array) -> 'ObsNorm':
-        """Chan et al.'s parallel update with a batch x (N, d)."""
-        n = x.shape[0]
-        mean_b, var_b = x.mean(0), x.var(0)
-        total = self.count + n
-        delta = mean_b - self.mean
-        mean = self.mean + delta * n / total
-        m2 = self.m2 + var_b * n + delta**2 * self.count * n / total
-        return ObsNorm(total, mean, m2)
-
-    def __call__(self, x: jax.Array) -> jax.Array:
-        std = jnp.sqrt(self.m2 / jnp.maximum(self.count, 1.0)) + 1e-6
-        return jnp.clip((x - self.mean) / std, -10.0, 10.0)
-
-
-@struct.dataclass
 class TrainState:
     params: Any  # {'policy', 'value'}
     opt_state: Any
@@ -151,6 +127,11 @@ def steps_per_iteration(cfg: Config) -> int:
 def resumable(state: TrainState) -> dict:
     """The TrainState fields a later sitting resumes from (`trainer`'s train_state/; new envs and key)."""
     return dict(params=state.params, opt_state=state.opt_state, obs_norm=state.obs_norm, env_steps=state.env_steps)
+
+
+def resume(fresh: TrainState, saved: dict) -> TrainState:
+    """`fresh` (a new train state: its envs and key) with a restored `resumable`."""
+    return fresh.replace(**saved)
 
 
 def policy_checkpoint(params, obs_norm: ObsNorm) -> dict:

@@ -22,13 +22,14 @@ from hgr_mjx.evaluation import evaluate
 from hgr_mjx.envs.registry import make_env
 from tests.policies import oracle_policy
 
-TINY = dict(actor_hidden_dims=(16, 16), value_hidden_dims=(16, 16), batch_size=32, rep_hidden_dims=(16, 16),
-            pretrain_batch_size=32, pretrain_steps=20)
+# GCBC, the agent of the smallest program: the lanes and the episode axis are placed by pipeline.run whatever
+# the agent (hiql-contrastive's program took twice as long to trace and compile, 75 s a run on 2 cores)
+TINY = dict(actor_hidden_dims=(16, 16), batch_size=32)
 
 
 def runs(ds, seeds: int, mesh=None):
     """pipeline.run over `seeds` lanes, placed on `mesh` (None: one device, no mesh)."""
-    spec = registry.make_agent('hiql-contrastive', TINY)
+    spec = registry.make_agent('gcbc', TINY)
     env = make_env('pointmaze-medium-v0', max_episode_steps=30)
     rc = pipeline.RunConfig(steps=40, eval_interval=20, eval_episodes=3, chunk_steps=10, report_steps=(40,))
     keys = pipeline.seed_keys(7, seeds)

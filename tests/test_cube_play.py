@@ -7,14 +7,19 @@ the module fixtures; a long comparison, enough plans to tell 0.9 from 0.96, is
 
 from __future__ import annotations
 
+import dataclasses
+
+import jax
 import numpy as np
 import pytest
 
+from hgr_mjx.data import collectors, recipes
 from hgr_mjx.data.collectors import play
 from hgr_mjx.data.dataset import from_npz, load_stored
 from hgr_mjx.data.generate import generate_dataset
 from hgr_mjx.data.oracles.reference import ogbench_play
 from hgr_mjx.envs.manipspace import cube
+from hgr_mjx.envs.registry import make_env
 
 LENGTH = 200  # two plans of 87-90 steps, never three
 EPISODES = 2  # training episodes; the validation file holds one more
@@ -29,10 +34,14 @@ def generated(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
-def generated_double(tmp_path_factory):
-    """cube-double: 2 training episodes of 300 steps (three plans each, both cubes handled)."""
-    path = str(tmp_path_factory.mktemp('cube') / 'cube-double-play-v0.npz')
-    return generate_dataset('cube-double-play-v0', path, seed=0, num_episodes=2, episode_length=300, chunk_steps=300)
+def generated_double():
+    """cube-double's statistics over 2 episodes of 300 steps (three plans each, both cubes handled),
+    collected without a file: no validation episode to step beside them (the closed loop needs the plans
+    only, and the batched step costs in proportion to the episodes on a CPU)."""
+    recipe = dataclasses.replace(recipes.get('cube-double-play-v0'), episode_length=300)
+    env = make_env(recipe.env_name, terminate_at_goal=False)
+    rows = collectors.collect(env, recipe, jax.random.PRNGKey(0), 2, chunk_steps=300)
+    return dict(play.stats(recipe, rows, 2), num_train_episodes=2)
 
 
 @pytest.fixture(scope='module')

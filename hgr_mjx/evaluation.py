@@ -9,6 +9,7 @@ success is the mean over tasks.
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import chex
@@ -41,6 +42,16 @@ class EvalResult:
         return self.task_success.mean(axis=-1)
 
 
+@functools.lru_cache(maxsize=None)
+def batched_step(env: Env) -> Callable:
+    """jax.vmap(env.step) under a jit of its own, made once per env. Every program that evaluates the env
+    (each point, each run, each test) then shares one trace of the batched MJX step per batch size,
+    where it was traced and batched again inside each program (about 8 s of each pointmaze program's
+    trace on one CPU core). XLA inlines a nested jit: the numbers are the plain `jax.vmap(env.step)`'s
+    (tests/test_evaluate.py)."""
+    return jax.jit(jax.vmap(env.step))
+
+
 def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: int, record: bool = False,
             temperature: float = 0.0, frames_every: int = 1, record_obs: bool = True):
     """Step a batch of episodes `steps` times with act_fn; returns (final state, record or None), the
@@ -52,7 +63,7 @@ def rollout(env: Env, state, act_fn: Callable, params, key: jax.Array, steps: in
     def body(s, k):
         a = act_fn(params, s.obs, s.goal, k, temperature)
         chex.assert_shape(a, (n, env.action_size))
-        s = jax.vmap(env.step)(s, jnp.clip(a, -1.0, 1.0))
+        s = batched_step(env)(s, jnp.clip(a, -1.0, 1.0))
         return s, ((s.obs if record_obs else None, s.data.qpos[::frames_every]) if record else None)
 
     return jax.lax.scan(body, state, keys)

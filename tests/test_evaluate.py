@@ -80,3 +80,8 @@ def test_success_on_hand_made_episodes():
     np.testing.assert_array_equal(final.done, [True, True, True])
     np.testing.assert_allclose(obs[-1, 0, 0], 2.0, atol=1e-4)  # reached 1.0 from the goal exactly at step 10
     np.testing.assert_allclose(qpos[:, :, :2], obs[:, :, :2], atol=1e-6)  # the point's qpos is its xy
+    # The rollout's own jit of the batched step (evaluation.batched_step) gives the plain vmap's numbers.
+    plain, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, push(None, s.obs, None, None, 0.0)), None),
+                            states, None, length=12)
+    for x, y in zip(jax.tree_util.tree_leaves(final), jax.tree_util.tree_leaves(plain)):
+        np.testing.assert_array_equal(x, y)

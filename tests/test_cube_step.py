@@ -86,15 +86,19 @@ def test_repeated_box_box_contacts_become_inactive():
 
 
 def test_repeats_are_found_within_a_pair_only():
-    """The same point and distance in another pair's slot is not a repeat; a repeat two slots on is."""
+    """The same point and distance in another pair's slot is not a repeat; a repeat two slots on is; a point
+    within `REPEAT_TOLERANCE` is one, a point 0.1 mm away is not."""
     geom = jnp.asarray([[0, 1], [0, 1], [0, 2], [0, 1], [3, 4]])
     pos = jnp.zeros((5, 3))
     dist = jnp.asarray([-0.1, -0.1, -0.1, -0.1, -0.1])
     np.testing.assert_array_equal(np.asarray(cube_step.repeated_contacts(geom, pos, dist)),
                                   [False, True, False, True, False])
-    moved = pos.at[1, 0].set(1e-6)
+    moved = pos.at[1, 0].set(1e-4)  # a tenth of a millimetre away: another point
     np.testing.assert_array_equal(np.asarray(cube_step.repeated_contacts(geom, moved, dist)),
                                   [False, False, False, True, False])
+    nudged = pos.at[1, 0].set(1e-7)  # the last bits of a copy (FMA rounding): still a repeat
+    np.testing.assert_array_equal(np.asarray(cube_step.repeated_contacts(geom, nudged, dist)),
+                                  [False, True, False, True, False])
 
 
 def test_with_every_fix_off_a_step_is_mjx_steps():

@@ -32,6 +32,11 @@ import mujoco
 from mujoco import mjx
 
 REPEAT_WINDOW = 4  # a collider's contacts of one pair are adjacent slots, at most 4 (box-box)
+# A repeat's point and distance within this many metres of the original's: the collider's copies of one
+# point differ in their last bits where XLA's CPU code uses FMA (an AVX2 CPU: a cube-single replay's speed
+# spike 3.24 against C MuJoCo's 1.59 with exact equality, 1.44 with XLA limited to AVX); distinct points of
+# a pair lie millimetres apart.
+REPEAT_TOLERANCE = 1e-6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,11 +71,12 @@ def advance_model(mj: mujoco.MjModel) -> mjx.Model:
 
 def repeated_contacts(geom: jax.Array, pos: jax.Array, dist: jax.Array) -> jax.Array:
     """(ncon,) bool: the contact repeats one of the `REPEAT_WINDOW - 1` slots before it (the same geom
-    pair, point and distance)."""
+    pair, point and distance, to `REPEAT_TOLERANCE`)."""
     n = dist.shape[0]
     repeat = jnp.zeros(n, bool)
     for k in range(1, min(REPEAT_WINDOW, n)):
-        same = jnp.all(geom[k:] == geom[:-k], -1) & jnp.all(pos[k:] == pos[:-k], -1) & (dist[k:] == dist[:-k])
+        same = (jnp.all(geom[k:] == geom[:-k], -1) & jnp.all(jnp.abs(pos[k:] - pos[:-k]) <= REPEAT_TOLERANCE, -1)
+                & (jnp.abs(dist[k:] - dist[:-k]) <= REPEAT_TOLERANCE))
         repeat = repeat.at[k:].set(repeat[k:] | same)
     return repeat
 

@@ -88,21 +88,26 @@ def substeps(env) -> int:
     return env.options.substeps if isinstance(env, CubeEnv) else SUBSTEPS
 
 
-def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: list[dict]) -> None:
+def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: list[dict],
+                  env_name: str, default: str) -> None:
     """Time every variant at its batches (`fast` ones at --batches, the others at --naive-batches),
-    appending rows and writing the record after each; then the max |qpos| difference of each
-    variant from the first one after the same rollout."""
+    appending rows (each names the OGBench env; `default: true` on those of `default`, the env as
+    hgr_mjx builds it, whose speed experiments/campaign.py prices runs with) and writing the record after each; then the max |qpos|
+    difference of each variant from the first one after the same rollout."""
     finals = {}
     for name, env in variants.items():
         for batch in args.batches if name in fast else args.naive_batches:
+            print(f'{maze} {name} batch {batch}: compiling {args.steps} steps', flush=True)
             fn = make_rollout(env, batch, args.steps)
             key = jax.random.PRNGKey(0)
             compiled, c_s = compile_seconds(fn, key)
+            print(f'{maze} {name} batch {batch}: compiled in {c_s:.1f} s; timing', flush=True)
             finals[(name, batch)], _ = timed(compiled, key)  # warm-up
             best = min(timed(compiled, jax.random.PRNGKey(r + 1))[1] for r in range(args.repeats))
-            rows.append(dict(maze=maze, variant=name, batch=batch, compile_s=round(c_s, 2),
+            rows.append(dict(maze=maze, env=env_name, variant=name, batch=batch, compile_s=round(c_s, 2),
                              env_steps_per_s=round(batch * args.steps / best, 1),
-                             physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1)))
+                             physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1),
+                             default=name == default))
             print(rows[-1], flush=True)
             write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
     for (name, batch), qpos in finals.items():  # parity reference: the first variant timed at this batch
@@ -141,13 +146,14 @@ def main():
     rows = []
     for env_type in args.cube_types:
         time_variants(f'cube-{env_type}', {'cube': CubeEnv(env_type, terminate_at_goal=False)}, ('cube',),
-                      argparse.Namespace(**{**vars(args), 'batches': args.cube_batches}), rows)
+                      argparse.Namespace(**{**vars(args), 'batches': args.cube_batches}), rows,
+                      env_name=f'cube-{env_type}-v0', default='cube')
     for maze in args.ant_mazes:
         variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None,
                                             max_geom_pairs=32, max_contact_points=None),
                     'ant': AntMaze(maze, terminate_at_goal=False),
                     'ant-full': AntMaze(maze, terminate_at_goal=False, max_geom_pairs=None, max_contact_points=None)}
-        time_variants(f'ant-{maze}', variants, ('ant',), args, rows)
+        time_variants(f'ant-{maze}', variants, ('ant',), args, rows, env_name=f'antmaze-{maze}-v0', default='ant')
     for maze in args.humanoid_mazes:
         no_solver_caps = dict(ls_iterations=None, solver_iterations=None)  # MuJoCo's limits
         variants = {'humanoid-uncapped': HumanoidMaze(maze, terminate_at_goal=False, max_geom_pairs=None,
@@ -159,12 +165,13 @@ def main():
                                                                  solver_iterations=iters)
         variants['humanoid-mujoco-solver'] = HumanoidMaze(maze, terminate_at_goal=False, **no_solver_caps)
         time_variants(f'humanoidmaze-{maze}', variants, tuple(n for n in variants if n != 'humanoid-uncapped'),
-                      args, rows)
+                      args, rows, env_name=f'humanoidmaze-{maze}-v0', default='humanoid')
     for maze in args.soccer_mazes:
         variants = {'soccer-uncapped': AntSoccer(maze, terminate_at_goal=False, ls_iterations=None,
                                                  solver_iterations=None, max_geom_pairs=32, max_contact_points=None),
                     'soccer': AntSoccer(maze, terminate_at_goal=False)}
-        time_variants(f'antsoccer-{maze}', variants, ('soccer',), args, rows)
+        time_variants(f'antsoccer-{maze}', variants, ('soccer',), args, rows, env_name=f'antsoccer-{maze}-v0',
+                      default='soccer')
     for maze in args.mazes:
         exact = dict(terminate_at_goal=False, solver_iterations=None)
         variants = {
@@ -176,7 +183,8 @@ def main():
                                            solver_iterations=4),
         }
         time_variants(maze, {n: variants[n] for n in args.variants}, ('scan+pairs', 'scan+pairs+ls',
-                                                                        'scan+pairs+ls+it4'), args, rows)
+                                                                        'scan+pairs+ls+it4'), args, rows,
+                      env_name=f'pointmaze-{maze}-v0', default='scan+pairs+ls')
     path = write_result('env_throughput', rows, out_dir=args.out)
     print(f'\nwrote {path}\n')
     print_table(rows, ['maze', 'variant', 'batch', 'compile_s', 'env_steps_per_s', 'max_abs_qpos_diff'])

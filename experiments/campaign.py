@@ -9,10 +9,12 @@ variant, protocol and agent config; the revision does not matter. A cell that wa
 `waits_for`, or a `requires` file that is missing) is listed and never run.
 
 The estimate of a cell is its dataset's generation (only when the file is on no disk: datagen
-records, else a per-family default), plus the compile and run time of the nearest record (the same
-dataset and agent, else the same family and agent, else the same dataset; on this device kind
-where one exists), scaled by lanes x steps, times a margin of 1.15; a family default where no
-record exists. A cell starts only if the seconds since the start plus its estimate fit
+records, else the env's measured speed, else a per-family default), plus the compile and run time
+of the nearest record (the same dataset and agent, else the same family and agent, else the same
+dataset; on this device kind where one exists), scaled by lanes x steps, times a margin of 1.15.
+Where no record exists, an env_throughput record of the env (a command cell measures it) prices
+the cell's evaluation episodes and the dataset's generation, beside the agent's training cost on
+any dataset; without one, a family default. A cell starts only if the seconds since the start plus its estimate fit
 --budget-s; the first that does not fit ends the sitting, so the order holds (with --fill, later
 cells that fit still run). Each result is
 written (atomically) the moment its cell ends, so a killed sitting keeps every finished cell, and
@@ -270,7 +272,7 @@ def pending_variants(cell: Cell, records: list[dict]) -> list[str | None]:
     command cell [None] when no record of its command exists, else []."""
     if cell.command:
         want = command_args(cell.command)
-        done = any(r.get('benchmark') == cell.result and isinstance(r.get('command'), str)
+        done = any(r.get('benchmark') == cell.result and isinstance(r.get('command'), str) and not r.get('partial')
                    and command_args(r['command']) == want for r in records)
         return [] if done else [None]
     task = tasks.get(cell.dataset)
@@ -310,17 +312,71 @@ def run_estimate(cell: Cell, n_variants: int, records: list[dict], device: str |
                 return r['compile_s'] + (r['wall_s'] + pre) * work / (_lanes(r) * r['run_config']['steps'])
             best = max(same or found, key=seconds)
             return MARGIN * seconds(best), os.path.basename(best['_file'])
+    measured = throughput_run_estimate(cell, n_variants, paper, records, device)
+    if measured is not None:
+        return measured
     d = FAMILY_DEFAULTS[family(cell.dataset)]
     return MARGIN * (d['compile_s'] + d['run_s'] * work / DEFAULT_WORK), f'{family(cell.dataset)} default'
 
 
-def data_estimate(dataset: str, records: list[dict]) -> float:
-    """Seconds to generate a dataset that is on no disk: its datagen record, else the family default."""
-    name = tasks.get(dataset).dataset.name
+def throughput_rows(dataset: str, records: list[dict], device: str | None) -> list[dict]:
+    """The GPU env_throughput rows of the dataset's env with its default settings (`env`, e.g.
+    'cube-single-v0', and `default: true`), those of this device kind where any exist."""
+    env = tasks.get(dataset).dataset.env_name
+    found = [(r.get('versions', {}).get('device'), row) for r in records
+             if r.get('benchmark', '').startswith('env_throughput') and r.get('versions', {}).get('platform') != 'cpu'
+             for row in r.get('rows', []) if row.get('env') == env and row.get('default') and row.get('env_steps_per_s')]
+    same = [row for dev, row in found if dev == device]
+    return same or [row for _, row in found]
+
+
+def env_seconds(rows: list[dict], batch: int, env_steps: float) -> float:
+    """Compile plus run seconds of `env_steps` env steps taken `batch` at a time, at the measured speed
+    of the largest batch not above `batch` (else the smallest): the speed grows with the batch, so
+    this errs long."""
+    below = [r for r in rows if r['batch'] <= batch]
+    row = max(below, key=lambda r: r['batch']) if below else min(rows, key=lambda r: r['batch'])
+    return row['compile_s'] + env_steps / row['env_steps_per_s']
+
+
+def throughput_run_estimate(cell: Cell, n_variants: int, paper: list[dict], records: list[dict],
+                            device: str | None) -> tuple[float, str] | None:
+    """For a dataset with no record of its own: the agent's training on any dataset (its least time
+    per lane-step, which holds that dataset's evaluation too, plus its compile) and the cell's
+    evaluation episodes at the env's measured speed. None without an env_throughput row or a record
+    of the agent."""
+    rows = throughput_rows(cell.dataset, records, device)
+    mine = [r for r in paper if r['agent'] == cell.agent]
+    mine = [r for r in mine if r.get('versions', {}).get('device') == device] or mine
+    if not rows or not mine:
+        return None
+    p = cell.protocol
+    lanes = n_variants * p.seeds
+    best = min(mine, key=lambda r: r['wall_s'] / (_lanes(r) * r['run_config']['steps']))
+    train_s = best['compile_s'] + best['wall_s'] * lanes * p.steps / (_lanes(best) * best['run_config']['steps'])
+    env = tasks.get(cell.dataset).make_env()
+    episode = p.max_episode_steps or env.max_episode_steps
+    batch = lanes * env.num_tasks * p.eval_episodes  # one evaluation point's episodes, run side by side
+    points = p.steps // p.eval_interval + 1
+    final = lanes * env.num_tasks * p.final_eval_episodes * episode
+    eval_s = env_seconds(rows, batch, points * batch * episode + final)
+    return MARGIN * (train_s + eval_s), f'{os.path.basename(best["_file"])} + env_throughput'
+
+
+def data_estimate(dataset: str, records: list[dict], device: str | None = None) -> float:
+    """Seconds to generate a dataset that is on no disk: its datagen record, else its rows at the env's
+    measured speed (all episodes side by side), else the family default."""
+    recipe = tasks.get(dataset).dataset
     times = [row['seconds_total'] for r in records if r.get('benchmark', '').startswith('datagen')
-             for row in r.get('rows', []) if row.get('dataset') == name and row.get('seconds_total')
+             for row in r.get('rows', []) if row.get('dataset') == recipe.name and row.get('seconds_total')
              and r.get('versions', {}).get('platform') != 'cpu']
-    return MARGIN * (max(times) if times else FAMILY_DEFAULTS[family(dataset)]['data_s'])
+    if times:
+        return MARGIN * max(times)
+    rows = throughput_rows(dataset, records, device)
+    if rows:
+        episodes = recipe.num_episodes + recipe.num_episodes // 10  # the train file and the validation file
+        return MARGIN * env_seconds(rows, episodes, episodes * recipe.episode_length)
+    return MARGIN * FAMILY_DEFAULTS[family(dataset)]['data_s']
 
 
 def on_disk(dataset: str) -> bool:
@@ -334,7 +390,7 @@ def estimate(cell: Cell, n_variants: int, records: list[dict], device: str | Non
         return float(cell.estimate_s), 'declared'
     seconds, source = run_estimate(cell, n_variants, records, device)
     if cell.dataset not in generated and not on_disk(cell.dataset):
-        seconds += data_estimate(cell.dataset, records)
+        seconds += data_estimate(cell.dataset, records, device)
         source += ' + dataset generation'
     return seconds, source
 
@@ -389,11 +445,22 @@ def run_training_cell(cell: Cell, variants: list[str | None], loaded: Loaded, ou
 
 def run_command_cell(cell: Cell, out_dir: str, timeout_s: float) -> list[dict]:
     """`python -m <command> --out TMP` from the repository root, killed after `timeout_s`; its record
-    is kept as <result>_<device>.json in `out_dir`."""
+    is kept as <result>_<device>.json in `out_dir`. The child takes GPU memory as it needs it
+    (XLA_PYTHON_CLIENT_PREALLOCATE=false, as main() runs the campaign itself), so it finds what the
+    training cells before it left. A killed command's record, as far as it got (the benchmarks write
+    theirs after every row), is kept with `partial: true` and `killed_after_s`: its rows count for the
+    estimates, and the cell stays pending."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, '-m', *shlex.split(cell.command), '--out', tmp]
-        subprocess.run(cmd, cwd=REPO_ROOT, check=True, timeout=timeout_s)
+        env = {**os.environ, 'XLA_PYTHON_CLIENT_PREALLOCATE': 'false'}
+        t0, killed = time.monotonic(), None
+        try:
+            subprocess.run(cmd, cwd=REPO_ROOT, check=True, timeout=timeout_s, env=env)
+        except subprocess.TimeoutExpired:
+            killed = time.monotonic() - t0
         made = sorted(glob.glob(os.path.join(tmp, '*.json')))
+        if killed is not None and not made:
+            raise RuntimeError(f'{cell.command} was killed after {killed:.0f} s, before it wrote a record')
         if len(made) != 1:
             raise RuntimeError(f'{cell.command} wrote {len(made)} records, expected 1')
         with open(made[0]) as f:
@@ -401,11 +468,17 @@ def run_command_cell(cell: Cell, out_dir: str, timeout_s: float) -> list[dict]:
         # the command as typed in the repository root, without the temporary directory
         rec.update(benchmark=cell.result, command=f'python -m {cell.command}',
                    campaign=dict(stage=cell.stage, cell=cell.label))
-        rec['_file'] = write_result(cell.result, rec.pop('rows'), extra=rec, out_dir=out_dir)
+        if killed is not None:
+            rec.update(partial=True, killed_after_s=round(killed))
+        rows = rec.pop('rows')
+        rec['_file'] = write_result(cell.result, rows, extra=rec, out_dir=out_dir)
+        rec['rows'] = rows  # the estimates of later cells read them
     return [rec]
 
 
 def summary(rec: dict) -> str:
+    if rec.get('partial'):
+        return f'{len(rec.get("rows", []))} rows before it was killed after {rec["killed_after_s"]} s'
     if 'reported_mean' in rec:
         return f'{100 * rec["reported_mean"]:.1f} ± {100 * rec["reported_std"]:.1f}'
     return os.path.basename(rec['_file'])
@@ -478,7 +551,8 @@ def run_campaign(cells: list[Cell], budget_s: float, out_dir: str, results_dirs:
             continue
         records += made
         result = '; '.join(f'{r.get("variant") or cell.agent or "record"}: {summary(r)}' for r in made)
-        lines.append(Line(cell, 'ran', seconds, source, clock() - t0, result))
+        status = 'killed' if any(r.get('partial') for r in made) else 'ran'
+        lines.append(Line(cell, status, seconds, source, clock() - t0, result))
         print(f'== {cell.label}: {result} in {clock() - t0:.0f} s', flush=True)
     return lines
 
@@ -520,6 +594,9 @@ def main(argv: list[str] | None = None) -> None:
                         'cell that does not fit ends the sitting, so the order holds)')
     p.add_argument('--plan', action='store_true', help='print the pending cells and their estimates, run nothing')
     args = p.parse_args(argv)
+    # the GPU memory as the cells need it, not 75 % of it when JAX starts: a command cell's child
+    # process needs what the training cells did not use (run_command_cell)
+    os.environ.setdefault('XLA_PYTHON_CLIENT_PREALLOCATE', 'false')
     try:
         cells = load_cells(args.cells)
     except (OSError, ValueError) as e:

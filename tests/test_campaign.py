@@ -137,6 +137,69 @@ def test_estimates_scale_records_by_lanes_and_steps_and_add_missing_datasets(tmp
     assert s == pytest.approx(campaign.MARGIN * 150.0)
 
 
+def test_an_env_without_records_is_priced_by_its_measured_speed(tmp_path, monkeypatch):
+    """No record of the dataset or its family: the agent's least time per lane-step on another dataset
+    plus the cell's evaluation episodes (3 points x 4 lanes x 5 tasks x 50 episodes of 1000 steps, and
+    the final 200 per task) at the speed of the largest measured batch not above theirs; the dataset's 1100 episodes of 1001
+    rows likewise. Only GPU rows of the env's default settings count; none: the family default."""
+    monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
+    monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
+    point, ant = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: gcbc}\n'
+                                  '  - {stage: 1, dataset: antmaze-large-navigate, agent: gcbc}')
+    slow = dict(_record(ant, compile_s=50.0, wall_s=100.0), _file='ant.json')
+    fast = dict(_record(ant, compile_s=80.0, wall_s=60.0), _file='ant-fast.json')
+    row = dict(env='pointmaze-medium-v0', default=True, compile_s=20.0)
+    speed = dict(benchmark='env_throughput', versions=dict(platform='gpu', device='NVIDIA H100 80GB HBM3'), rows=[
+        dict(row, batch=512, env_steps_per_s=5e5, compile_s=10.0), dict(row, batch=1024, env_steps_per_s=1e6),
+        dict(row, batch=256, env_steps_per_s=1e9, default=False), dict(row, batch=128, env_steps_per_s=1e9, env='x')])
+    on_cpu = dict(speed, versions=dict(platform='cpu', device='cpu'),
+                  rows=[dict(row, batch=1000, env_steps_per_s=1e9)])
+    records = [slow, fast, speed, on_cpu]
+    s, source = campaign.run_estimate(point, 1, records, 'NVIDIA H100 80GB HBM3')
+    # training: the record of least time per lane-step, with its compile; evaluation: 3 x 1000 episodes
+    # and the 4 x 5 x 200 final ones, 1000 steps each, at batch 512's speed, with its compile
+    assert s == pytest.approx(campaign.MARGIN * ((80.0 + 60.0) + (10.0 + (3 * 1000 + 4000) * 1000 / 5e5)))
+    assert source == 'ant-fast.json + env_throughput'
+    generation = campaign.data_estimate('pointmaze-medium-navigate', records, 'NVIDIA H100 80GB HBM3')
+    assert generation == pytest.approx(campaign.MARGIN * (20.0 + 1100 * 1001 / 1e6))
+    d = campaign.FAMILY_DEFAULTS['pointmaze']
+    s, source = campaign.run_estimate(point, 1, [slow, fast, on_cpu], None)
+    assert source == 'pointmaze default'
+    assert campaign.data_estimate('pointmaze-medium-navigate', [on_cpu]) == pytest.approx(
+        campaign.MARGIN * d['data_s'])
+
+
+def test_a_killed_command_keeps_its_partial_record_and_stays_pending(tmp_path, monkeypatch):
+    """A command killed at its time limit after writing a record: the record is kept with partial and
+    killed_after_s, its rows are there for the estimates, and the cell is still pending; the child
+    runs without GPU preallocation; killed before any record: an error that says so."""
+    (cell,) = _cells(tmp_path, '  - {stage: 3, command: benchmarks.env_throughput --mazes, result: probe, '
+                               'estimate_s: 60}')
+    seen, real_run = {}, campaign.subprocess.run
+
+    def killed_run(cmd, env=None, timeout=None, **kw):
+        if '--out' not in cmd:  # git, asked for the record's revision
+            return real_run(cmd, env=env, timeout=timeout, **kw)
+        seen.update(cmd=cmd, env=env)
+        out = cmd[cmd.index('--out') + 1]
+        if seen.get('write', True):
+            campaign.write_result('env_throughput', [dict(env='cube-single-v0', batch=1024)], out_dir=out)
+        raise campaign.subprocess.TimeoutExpired(cmd, timeout)
+
+    monkeypatch.setattr(campaign.subprocess, 'run', killed_run)
+    (rec,) = campaign.run_command_cell(cell, str(tmp_path / 'out'), timeout_s=5)
+    assert seen['env']['XLA_PYTHON_CLIENT_PREALLOCATE'] == 'false'
+    kept = json.loads(open(rec['_file']).read())
+    assert kept['partial'] and kept['killed_after_s'] >= 0 and kept['rows'] == [dict(env='cube-single-v0', batch=1024)]
+    assert kept['command'] == 'python -m benchmarks.env_throughput --mazes' and rec['rows'] == kept['rows']
+    assert campaign.pending_variants(cell, [kept]) == [None]
+    assert campaign.pending_variants(cell, [dict(kept, partial=False)]) == []
+    assert 'killed after' in campaign.summary(rec)
+    seen['write'] = False
+    with pytest.raises(RuntimeError, match='killed after .* before it wrote a record'):
+        campaign.run_command_cell(cell, str(tmp_path / 'out2'), timeout_s=5)
+
+
 def test_the_budget_rule_never_starts_a_cell_that_does_not_fit(tmp_path, monkeypatch):
     """Cells run in order while each estimate fits what is left; the first that does not fit, and
     every cell after it, stay pending (the order holds); a waiting cell is listed, never run; a

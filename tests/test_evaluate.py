@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 
 import gymnasium
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -83,5 +84,4 @@ def test_success_on_hand_made_episodes():
     # The rollout's own jit of the batched step (evaluation.batched_step) gives the plain vmap's numbers.
     plain, _ = jax.lax.scan(lambda s, _: (jax.vmap(env.step)(s, push(None, s.obs, None, None, 0.0)), None),
                             states, None, length=12)
-    for x, y in zip(jax.tree_util.tree_leaves(final), jax.tree_util.tree_leaves(plain)):
-        np.testing.assert_array_equal(x, y)
+    chex.assert_trees_all_equal(final, plain)

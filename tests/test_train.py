@@ -8,6 +8,7 @@ import re
 import subprocess
 import sys
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -31,11 +32,6 @@ def full_run(tmp_path_factory, dataset_path):
     out = tmp_path_factory.mktemp('full')
     assert train.main(BASE + ['--dataset', dataset_path, '--out', str(out)]) == 0
     return out
-
-
-def _leaves_equal(a, b):
-    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
-        np.testing.assert_array_equal(x, y)
 
 
 def test_run_directory_contents(full_run):
@@ -84,7 +80,7 @@ def test_stop_resume_and_extend_equals_uninterrupted(full_run, dataset_path, tmp
     _, _, a_step, a = load_run(str(full_run))
     _, _, b_step, b = load_run(str(tmp_path))
     assert a_step == b_step == 40
-    _leaves_equal(a, b)
+    chex.assert_trees_all_equal(a, b)
     ea, eb = (json.loads((d / 'eval.json').read_text()) for d in (full_run, tmp_path))
     assert ea['points'] == eb['points'] and ea['final'] == eb['final']
     steps = [json.loads(line)['step'] for line in (tmp_path / 'metrics.jsonl').read_text().splitlines()]
@@ -106,8 +102,7 @@ def test_single_graph_run_equals_chunked_cli(full_run, dataset_path):
     rc = run_config(cfg)
     keys = pipeline.seed_keys(3, 1)
     result = jax.jit(jax.vmap(lambda k, d: pipeline.run(k, spec, env, d, rc), in_axes=(0, None)))(keys, ds)
-    for x, y in zip(jax.tree_util.tree_leaves(result.state.params), jax.tree_util.tree_leaves(cli_state.params)):
-        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+    chex.assert_trees_all_close(result.state.params, cli_state.params, rtol=1e-5, atol=1e-6)
     ev = json.loads((full_run / 'eval.json').read_text())
     np.testing.assert_allclose(np.asarray(result.eval_success).mean(-1)[0], [p['task_success'][0] for p in ev['points']])
     final = np.asarray(result.final_success[0])

@@ -458,6 +458,8 @@ def run_command_cell(cell: Cell, out_dir: str, timeout_s: float) -> list[dict]:
             subprocess.run(cmd, cwd=REPO_ROOT, check=True, timeout=timeout_s, env=env)
         except subprocess.TimeoutExpired:
             killed = time.monotonic() - t0
+        except subprocess.CalledProcessError as e:  # its message would name this machine's paths
+            raise RuntimeError(f'{cell.command} exited with status {e.returncode}') from None
         made = sorted(glob.glob(os.path.join(tmp, '*.json')))
         if killed is not None and not made:
             raise RuntimeError(f'{cell.command} was killed after {killed:.0f} s, before it wrote a record')

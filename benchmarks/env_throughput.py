@@ -92,8 +92,9 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
                   env_name: str, default: str) -> None:
     """Time every variant at its batches (`fast` ones at --batches, the others at --naive-batches),
     appending rows (each names the OGBench env; `default: true` on those of `default`, the env as
-    hgr_mjx builds it, whose speed experiments/campaign.py prices runs with) and writing the record after each; then the max |qpos|
-    difference of each variant from the first one after the same rollout."""
+    hgr_mjx builds it, whose speed experiments/campaign.py prices runs with) and writing the record
+    after each; then the max |qpos| difference of each variant from the first one after the same
+    rollout."""
     finals = {}
     for name, env in variants.items():
         for batch in args.batches if name in fast else args.naive_batches:

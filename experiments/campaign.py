@@ -14,8 +14,8 @@ of the nearest record (the same dataset and agent, else the same family and agen
 dataset; on this device kind where one exists), scaled by lanes x steps, times a margin of 1.15.
 Where no record exists, an env_throughput record of the env (a command cell measures it) prices
 the cell's evaluation episodes and the dataset's generation, beside the agent's training cost on
-any dataset; without one, a family default. A cell starts only if the seconds since the start plus its estimate fit
---budget-s; the first that does not fit ends the sitting, so the order holds (with --fill, later
+any dataset; without one, a family default. A cell starts only if the seconds since the start
+plus its estimate fit --budget-s; the first that does not fit ends the sitting, so the order holds (with --fill, later
 cells that fit still run). Each result is
 written (atomically) the moment its cell ends, so a killed sitting keeps every finished cell, and
 a missing dataset is generated into $HGR_MJX_CACHE, where the next sitting on the same machine
@@ -294,6 +294,12 @@ def _lanes(rec: dict) -> int:
     return rec['seeds'] * len(rec.get('campaign', {}).get('group') or [None])
 
 
+def scaled_seconds(rec: dict, work: float) -> float:
+    """A paper record's compile plus its run (pre-training included) scaled to `work` lane-steps."""
+    pre = rec.get('campaign', {}).get('pretrain_s', 0.0)
+    return rec['compile_s'] + (rec['wall_s'] + pre) * work / (_lanes(rec) * rec['run_config']['steps'])
+
+
 def run_estimate(cell: Cell, n_variants: int, records: list[dict], device: str | None) -> tuple[float, str]:
     """(seconds to compile and run the cell's pending variants, where the figure comes from)."""
     work = n_variants * cell.protocol.seeds * cell.protocol.steps
@@ -307,11 +313,8 @@ def run_estimate(cell: Cell, n_variants: int, records: list[dict], device: str |
         same = [r for r in found if r.get('versions', {}).get('device') == device]
         if found:
             # the slowest of the candidates per unit of work, so that the estimate errs long
-            def seconds(r):
-                pre = r.get('campaign', {}).get('pretrain_s', 0.0)
-                return r['compile_s'] + (r['wall_s'] + pre) * work / (_lanes(r) * r['run_config']['steps'])
-            best = max(same or found, key=seconds)
-            return MARGIN * seconds(best), os.path.basename(best['_file'])
+            best = max(same or found, key=lambda r: scaled_seconds(r, work))
+            return MARGIN * scaled_seconds(best, work), os.path.basename(best['_file'])
     measured = throughput_run_estimate(cell, n_variants, paper, records, device)
     if measured is not None:
         return measured
@@ -341,8 +344,8 @@ def env_seconds(rows: list[dict], batch: int, env_steps: float) -> float:
 
 def throughput_run_estimate(cell: Cell, n_variants: int, paper: list[dict], records: list[dict],
                             device: str | None) -> tuple[float, str] | None:
-    """For a dataset with no record of its own: the agent's training on any dataset (its least time
-    per lane-step, which holds that dataset's evaluation too, plus its compile) and the cell's
+    """For a dataset with no record of its own: the agent's training on any dataset (its cheapest
+    record, `scaled_seconds`, which holds that dataset's evaluation too) and the cell's
     evaluation episodes at the env's measured speed. None without an env_throughput row or a record
     of the agent."""
     rows = throughput_rows(cell.dataset, records, device)
@@ -352,8 +355,8 @@ def throughput_run_estimate(cell: Cell, n_variants: int, paper: list[dict], reco
         return None
     p = cell.protocol
     lanes = n_variants * p.seeds
-    best = min(mine, key=lambda r: r['wall_s'] / (_lanes(r) * r['run_config']['steps']))
-    train_s = best['compile_s'] + best['wall_s'] * lanes * p.steps / (_lanes(best) * best['run_config']['steps'])
+    best = min(mine, key=lambda r: scaled_seconds(r, lanes * p.steps))
+    train_s = scaled_seconds(best, lanes * p.steps)
     env = tasks.get(cell.dataset).make_env()
     episode = p.max_episode_steps or env.max_episode_steps
     batch = lanes * env.num_tasks * p.eval_episodes  # one evaluation point's episodes, run side by side

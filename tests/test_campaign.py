@@ -140,8 +140,8 @@ def test_estimates_scale_records_by_lanes_and_steps_and_add_missing_datasets(tmp
 def test_an_env_without_records_is_priced_by_its_measured_speed(tmp_path, monkeypatch):
     """No record of the dataset or its family: the agent's least time per lane-step on another dataset
     plus the cell's evaluation episodes (3 points x 4 lanes x 5 tasks x 50 episodes of 1000 steps, and
-    the final 200 per task) at the speed of the largest measured batch not above theirs; the dataset's 1100 episodes of 1001
-    rows likewise. Only GPU rows of the env's default settings count; none: the family default."""
+    the final 200 per task) at the speed of the largest measured batch not above theirs; the
+    dataset's 1100 episodes of 1001 rows likewise. Only GPU rows of the env's default settings count; none: the family default."""
     monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
     point, ant = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: gcbc}\n'

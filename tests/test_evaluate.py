@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import functools
 
-import gymnasium
 import chex
+import gymnasium
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -25,6 +25,11 @@ def _env(env_type: str, **kwargs):
     return gymnasium.make(f'cube-{env_type}-v0', **kwargs)
 
 
+def ogbench_model(env_type: str):
+    """OGBench's compiled C MuJoCo model (`mujoco.MjModel`) of cube-<env_type>-v0, as its env steps it."""
+    return _env(env_type).unwrapped._model
+
+
 def _oracle(env):
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
 

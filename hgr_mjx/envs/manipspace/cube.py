@@ -115,7 +115,7 @@ class CubeEnv:
       max_episode_steps: time limit (None: OGBench's 200 / 500 / 1000 / 1000).
       terminate_at_goal: end the episode at the first success (OGBench's default, True).
       permute_blocks: shuffle which cube takes which (init, goal) pair at a reset (OGBench: True).
-      options: the physics options (cube_model.Options: OGBench's).
+      options: the physics options (cube_model.Options: OGBench's, and MJX's solver caps).
     """
 
     env_type: str = 'single'
@@ -132,7 +132,8 @@ class CubeEnv:
         n = cube_model.NUM_CUBES[self.env_type]
         joint = lambda name: int(mj.jnt_qposadr[mj.joint(name).id])  # noqa: E731
         object.__setattr__(self, 'mj_model', mj)
-        object.__setattr__(self, 'model', cube_step.advance_model(mj))
+        object.__setattr__(self, 'model', cube_step.advance_model(mj, self.options.mjx_iterations,
+                                                                   self.options.mjx_ls_iterations))
         object.__setattr__(self, 'control', arm_control.make_control(mj, cube_model.arm_ik_model()))
         object.__setattr__(self, 'num_cubes', n)
         object.__setattr__(self, 'arm_qpos', np.asarray([joint(f'ur5e/{j}') for j in ARM_JOINTS]))

@@ -55,10 +55,11 @@ class Fixes:
     clamped_actuators: bool = True
 
 
-def advance_model(mj: mujoco.MjModel) -> mjx.Model:
+def advance_model(mj: mujoco.MjModel, iterations: int | None = None, ls_iterations: int | None = None) -> mjx.Model:
     """The MJX model `step` needs: `mj` with Euler's implicit damping off, so that `mjx.euler`
     advances the state with the acceleration `step` gives it (the flag changes nothing else, in
-    MJX or in C MuJoCo's implicitfast). The model must have a dense mass matrix."""
+    MJX or in C MuJoCo's implicitfast), and the solver's Newton `iterations` and `ls_iterations`
+    capped where given (None: `mj`'s). The model must have a dense mass matrix."""
     if mj.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
         raise ValueError('cube_step integrates implicitfast; the model has another integrator')
     if mj.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE or (
@@ -66,6 +67,10 @@ def advance_model(mj: mujoco.MjModel) -> mjx.Model:
         raise ValueError(f'cube_step needs a dense mass matrix (nv {mj.nv}, jacobian {mj.opt.jacobian})')
     m = copy.copy(mj)
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    if iterations is not None:
+        m.opt.iterations = iterations
+    if ls_iterations is not None:
+        m.opt.ls_iterations = ls_iterations
     return mjx.put_model(m)
 
 

@@ -52,12 +52,19 @@ CUBE_SPACING, CUBE_X, TARGET_X, CUBE_Z = 0.1, 0.3, 0.45, 0.02
 
 @dataclasses.dataclass(frozen=True)
 class Options:
-    """The physics options, as OGBench's compiled model has them."""
+    """The physics options: OGBench's compiled model's, and the solver caps of the MJX model alone."""
 
     timestep: float = 0.002
     substeps: int = 25  # per control step of 0.05 s
     iterations: int = 100  # Newton iterations (MuJoCo's default, which OGBench keeps)
     ls_iterations: int = 50  # line-search iterations (>= 20 needed: fewer make C MuJoCo go NaN here)
+    # MJX's caps (cube_step.advance_model; the C MuJoCo model keeps the two above). Under vmap MJX
+    # runs every line-search step of every Newton iteration, as long as the batch's slowest lane:
+    # up to 100 x 50 per substep. Over OGBench's play replayed in float32 the caps move no cube
+    # by 1e-5 m from the uncapped replay (docs/physics.md, "Cube: solver caps";
+    # benchmarks/results/cube_solver_caps_cpu.json).
+    mjx_iterations: int = 8
+    mjx_ls_iterations: int = 8
 
 
 def descriptions_dir() -> str:

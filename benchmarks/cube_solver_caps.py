@@ -1,0 +1,125 @@
+"""The cube's solver limits (Newton `iterations`, `ls_iterations`) against C MuJoCo over whole plans.
+
+Under `vmap`, MJX's Newton loop runs as long as the batch's slowest lane, and its line search is a
+scan of `ls_iterations` steps whose per-step `cond` becomes a select: every lane pays every
+line-search step of every Newton iteration. At OGBench's limits (100, 50) that is up to 5,000
+line-search steps per substep. This measures what the cube needs:
+
+- C MuJoCo (float64, OGBench's limits), replaying OGBench's play oracle's controls on its own
+  model: the Newton iterations each substep takes and the line-search cost evaluations of its
+  costliest iteration (mjData.solver's `neval`), as percentiles;
+- the MJX env (float32, `cube_step.step`) with MJX's caps at each (iterations, ls_iterations) of
+  `--caps`, replaying the same controls: how far the cubes end up from C MuJoCo's (largest and
+  mean distance, largest cube speed, env steps with a cube off the table, as
+  `benchmarks/cube_replay.py` measures it) and from the first cap's replay; with `--batch N`, the
+  speed of the vmapped replay of the recording's first `--batch-steps` env steps at batch N on
+  this machine.
+
+  python -m benchmarks.cube_solver_caps --env-types single double --steps 300 --caps 100,50 8,8 4,8 --batch 8
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from hgr_mjx.data.oracles.reference import ogbench_model, ogbench_play_controls
+from hgr_mjx.envs.manipspace import cube
+from hgr_mjx.envs.manipspace import model as cube_model
+from hgr_mjx.records import compile_seconds, print_table, timed, write_result
+from hgr_mjx.runtime import use_cpu_xla_flags
+
+
+def c_mujoco_solver_stats(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
+    """Replays `ref`'s controls on C MuJoCo model `mj` substep by substep: percentiles of the Newton
+    iterations per substep (largest island) and of the line-search evaluations of each substep's
+    costliest iteration, and the largest qpos difference from `ref`'s recorded states (0: the same
+    physics)."""
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = ref['qpos0'], ref['qvel0']
+    mujoco.mj_forward(mj, d)
+    niter, neval, diff = [], [], 0.0
+    for ctrl, qpos in zip(ref['ctrl'], ref['qpos']):
+        d.ctrl[:] = ctrl
+        for _ in range(substeps):
+            mujoco.mj_step(mj, d)
+            counts = d.solver_niter[:max(d.nisland, 1)]
+            niter.append(int(counts.max()))
+            evals = [d.solver[k * mujoco.mjNSOLVER + i].neval for k, n in enumerate(counts) for i in range(int(n))]
+            neval.append(max(evals, default=0))
+        diff = max(diff, float(np.abs(d.qpos - qpos).max()))
+    pct = lambda x: {f'p{q}': float(np.percentile(x, q)) for q in (50, 99, 99.9)} | {'max': int(np.max(x))}  # noqa: E731
+    return dict(c_niter=pct(niter), c_ls_evals=pct(neval), c_replay_qpos_diff=diff)
+
+
+def batched_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
+    """(compile seconds, env steps/s) of the vmapped replay of `ref`'s first `steps` env steps at `batch`
+    (every lane the same episode: the solver does a grasp's work, not a resting arm's)."""
+    tile = lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + np.shape(x))  # noqa: E731
+    args = tile(ref['qpos0']), tile(ref['qvel0']), tile(ref['ctrl'][:steps])
+    compiled, c_s = compile_seconds(jax.jit(jax.vmap(env.replay)), *args)
+    timed(compiled, *args)
+    _, wall = timed(compiled, *args)
+    return c_s, batch * steps / wall
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--env-types', nargs='+', default=['single', 'double'], help='cube envs (default %(default)s)')
+    p.add_argument('--steps', type=int, default=300, help='env steps of the recorded episode (default %(default)s)')
+    p.add_argument('--seeds', nargs='+', type=int, default=[0], help="OGBench's env and oracle seeds (default 0)")
+    p.add_argument('--caps', nargs='+', default=['100,50', '8,8', '4,8'],
+                   help='ITERATIONS,LS_ITERATIONS pairs to replay (default %(default)s; 100,50 is OGBench\'s)')
+    p.add_argument('--batch', type=int, default=0, help='also time the vmapped env step at this batch (0: no)')
+    p.add_argument('--batch-steps', type=int, default=20,
+                   help="env steps of each timed batched call: the recording's first (default %(default)s)")
+    p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
+    args = p.parse_args()
+    use_cpu_xla_flags()
+    caps = [tuple(int(x) for x in c.split(',')) for c in args.caps]
+    rows = []
+    for env_type in args.env_types:
+        for seed in args.seeds:
+            ref = ogbench_play_controls(env_type, args.steps, seed)
+            start = time.perf_counter()
+            stats = c_mujoco_solver_stats(ogbench_model(env_type), ref, cube_model.Options().substeps)
+            rows.append(dict(env_type=env_type, seed=seed, steps=args.steps, variant='C MuJoCo (100, 50)',
+                             wall_s=round(time.perf_counter() - start, 1), **stats))
+            print(rows[-1], flush=True)
+            first = None
+            for iterations, ls_iterations in caps:
+                env = cube.make_cube(env_type, options=cube_model.Options(mjx_iterations=iterations,
+                                                                          mjx_ls_iterations=ls_iterations))
+                ref_pos, ref_vel = env.cube_rows(ref['qpos'], ref['qvel'])
+                compiled, c_s = compile_seconds(jax.jit(env.replay), ref['qpos0'], ref['qvel0'], ref['ctrl'])
+                (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
+                pos, vel = env.cube_rows(np.asarray(qpos), np.asarray(qvel))
+                err = np.linalg.norm(pos - ref_pos, axis=-1)
+                first = pos if first is None else first  # the first cap's replay: the reference for the others
+                off = ~np.asarray(jax.vmap(lambda q: env.on_table(env.reset_data().replace(qpos=q)))(qpos))
+                row = dict(env_type=env_type, seed=seed, steps=args.steps, variant=f'MJX ({iterations}, {ls_iterations})',
+                           iterations=iterations, ls_iterations=ls_iterations,
+                           max_cube_err_m=round(float(err.max()), 5), mean_cube_err_m=round(float(err.mean()), 5),
+                           max_cube_diff_from_first_m=float(np.linalg.norm(pos - first, axis=-1).max()),
+                           max_cube_qvel=round(float(np.abs(vel).max()), 3),
+                           ogbench_max_cube_qvel=round(float(np.abs(ref_vel).max()), 3),
+                           steps_off_table=int(off.any(1).sum()), compile_s=round(c_s, 1), wall_s=round(wall, 1))
+                if args.batch:
+                    b_c, speed = batched_speed(env, ref, args.batch, args.batch_steps)
+                    row.update(batch=args.batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
+                rows.append(row)
+                print(row, flush=True)
+                write_result('cube_solver_caps', rows, out_dir=args.out)  # keep what is done if killed
+    print()
+    print_table(rows, ['env_type', 'seed', 'variant', 'c_niter', 'c_ls_evals',
+                       'max_cube_err_m', 'mean_cube_err_m', 'max_cube_diff_from_first_m', 'max_cube_qvel', 'ogbench_max_cube_qvel',
+                       'steps_off_table', 'env_steps_per_s'])
+
+
+if __name__ == '__main__':
+    main()

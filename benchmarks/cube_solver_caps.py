@@ -5,9 +5,10 @@ scan of `ls_iterations` steps whose per-step `cond` becomes a select: every lane
 line-search step of every Newton iteration. At OGBench's limits (100, 50) that is up to 5,000
 line-search steps per substep. This measures what the cube needs:
 
-- C MuJoCo (float64, OGBench's limits), replaying OGBench's play oracle's controls on its own
-  model: the Newton iterations each substep takes and the line-search cost evaluations of its
-  costliest iteration (mjData.solver's `neval`), as percentiles;
+- C MuJoCo (float64) on OGBench's own model with each cap of `--caps`, replaying OGBench's play
+  oracle's controls: the Newton iterations each substep takes and the line-search cost
+  evaluations of its costliest iteration (mjData.solver's `neval`), as percentiles, and how far
+  the cubes end up from OGBench's recording (0 at OGBench's limits: the same physics);
 - the MJX env (float32, `cube_step.step`) with MJX's caps at each (iterations, ls_iterations) of
   `--caps`, replaying the same controls: how far the cubes end up from C MuJoCo's (largest and
   mean distance, largest cube speed, env steps with a cube off the table, as
@@ -35,16 +36,15 @@ from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
 
-def c_mujoco_solver_stats(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
-    """Replays `ref`'s controls on C MuJoCo model `mj` substep by substep: percentiles of the Newton
-    iterations per substep (largest island) and of the line-search evaluations of each substep's
-    costliest iteration, and the largest qpos difference from `ref`'s recorded states (0: the same
-    physics)."""
+def c_mujoco_replay(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
+    """Replays `ref`'s controls on C MuJoCo model `mj` substep by substep: the qpos after every env
+    step (T, nq), percentiles of the Newton iterations per substep (largest island) and of the
+    line-search evaluations of each substep's costliest iteration."""
     d = mujoco.MjData(mj)
     d.qpos[:], d.qvel[:] = ref['qpos0'], ref['qvel0']
     mujoco.mj_forward(mj, d)
-    niter, neval, diff = [], [], 0.0
-    for ctrl, qpos in zip(ref['ctrl'], ref['qpos']):
+    qpos, niter, neval = [], [], []
+    for ctrl in ref['ctrl']:
         d.ctrl[:] = ctrl
         for _ in range(substeps):
             mujoco.mj_step(mj, d)
@@ -52,9 +52,9 @@ def c_mujoco_solver_stats(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
             niter.append(int(counts.max()))
             evals = [d.solver[k * mujoco.mjNSOLVER + i].neval for k, n in enumerate(counts) for i in range(int(n))]
             neval.append(max(evals, default=0))
-        diff = max(diff, float(np.abs(d.qpos - qpos).max()))
+        qpos.append(d.qpos.copy())
     pct = lambda x: {f'p{q}': float(np.percentile(x, q)) for q in (50, 99, 99.9)} | {'max': int(np.max(x))}  # noqa: E731
-    return dict(c_niter=pct(niter), c_ls_evals=pct(neval), c_replay_qpos_diff=diff)
+    return dict(qpos=np.asarray(qpos), niter=pct(niter), ls_evals=pct(neval))
 
 
 def batched_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
@@ -86,16 +86,24 @@ def main():
     for env_type in args.env_types:
         for seed in args.seeds:
             ref = ogbench_play_controls(env_type, args.steps, seed)
-            start = time.perf_counter()
-            stats = c_mujoco_solver_stats(ogbench_model(env_type), ref, cube_model.Options().substeps)
-            rows.append(dict(env_type=env_type, seed=seed, steps=args.steps, variant='C MuJoCo (100, 50)',
-                             wall_s=round(time.perf_counter() - start, 1), **stats))
-            print(rows[-1], flush=True)
             first = None
             for iterations, ls_iterations in caps:
                 env = cube.make_cube(env_type, options=cube_model.Options(mjx_iterations=iterations,
                                                                           mjx_ls_iterations=ls_iterations))
                 ref_pos, ref_vel = env.cube_rows(ref['qpos'], ref['qvel'])
+                # C MuJoCo on OGBench's model with the same caps (its own line search).
+                mj = ogbench_model(env_type)
+                mj.opt.iterations, mj.opt.ls_iterations = iterations, ls_iterations
+                start = time.perf_counter()
+                c = c_mujoco_replay(mj, ref, cube_model.Options().substeps)
+                c_pos, _ = env.cube_rows(c['qpos'], ref['qvel'])
+                c_err = np.linalg.norm(c_pos - ref_pos, axis=-1)
+                rows.append(dict(env_type=env_type, seed=seed, steps=args.steps,
+                                 variant=f'C MuJoCo ({iterations}, {ls_iterations})', iterations=iterations,
+                                 ls_iterations=ls_iterations, c_niter=c['niter'], c_ls_evals=c['ls_evals'],
+                                 max_cube_err_m=round(float(np.nan_to_num(c_err, nan=np.inf).max()), 5),
+                                 wall_s=round(time.perf_counter() - start, 1)))
+                print(rows[-1], flush=True)
                 compiled, c_s = compile_seconds(jax.jit(env.replay), ref['qpos0'], ref['qvel0'], ref['ctrl'])
                 (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
                 pos, vel = env.cube_rows(np.asarray(qpos), np.asarray(qvel))

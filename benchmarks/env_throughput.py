@@ -33,9 +33,10 @@ collision function, 16 contact points per condim class, MuJoCo's solver limits) 
 `--humanoid-solver LS:ITERS` adds `humanoid-lsLS-itITERS` at --batches: the caps with the solver's
 line search and iterations capped too (their error: `contact_caps --solver LS ITERS`).
 
-Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv; each env
-step is the action pipeline (IK included) and 25 substeps. Its parity with OGBench is in
-tests/test_cube_env.py (same model, no caps to compare).
+Cube (`--cube-types single double`, at --cube-batches): variant `cube`, hgr_mjx's CubeEnv (MJX's
+solver capped at 8 Newton iterations of 8 line-search steps); each env step is the action pipeline
+(IK included) and 25 substeps. `cube-uncapped` (OGBench's 100 iterations of 50 steps) runs at
+--cube-uncapped-batches. The caps' error over OGBench's play: benchmarks/cube_solver_caps.py.
 
   python -m benchmarks.env_throughput --mazes --cube-types single --cube-batches 1024 8192
 """
@@ -52,7 +53,9 @@ from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.envs.locomaze.ant import AntMaze
 from hgr_mjx.envs.locomaze.soccer import AntSoccer
 from hgr_mjx.envs.core import EnvState
+from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.envs.manipspace.cube import CubeEnv
+from hgr_mjx.envs.registry import solver_limits
 from hgr_mjx.envs.locomaze.humanoid import HumanoidMaze
 from hgr_mjx.envs.locomaze.point import ACTION_SCALE, SUBSTEPS, PointMaze
 
@@ -108,7 +111,7 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
             rows.append(dict(maze=maze, env=env_name, variant=name, batch=batch, compile_s=round(c_s, 2),
                              env_steps_per_s=round(batch * args.steps / best, 1),
                              physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1),
-                             default=name == default))
+                             solver=solver_limits(env), default=name == default))
             print(rows[-1], flush=True)
             write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
     for (name, batch), qpos in finals.items():  # parity reference: the first variant timed at this batch
@@ -141,13 +144,20 @@ def main():
     p.add_argument('--soccer-mazes', nargs='*', default=[], help="antsoccer maps to time ('arena', 'medium')")
     p.add_argument('--cube-types', nargs='*', default=[], help="cube envs to time ('single', 'double', ...)")
     p.add_argument('--cube-batches', nargs='+', type=int, default=[1024, 8192], help='batches for the cube')
+    p.add_argument('--cube-uncapped-batches', nargs='*', type=int, default=[],
+                   help="batches for the cube with OGBench's solver limits in MJX (default: none)")
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args()
 
     rows = []
     for env_type in args.cube_types:
-        time_variants(f'cube-{env_type}', {'cube': CubeEnv(env_type, terminate_at_goal=False)}, ('cube',),
-                      argparse.Namespace(**{**vars(args), 'batches': args.cube_batches}), rows,
+        uncapped = cube_model.Options(mjx_iterations=cube_model.Options.iterations,
+                                      mjx_ls_iterations=cube_model.Options.ls_iterations)
+        variants = {'cube': CubeEnv(env_type, terminate_at_goal=False),
+                    'cube-uncapped': CubeEnv(env_type, terminate_at_goal=False, options=uncapped)}
+        time_variants(f'cube-{env_type}', variants, ('cube',),
+                      argparse.Namespace(**{**vars(args), 'batches': args.cube_batches,
+                                            'naive_batches': args.cube_uncapped_batches}), rows,
                       env_name=f'cube-{env_type}-v0', default='cube')
     for maze in args.ant_mazes:
         variants = {'ant-uncapped': AntMaze(maze, terminate_at_goal=False, ls_iterations=None, solver_iterations=None,

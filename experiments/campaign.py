@@ -48,6 +48,7 @@ from experiments.ablations import VARIANTS
 from hgr_mjx import study, tasks
 from hgr_mjx.agents import registry
 from hgr_mjx.data import store
+from hgr_mjx.envs import registry as env_registry
 from hgr_mjx.records import REPO_ROOT, RESULTS_DIR, print_table, steps_label, write_result
 from hgr_mjx.runtime import MATMUL_PRECISIONS, enable_compilation_cache, set_matmul_precision
 
@@ -324,11 +325,15 @@ def run_estimate(cell: Cell, n_variants: int, records: list[dict], device: str |
 
 def throughput_rows(dataset: str, records: list[dict], device: str | None) -> list[dict]:
     """The GPU env_throughput rows of the dataset's env with its default settings (`env`, e.g.
-    'cube-single-v0', and `default: true`), those of this device kind where any exist."""
+    'cube-single-v0', `default: true`, and the solver caps the env has now: a row measured
+    before a cap changed, or without its `solver`, prices nothing), those of this device kind
+    where any exist."""
     env = tasks.get(dataset).dataset.env_name
+    solver = env_registry.solver_limits(env_registry.make_env(env))
     found = [(r.get('versions', {}).get('device'), row) for r in records
              if r.get('benchmark', '').startswith('env_throughput') and r.get('versions', {}).get('platform') != 'cpu'
-             for row in r.get('rows', []) if row.get('env') == env and row.get('default') and row.get('env_steps_per_s')]
+             for row in r.get('rows', []) if row.get('env') == env and row.get('default') and row.get('env_steps_per_s')
+             and row.get('solver') == solver]
     same = [row for dev, row in found if dev == device]
     return same or [row for _, row in found]
 

@@ -46,9 +46,11 @@ cells:
   # 3. cube (its physics replay-tested over whole plans, tests/test_cube_replay.py): evaluation
   #    dominates these cells, so no final episodes (the record's run_config says 0). No cube run is
   #    recorded, so a short probe of the env's speed at the evaluation's batch comes first: the
-  #    estimates of the cells after it (their episodes, the datasets' generation) are priced with it
+  #    estimates of the cells after it (their episodes, the datasets' generation) are priced with it.
+  #    The first probe (env_throughput_cube_probe, OGBench's solver limits in MJX: 184 / 91 env
+  #    steps/s on an H200) prices nothing since MJX's solver caps (docs/physics.md, "Cube")
   - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 --steps 20 --repeats 1,
-     result: env_throughput_cube_probe, estimate_s: 600}
+     result: env_throughput_cube_caps_probe, estimate_s: 600}
   - {stage: 3, dataset: cube-single-play, agent: gcbc, final_eval_episodes: 0}
   - {stage: 3, dataset: cube-single-play, agent: hiql, final_eval_episodes: 0}
   - {stage: 3, dataset: cube-single-play, agent: hiql-contrastive, final_eval_episodes: 0}

@@ -11,6 +11,7 @@ import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 
 from hgr_mjx.data.oracles.reference import ogbench_play_touches
+from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.envs.manipspace import model as cube_model
 
 
@@ -37,6 +38,19 @@ def test_dimensions_options_and_names_equal_ogbench(models):
         np.testing.assert_array_equal(getattr(m.opt, f), getattr(r.opt, f), err_msg=f)
     assert ref._n_steps == cube_model.Options().substeps
     assert m.nmesh == 0  # nothing to read from mesh files
+
+
+def test_mjx_solver_caps_reach_the_mjx_model_only():
+    """The C MuJoCo model keeps OGBench's 100 iterations of 50 line-search steps (its line search capped
+    at 8 throws the cubes, docs/physics.md); the MJX model the env steps has Options' MJX caps, and
+    the caps can be set back to OGBench's."""
+    env = cube.make_cube('single')
+    opts = cube_model.Options()
+    assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (opts.iterations, opts.ls_iterations)
+    assert (env.model.opt.iterations, env.model.opt.ls_iterations) == (opts.mjx_iterations, opts.mjx_ls_iterations)
+    assert opts.mjx_iterations < opts.iterations and opts.mjx_ls_iterations < opts.ls_iterations
+    uncapped = cube.CubeEnv('single', options=cube_model.Options(mjx_iterations=100, mjx_ls_iterations=50))
+    assert (uncapped.model.opt.iterations, uncapped.model.opt.ls_iterations) == (100, 50)
 
 
 def test_joints_actuators_tendon_and_equalities_equal_ogbench(models):

@@ -46,3 +46,11 @@ def make_env(env_name: str, **kwargs):
         raise ValueError(f'Unknown env {env_name!r}. Valid envs: {", ".join(env_names())}')
     family = family_of(env_name)
     return FAMILIES[family].factory(env_name[len(family) + 1: -len('-v0')], **kwargs)
+
+
+def solver_limits(env) -> list[int]:
+    """[Newton iterations, line-search steps] of the env's MJX model: the solver caps its speed depends on
+    (an env_throughput row records them, and experiments/campaign.py prices runs only with rows of the
+    caps the env has now)."""
+    return [int(env.model.opt.iterations), int(env.model.opt.ls_iterations)]
+

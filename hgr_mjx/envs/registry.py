@@ -53,4 +53,3 @@ def solver_limits(env) -> list[int]:
     (an env_throughput row records them, and experiments/campaign.py prices runs only with rows of the
     caps the env has now)."""
     return [int(env.model.opt.iterations), int(env.model.opt.ls_iterations)]
-

@@ -57,11 +57,11 @@ class Options:
     timestep: float = 0.002
     substeps: int = 25  # per control step of 0.05 s
     iterations: int = 100  # Newton iterations (MuJoCo's default, which OGBench keeps)
-    ls_iterations: int = 50  # line-search iterations (>= 20 needed: fewer make C MuJoCo go NaN here)
+    ls_iterations: int = 50  # line-search iterations (C MuJoCo's line search capped at 8 throws the cubes)
     # MJX's caps (cube_step.advance_model; the C MuJoCo model keeps the two above). Under vmap MJX
     # runs every line-search step of every Newton iteration, as long as the batch's slowest lane:
-    # up to 100 x 50 per substep. Over OGBench's play replayed in float32 the caps move no cube
-    # by 1e-5 m from the uncapped replay (docs/physics.md, "Cube: solver caps";
+    # up to 100 x 50 per substep. Over OGBench's play replayed in float32 the capped MJX replay stays
+    # within 3.1e-6 m of the uncapped one (docs/physics.md, "Solver caps: MJX only";
     # benchmarks/results/cube_solver_caps_cpu.json).
     mjx_iterations: int = 8
     mjx_ls_iterations: int = 8

@@ -29,32 +29,28 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from hgr_mjx.data.oracles.reference import ogbench_model, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_model, ogbench_play_controls
 from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
 
-def c_mujoco_replay(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
-    """Replays `ref`'s controls on C MuJoCo model `mj` substep by substep: the qpos after every env
-    step (T, nq), percentiles of the Newton iterations per substep (largest island) and of the
-    line-search evaluations of each substep's costliest iteration."""
-    d = mujoco.MjData(mj)
-    d.qpos[:], d.qvel[:] = ref['qpos0'], ref['qvel0']
-    mujoco.mj_forward(mj, d)
-    qpos, niter, neval = [], [], []
-    for ctrl in ref['ctrl']:
-        d.ctrl[:] = ctrl
-        for _ in range(substeps):
-            mujoco.mj_step(mj, d)
-            counts = d.solver_niter[:max(d.nisland, 1)]
-            niter.append(int(counts.max()))
-            evals = [d.solver[k * mujoco.mjNSOLVER + i].neval for k, n in enumerate(counts) for i in range(int(n))]
-            neval.append(max(evals, default=0))
-        qpos.append(d.qpos.copy())
+def c_mujoco_solver_replay(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict:
+    """`reference.c_mujoco_replay` of `ref` on `mj`: the qpos after every env step (T, nq),
+    percentiles of the Newton iterations per substep (largest island) and of the line-search
+    evaluations of each substep's costliest iteration."""
+    niter, neval = [], []
+
+    def count(d):
+        counts = d.solver_niter[:max(d.nisland, 1)]
+        niter.append(int(counts.max()))
+        evals = [d.solver[k * mujoco.mjNSOLVER + i].neval for k, n in enumerate(counts) for i in range(int(n))]
+        neval.append(max(evals, default=0))
+
+    qpos, _ = c_mujoco_replay(mj, ref, substeps, count)
     pct = lambda x: {f'p{q}': float(np.percentile(x, q)) for q in (50, 99, 99.9)} | {'max': int(np.max(x))}  # noqa: E731
-    return dict(qpos=np.asarray(qpos), niter=pct(niter), ls_evals=pct(neval))
+    return dict(qpos=qpos, niter=pct(niter), ls_evals=pct(neval))
 
 
 def batched_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
@@ -95,7 +91,7 @@ def main():
                 mj = ogbench_model(env_type)
                 mj.opt.iterations, mj.opt.ls_iterations = iterations, ls_iterations
                 start = time.perf_counter()
-                c = c_mujoco_replay(mj, ref, cube_model.Options().substeps)
+                c = c_mujoco_solver_replay(mj, ref, cube_model.Options().substeps)
                 c_pos, _ = env.cube_rows(c['qpos'], ref['qvel'])
                 c_err = np.linalg.norm(c_pos - ref_pos, axis=-1)
                 rows.append(dict(env_type=env_type, seed=seed, steps=args.steps,

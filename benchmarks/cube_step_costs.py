@@ -16,36 +16,31 @@ import argparse
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.data.oracles.reference import ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_play_controls
 from hgr_mjx.envs.manipspace import cube, cube_step
+from hgr_mjx.envs.registry import solver_limits
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
 
 def c_contact_census(env: cube.CubeEnv, ref: dict) -> tuple[dict, np.ndarray, np.ndarray]:
-    """C MuJoCo on `env.mj_model` under `ref`'s controls: contact counts per substep, the touching
-    geom pairs, and every env step's (qpos, qvel)."""
+    """`reference.c_mujoco_replay` of `ref` on `env.mj_model`: contact counts per substep, the
+    touching geom pairs, and every env step's (qpos, qvel)."""
     m = env.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:], d.qvel[:] = ref['qpos0'], ref['qvel0']
-    mujoco.mj_forward(m, d)
-    counts, pairs, qpos, qvel = [], set(), [], []
-    for ctrl in ref['ctrl']:
-        d.ctrl[:] = ctrl
-        for _ in range(env.options.substeps):
-            mujoco.mj_step(m, d)
-            counts.append(d.ncon)
-            pairs |= {tuple(sorted((m.geom(int(a)).name, m.geom(int(b)).name)))
-                      for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon])}
-        qpos.append(d.qpos.copy())
-        qvel.append(d.qvel.copy())
-    census = dict(c_max_contacts=int(max(counts)), c_p99_contacts=float(np.percentile(counts, 99)),
-                  c_touching_pairs=sorted('-'.join(p) for p in pairs))
-    return census, np.asarray(qpos), np.asarray(qvel)
+    counts, pairs = [], set()
+
+    def census(d):
+        counts.append(d.ncon)
+        pairs.update(tuple(sorted((m.geom(int(a)).name, m.geom(int(b)).name)))
+                     for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]))
+
+    qpos, qvel = c_mujoco_replay(m, ref, env.options.substeps, census)
+    found = dict(c_max_contacts=int(max(counts)), c_p99_contacts=float(np.percentile(counts, 99)),
+                 c_touching_pairs=sorted('-'.join(p) for p in pairs))
+    return found, qpos, qvel
 
 
 def stages(m: mjx.Model) -> dict:
@@ -86,7 +81,7 @@ def main():
         active = int((np.asarray(d._impl.contact.dist) < np.asarray(d._impl.contact.includemargin)).sum())
         rows.append(dict(env_type=env_type, stage='model', mjx_contact_slots=int(d._impl.contact.dist.shape[0]),
                          mjx_active_contacts=active, mjx_constraint_rows=int(d._impl.efc_J.shape[0]), nv=env.model.nv,
-                         solver=[int(env.model.opt.iterations), int(env.model.opt.ls_iterations)], **census))
+                         solver=solver_limits(env), **census))
         print(rows[-1], flush=True)
         batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (args.batch,) + x.shape), d)
         for name, fn in stages(env.model).items():

@@ -30,6 +30,27 @@ def ogbench_model(env_type: str):
     return _env(env_type).unwrapped._model
 
 
+def c_mujoco_replay(mj, ref: dict, substeps: int, on_substep=None) -> tuple[np.ndarray, np.ndarray]:
+    """`ref`'s recorded actuator controls (`ogbench_play_controls`) replayed on C MuJoCo model `mj` from
+    its start state, `substeps` `mj_step`s per env step, calling `on_substep(data)` after each: the
+    (qpos, qvel) after every env step, (T, nq) and (T, nv)."""
+    import mujoco
+
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = ref['qpos0'], ref['qvel0']
+    mujoco.mj_forward(mj, d)
+    qpos, qvel = [], []
+    for ctrl in ref['ctrl']:
+        d.ctrl[:] = ctrl
+        for _ in range(substeps):
+            mujoco.mj_step(mj, d)
+            if on_substep is not None:
+                on_substep(d)
+        qpos.append(d.qpos.copy())
+        qvel.append(d.qvel.copy())
+    return np.asarray(qpos), np.asarray(qvel)
+
+
 def _oracle(env):
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
 

@@ -171,6 +171,56 @@ def paper_table(runs: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+# what makes a generated dataset the same file across records: its recipe, seed, size and the statistics
+# measured while it was made (run-to-run fields such as the generation time are left out)
+DATA_KEYS = ('recipe', 'seed', 'num_train_episodes', 'num_val_episodes', 'success_steps_per_episode',
+             'dribble_fraction', 'upright_fraction', 'stuck_events_per_episode', 'pick_place_cycles_per_episode',
+             'oracle_success')
+
+
+def _quality(name: str, expert: dict) -> str:
+    """One expert's recorded quality, e.g. 'ant (ppo, 12.0M env steps): speed 2.09 m/s, healthy 0.95'."""
+    q = expert.get('quality', {})
+    parts = [f'{label} {q[k]:.2f}{unit}' for k, label, unit in (
+        ('mean_speed_along_direction', 'speed', ' m/s'), ('success_fraction', 'success', ''),
+        ('mean_ball_speed_to_goal', 'ball speed to goal', ' m/s'), ('healthy_fraction', 'healthy', ''))
+        if k in q]
+    steps = f', {expert["env_steps"] / 1e6:.1f}M env steps' if 'env_steps' in expert else ''
+    return f'{name} ({expert.get("algorithm", "?")}{steps}): ' + (', '.join(parts) or 'no quality recorded')
+
+
+def _data_stats(sidecar: dict) -> str:
+    # soccer's success steps are goals scored (each draws a new goal); elsewhere, steps that ended at the goal
+    unit = 'goals/episode' if 'dribble_fraction' in sidecar else 'success steps/episode'
+    out = [f'{sidecar["num_train_episodes"]} episodes', f'{sidecar["success_steps_per_episode"]:.2f} {unit}']
+    for key, label in (('dribble_fraction', 'dribbling'), ('upright_fraction', 'upright')):
+        if key in sidecar:
+            out.append(f'{label} {sidecar[key]:.2f}')
+    return ', '.join(out)
+
+
+def data_table(runs: list[dict]) -> str:
+    """The data behind the paper rows whose datasets the project's own experts recorded (their sidecar
+    names experts): per dataset and distinct file (DATA_KEYS), the agents run on it, the experts and
+    their measured quality, and the data's statistics. Rows on one line were compared on the same file."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in runs:
+        sidecar = r.get('dataset_file', {}).get('sidecar') or {}
+        if not sidecar.get('experts'):
+            continue
+        key = (r['dataset'], json.dumps({k: sidecar.get(k) for k in DATA_KEYS}, sort_keys=True))
+        groups.setdefault(key, []).append(r)
+    lines = ['| dataset | rows on this file | experts (measured quality) | data | made on |',
+             '| --- | --- | --- | --- | --- |']
+    for (dataset, _), rs in sorted(groups.items()):
+        sidecar = rs[0]['dataset_file']['sidecar']
+        names = sorted({label(r) for r in rs})
+        experts = '; '.join(_quality(n, e) for n, e in sorted(sidecar['experts'].items()))
+        lines.append(f'| {dataset} | {", ".join(names)} | {experts} | {_data_stats(sidecar)} | '
+                     f'{sidecar.get("device", "?")} |')
+    return '\n'.join(lines) if len(lines) > 2 else ''
+
+
 READINGS = ('drop-in', 'drop-in cross-trajectory', 'literal cross-trajectory', 'drop-in rep_dim=64')
 READING_DATASETS = ('pointmaze-large-stitch', 'antmaze-medium-explore', 'antmaze-large-explore')
 
@@ -346,6 +396,11 @@ def results_markdown(runs: list[dict], ablations: list[dict], plot_paths: list[s
         '## OGBench\'s six agents', '', 'Each cell: ours / OGBench\'s published number (its protocol: 1M steps, 8 '
         'seeds). "–": not run yet under that row\'s protocol.', '', six_agents_table(runs) if runs else 'none yet', '',
         '## Paper rows', '', paper_table(runs) if runs else 'none yet', '',
+        '## The data of the project\'s own experts', '',
+        'The ant, ball and humanoid datasets are recorded here by the project\'s experts with OGBench\'s recipe,',
+        'not downloaded: they are not OGBench\'s files, so OGBench\'s numbers are context, not a baseline. The',
+        'rows of one line below were trained on the same file (the same recipe, seed and measured statistics).', '',
+        data_table(runs) or 'none yet', '',
         '## hiql-contrastive\'s readings', '',
         'The literal reading (phi\'(s) replaces s) against the drop-in reading (s kept, psi\'(g) for g; the default)',
         'and cross-trajectory positives, on the datasets where the paper claims its gains (campaign stage 2). Each',

@@ -245,3 +245,27 @@ def test_run_config_chunks_divide_any_eval_interval():
         assert rc.chunk_steps == chunk and rc.eval_interval % rc.chunk_steps == 0 and rc.steps == 4 * interval
     assert study.run_config(task, SimpleNamespace(steps=100_000, eval_interval=25_000, eval_episodes=50,
                                                   final_eval_episodes=0)).report_steps == (100_000,)
+
+
+def test_data_table_groups_rows_by_the_file_they_trained_on():
+    """Rows whose sidecars agree on the recipe, seed and measured statistics share a line, with the
+    experts' recorded quality; a regenerated file with other statistics gets its own line; data without
+    experts (pointmaze's scripted oracle) is left out."""
+    sidecar = dict(recipe={'name': 'antsoccer-arena-stitch-v0'}, seed=0, num_train_episodes=5000,
+                   num_val_episodes=500, success_steps_per_episode=4.2252, dribble_fraction=0.5026,
+                   upright_fraction=0.9953, generation_seconds=118.0, device='gpu',
+                   experts={'ant': dict(algorithm='ppo', env_steps=12_042_240,
+                                        quality=dict(mean_speed_along_direction=2.087, healthy_fraction=0.954)),
+                            'antball': dict(algorithm='ppo', quality=dict(success_fraction=0.477))})
+
+    def run(agent, **changes):
+        return dict(_paper_run(agent, 0.2), dataset='antsoccer-arena-stitch',
+                    dataset_file=dict(source='generated', sidecar={**sidecar, **changes}))
+
+    table = report.data_table([run('gcbc'), run('hiql', generation_seconds=55.0), run('crl', seed=1),
+                               dict(_paper_run('qrl', 0.1), dataset_file=dict(sidecar=dict(experts={})))])
+    rows = [[c.strip() for c in ln.split('|')[1:-1]] for ln in table.splitlines()[2:]]
+    assert [r[1] for r in rows] == ['gcbc, hiql', 'crl']
+    assert rows[0][2] == ('ant (ppo, 12.0M env steps): speed 2.09 m/s, healthy 0.95; antball (ppo): success 0.48')
+    assert rows[0][3] == '5000 episodes, 4.23 goals/episode, dribbling 0.50, upright 1.00'
+    assert report.data_table([_paper_run('gcbc', 0.1)]) == ''

@@ -55,7 +55,7 @@ from hgr_mjx.envs.locomaze.soccer import AntSoccer
 from hgr_mjx.envs.core import EnvState
 from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.envs.manipspace.cube import CubeEnv
-from hgr_mjx.envs.registry import solver_limits
+from hgr_mjx.envs.registry import contact_slots, solver_limits
 from hgr_mjx.envs.locomaze.humanoid import HumanoidMaze
 from hgr_mjx.envs.locomaze.point import ACTION_SCALE, SUBSTEPS, PointMaze
 
@@ -111,7 +111,7 @@ def time_variants(maze: str, variants: dict, fast: tuple[str, ...], args, rows: 
             rows.append(dict(maze=maze, env=env_name, variant=name, batch=batch, compile_s=round(c_s, 2),
                              env_steps_per_s=round(batch * args.steps / best, 1),
                              physics_substeps_per_s=round(batch * args.steps * substeps(env) / best, 1),
-                             solver=solver_limits(env), default=name == default))
+                             solver=solver_limits(env), contact_slots=contact_slots(env), default=name == default))
             print(rows[-1], flush=True)
             write_result('env_throughput', rows, out_dir=args.out)  # keep what is done if killed
     for (name, batch), qpos in finals.items():  # parity reference: the first variant timed at this batch

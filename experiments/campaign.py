@@ -325,15 +325,16 @@ def run_estimate(cell: Cell, n_variants: int, records: list[dict], device: str |
 
 def throughput_rows(dataset: str, records: list[dict], device: str | None) -> list[dict]:
     """The GPU env_throughput rows of the dataset's env with its default settings (`env`, e.g.
-    'cube-single-v0', `default: true`, and the solver caps the env has now: a row measured
-    before a cap changed, or without its `solver`, prices nothing), those of this device kind
-    where any exist."""
+    'cube-single-v0', `default: true`, and the solver caps and contact slots the env has now: a
+    row measured before either changed, or without its `solver` and `contact_slots`, prices nothing),
+    those of this device kind where any exist."""
     env = tasks.get(dataset).dataset.env_name
-    solver = env_registry.solver_limits(env_registry.make_env(env))
+    made = env_registry.make_env(env)
+    solver, slots = env_registry.solver_limits(made), env_registry.contact_slots(made)
     found = [(r.get('versions', {}).get('device'), row) for r in records
              if r.get('benchmark', '').startswith('env_throughput') and r.get('versions', {}).get('platform') != 'cpu'
              for row in r.get('rows', []) if row.get('env') == env and row.get('default') and row.get('env_steps_per_s')
-             and row.get('solver') == solver]
+             and row.get('solver') == solver and row.get('contact_slots') == slots]
     same = [row for dev, row in found if dev == device]
     return same or [row for _, row in found]
 

@@ -142,22 +142,26 @@ def test_an_env_without_records_is_priced_by_its_measured_speed(tmp_path, monkey
     """No record of the dataset or its family: the agent's least time per lane-step on another dataset
     plus the cell's evaluation episodes (3 points x 4 lanes x 5 tasks x 50 episodes of 1000 steps, and
     the final 200 per task) at the speed of the largest measured batch not above theirs; the
-    dataset's 1100 episodes of 1001 rows likewise. Only GPU rows of the env's default settings and its
-    solver caps now count (a row of other caps, or of none recorded, does not); none: the family default."""
+    dataset's 1100 episodes of 1001 rows likewise. Only GPU rows of the env's default settings, its
+    solver caps and its contact slots now count (a row of other caps or slots, or of none recorded, does
+    not); none: the family default."""
     monkeypatch.setenv('HGR_MJX_CACHE', str(tmp_path / 'empty-cache'))
     monkeypatch.setenv('OGBENCH_DATA_DIR', str(tmp_path / 'no-ogbench'))
     point, ant = _cells(tmp_path, '  - {stage: 1, dataset: pointmaze-medium-navigate, agent: gcbc}\n'
                                   '  - {stage: 1, dataset: antmaze-large-navigate, agent: gcbc}')
     slow = dict(_record(ant, compile_s=50.0, wall_s=100.0), _file='ant.json')
     fast = dict(_record(ant, compile_s=80.0, wall_s=60.0), _file='ant-fast.json')
-    solver = env_registry.solver_limits(env_registry.make_env('pointmaze-medium-v0'))
-    row = dict(env='pointmaze-medium-v0', default=True, compile_s=20.0, solver=solver)
+    made = env_registry.make_env('pointmaze-medium-v0')
+    solver, slots = env_registry.solver_limits(made), env_registry.contact_slots(made)
+    row = dict(env='pointmaze-medium-v0', default=True, compile_s=20.0, solver=solver, contact_slots=slots)
     stale = {k: v for k, v in row.items() if k != 'solver'}
+    unslotted = {k: v for k, v in row.items() if k != 'contact_slots'}
     speed = dict(benchmark='env_throughput', versions=dict(platform='gpu', device='NVIDIA H100 80GB HBM3'), rows=[
         dict(row, batch=512, env_steps_per_s=5e5, compile_s=10.0), dict(row, batch=1024, env_steps_per_s=1e6),
         dict(row, batch=256, env_steps_per_s=1e9, default=False), dict(row, batch=128, env_steps_per_s=1e9, env='x'),
         dict(row, batch=700, env_steps_per_s=1e9, solver=[s + 1 for s in solver]),
-        dict(stale, batch=800, env_steps_per_s=1e9)])
+        dict(row, batch=600, env_steps_per_s=1e9, contact_slots=slots + 1),
+        dict(stale, batch=800, env_steps_per_s=1e9), dict(unslotted, batch=900, env_steps_per_s=1e9)])
     on_cpu = dict(speed, versions=dict(platform='cpu', device='cpu'),
                   rows=[dict(row, batch=1000, env_steps_per_s=1e9)])
     records = [slow, fast, speed, on_cpu]

@@ -11,6 +11,7 @@ import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
 import pytest
 
 from hgr_mjx.data.oracles.reference import ogbench_play_touches
+from hgr_mjx.envs import registry as env_registry
 from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.envs.manipspace import model as cube_model
 
@@ -40,17 +41,26 @@ def test_dimensions_options_and_names_equal_ogbench(models):
     assert m.nmesh == 0  # nothing to read from mesh files
 
 
-def test_mjx_solver_caps_reach_the_mjx_model_only():
+def test_mjx_solver_caps_and_arm_contacts_reach_the_mjx_model_only():
     """The C MuJoCo model keeps OGBench's 100 iterations of 50 line-search steps (its line search capped
-    at 8 throws the cubes, docs/physics.md); the MJX model the env steps has Options' MJX caps, and
-    the caps can be set back to OGBench's."""
+    at 8 throws the cubes, docs/physics.md) and the arm's 8 colliding capsules; the MJX model the env
+    steps has Options' MJX caps and no capsule contacts (68 contact slots of 179), and both can be
+    set back to OGBench's."""
     env = cube.make_cube('single')
     opts = cube_model.Options()
     assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (opts.iterations, opts.ls_iterations)
     assert (env.model.opt.iterations, env.model.opt.ls_iterations) == (opts.mjx_iterations, opts.mjx_ls_iterations)
     assert opts.mjx_iterations < opts.iterations and opts.mjx_ls_iterations < opts.ls_iterations
-    uncapped = cube.CubeEnv('single', options=cube_model.Options(mjx_iterations=100, mjx_ls_iterations=50))
-    assert (uncapped.model.opt.iterations, uncapped.model.opt.ls_iterations) == (100, 50)
+    capsules = cube_model.arm_capsules(env.mj_model)
+    assert len(capsules) == 8 and {env.mj_model.body(env.mj_model.geom_bodyid[g]).name for g in capsules} == {
+        f'ur5e/{b}_link' for b in ('shoulder', 'upper_arm', 'forearm', 'wrist_1', 'wrist_2')}
+    assert np.all(env.mj_model.geom_contype[capsules] == 1) and np.all(env.mj_model.geom_conaffinity[capsules] == 1)
+    assert not np.any(np.asarray(env.model.geom_contype)[capsules]) and not np.any(np.asarray(env.model.geom_conaffinity)[capsules])
+    assert env_registry.contact_slots(env) == 68
+    as_ogbench = cube.CubeEnv('single', options=cube_model.Options(mjx_iterations=100, mjx_ls_iterations=50,
+                                                                mjx_arm_contacts=True))
+    assert (as_ogbench.model.opt.iterations, as_ogbench.model.opt.ls_iterations) == (100, 50)
+    assert env_registry.contact_slots(as_ogbench) == 179
 
 
 def test_joints_actuators_tendon_and_equalities_equal_ogbench(models):
@@ -136,10 +146,12 @@ def test_the_left_out_links_touch_the_cubes_of_double_play_only():
     """What leaving the links out costs, counted on OGBench's play (C MuJoCo, its full model; p_stack at
     the top of the recipe's range): no link touches the cube in cube-single, and in cube-double a
     finger link touches a cube (measured: 119 of 20,020 steps, the spring links, followers and the
-    base; 26 of those states in the 3 episodes here). Counting the boxes the same way finds the pads'
-    touches, so the count sees contacts. docs/physics.md says what these touches do."""
-    assert ogbench_play_touches('single', 2, 1001, seed=0) == []
-    double = ogbench_play_touches('double', 3, 1001, seed=0)
+    base; 26 of those states in the 3 episodes here), and no arm capsule (the MJX model leaves their
+    contacts out) touches a cube in either. Counting the boxes the same way finds the pads' touches,
+    so the count sees contacts. docs/physics.md says what these touches do."""
+    left_out = ('mesh', 'cylinder', 'capsule')
+    assert ogbench_play_touches('single', 2, 1001, seed=0, geom_types=left_out) == []
+    double = ogbench_play_touches('double', 3, 1001, seed=0, geom_types=left_out)
     bodies = {b for _, touches in double for b, _ in touches}
     assert double and bodies <= {f'ur5e/robotiq/{s}_{link}' for s in ('right', 'left')
                                  for link in ('driver', 'coupler', 'spring_link', 'follower')} | {'ur5e/robotiq/base'}

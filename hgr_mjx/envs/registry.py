@@ -53,3 +53,11 @@ def solver_limits(env) -> list[int]:
     (an env_throughput row records them, and experiments/campaign.py prices runs only with rows of the
     caps the env has now)."""
     return [int(env.model.opt.iterations), int(env.model.opt.ls_iterations)]
+
+
+def contact_slots(env) -> int:
+    """The contacts MJX computes per step of the env's model, active or not: with the solver caps, what
+    its speed depends on (recorded and matched like `solver_limits`)."""
+    from mujoco import mjx
+
+    return int(mjx.make_data(env.model)._impl.contact.dist.shape[0])

@@ -132,8 +132,9 @@ class CubeEnv:
         n = cube_model.NUM_CUBES[self.env_type]
         joint = lambda name: int(mj.jnt_qposadr[mj.joint(name).id])  # noqa: E731
         object.__setattr__(self, 'mj_model', mj)
+        no_contacts = () if self.options.mjx_arm_contacts else tuple(cube_model.arm_capsules(mj))
         object.__setattr__(self, 'model', cube_step.advance_model(mj, self.options.mjx_iterations,
-                                                                   self.options.mjx_ls_iterations))
+                                                                   self.options.mjx_ls_iterations, no_contacts))
         object.__setattr__(self, 'control', arm_control.make_control(mj, cube_model.arm_ik_model()))
         object.__setattr__(self, 'num_cubes', n)
         object.__setattr__(self, 'arm_qpos', np.asarray([joint(f'ur5e/{j}') for j in ARM_JOINTS]))

@@ -55,11 +55,13 @@ class Fixes:
     clamped_actuators: bool = True
 
 
-def advance_model(mj: mujoco.MjModel, iterations: int | None = None, ls_iterations: int | None = None) -> mjx.Model:
+def advance_model(mj: mujoco.MjModel, iterations: int | None = None, ls_iterations: int | None = None,
+                  no_contacts: tuple[int, ...] = ()) -> mjx.Model:
     """The MJX model `step` needs: `mj` with Euler's implicit damping off, so that `mjx.euler`
     advances the state with the acceleration `step` gives it (the flag changes nothing else, in
-    MJX or in C MuJoCo's implicitfast), and the solver's Newton `iterations` and `ls_iterations`
-    capped where given (None: `mj`'s). The model must have a dense mass matrix."""
+    MJX or in C MuJoCo's implicitfast), the solver's Newton `iterations` and `ls_iterations`
+    capped where given (None: `mj`'s), and the geoms `no_contacts` colliding with nothing (MJX then
+    gives their pairs no contact slots). The model must have a dense mass matrix."""
     if mj.opt.integrator != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
         raise ValueError('cube_step integrates implicitfast; the model has another integrator')
     if mj.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE or (
@@ -71,6 +73,8 @@ def advance_model(mj: mujoco.MjModel, iterations: int | None = None, ls_iteratio
         m.opt.iterations = iterations
     if ls_iterations is not None:
         m.opt.ls_iterations = ls_iterations
+    for g in no_contacts:
+        m.geom_contype[g] = m.geom_conaffinity[g] = 0
     return mjx.put_model(m)
 
 

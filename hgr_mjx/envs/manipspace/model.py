@@ -65,6 +65,20 @@ class Options:
     # benchmarks/results/cube_solver_caps_cpu.json).
     mjx_iterations: int = 8
     mjx_ls_iterations: int = 8
+    # Whether the UR5e's 8 collision capsules collide in the MJX model (OGBench's, and the C MuJoCo
+    # model here: yes). Off, they free 111 of cube-single's 179 contact slots (127 of cube-double's 235)
+    # and their constraint rows, which the solver pays for in every lane: with the gripper held pointing
+    # down inside OGBench's workspace the capsules stay clear of the floor, the pads, each other and a
+    # stack of two cubes, and over OGBench's play they touch nothing in C MuJoCo (docs/physics.md,
+    # "Arm capsules: C MuJoCo only"; benchmarks/cube_arm_clearance.py).
+    mjx_arm_contacts: bool = False
+
+
+def arm_capsules(mj: mujoco.MjModel) -> list[int]:
+    """The ids of the UR5e's colliding capsules (on the arm's bodies, not the gripper's)."""
+    return [g for g in range(mj.ngeom) if mj.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE
+            and (mj.geom_contype[g] or mj.geom_conaffinity[g]) and mj.body(mj.geom_bodyid[g]).name.startswith('ur5e/')
+            and not mj.body(mj.geom_bodyid[g]).name.startswith('ur5e/robotiq/')]
 
 
 def descriptions_dir() -> str:

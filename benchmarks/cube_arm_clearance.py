@@ -53,8 +53,8 @@ def grid_arms(env: cube.CubeEnv, points: int, yaws: int) -> tuple[np.ndarray, np
         for _ in range(IK_ROUNDS):
             q = arm_ik.solve(env.control.arm, attach_pos, attach_quat, q, env.control.ik)
         p, r, _, _ = arm_ik.site_pose(env.control.arm, q)
-        err = jnp.linalg.norm(p - attach_pos) + jnp.linalg.norm(arm_ik.quat_to_vel(arm_ik.quat_mul(attach_quat, arm_ik.quat_conj(r))))
-        return q, err
+        turn = arm_ik.quat_to_vel(arm_ik.quat_mul(attach_quat, arm_ik.quat_conj(r)))
+        return q, jnp.linalg.norm(p - attach_pos) + jnp.linalg.norm(turn)
 
     arms, err = jax.jit(jax.vmap(solve))(jnp.asarray(poses))
     return poses[:, :3], np.asarray(arms), np.asarray(err) < 1e-3
@@ -66,9 +66,11 @@ def probe_model() -> mujoco.MjModel:
     a cube's half diagonal at the pinch (a held cube, whatever its orientation)."""
     spec = cube_model.cube_spec('single')
     mj = spec.compile()
+    pos, size = mj.geom_pos, mj.geom_size
+    inner = lambda near, far, axis: sorted((pos[near][axis] + size[near][axis], pos[far][axis] - size[far][axis]))  # noqa: E731
     walls = [mj.geom(f'wall_{i}').id for i in range(4)]
-    x0, x1 = sorted((mj.geom_pos[walls[0]][0] + mj.geom_size[walls[0]][0], mj.geom_pos[walls[2]][0] - mj.geom_size[walls[2]][0]))
-    y0, y1 = sorted((mj.geom_pos[walls[1]][1] + mj.geom_size[walls[1]][1], mj.geom_pos[walls[3]][1] - mj.geom_size[walls[3]][1]))
+    x0, x1 = inner(walls[0], walls[2], 0)  # the walls' inner faces
+    y0, y1 = inner(walls[1], walls[3], 1)
     spec.worldbody.add_geom(name='cube_region', type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=0,
                             pos=((x0 + x1) / 2, (y0 + y1) / 2, STACK_TOP / 2),
                             size=((x1 - x0) / 2, (y1 - y0) / 2, STACK_TOP / 2))
@@ -87,7 +89,8 @@ def clearance(env: cube.CubeEnv, arms: np.ndarray) -> dict:
     capsules = cube_model.arm_capsules(m)
     name = lambda g: m.body(m.geom_bodyid[g]).name  # noqa: E731
     targets = {'floor': [m.geom('floor').id],
-               'pads': [g for g in range(m.ngeom) if 'pad' in m.geom(g).name and (m.geom_contype[g] or m.geom_conaffinity[g])],
+               'pads': [g for g in range(m.ngeom) if 'pad' in m.geom(g).name
+                        and (m.geom_contype[g] or m.geom_conaffinity[g])],
                'cube region (two-cube stacks inside the walls)': [m.geom('cube_region').id],
                'a cube held at the pinch': [m.geom('held_cube').id]}
     from mujoco.mjx._src.collision_driver import geom_pairs  # the capsule pairs MJX collides, as it forms them

@@ -55,7 +55,8 @@ def test_mjx_solver_caps_and_arm_contacts_reach_the_mjx_model_only():
     assert len(capsules) == 8 and {env.mj_model.body(env.mj_model.geom_bodyid[g]).name for g in capsules} == {
         f'ur5e/{b}_link' for b in ('shoulder', 'upper_arm', 'forearm', 'wrist_1', 'wrist_2')}
     assert np.all(env.mj_model.geom_contype[capsules] == 1) and np.all(env.mj_model.geom_conaffinity[capsules] == 1)
-    assert not np.any(np.asarray(env.model.geom_contype)[capsules]) and not np.any(np.asarray(env.model.geom_conaffinity)[capsules])
+    assert not np.any(np.asarray(env.model.geom_contype)[capsules])
+    assert not np.any(np.asarray(env.model.geom_conaffinity)[capsules])
     assert env_registry.contact_slots(env) == 68
     as_ogbench = cube.CubeEnv('single', options=cube_model.Options(mjx_iterations=100, mjx_ls_iterations=50,
                                                                 mjx_arm_contacts=True))

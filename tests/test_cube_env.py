@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gymnasium
 import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
 import ogbench.manipspace  # noqa: F401  (registers cube-*-v0)
@@ -105,7 +106,13 @@ def test_one_mjx_substep_equals_c_mujoco_on_the_primitive_model_with_contacts():
         d.mocap_pos[:], d.mocap_quat[:] = ref.data.mocap_pos, ref.data.mocap_quat
         mujoco.mj_forward(m, d)
         contacts += d.ncon
-        got = step(mjx.put_data(m, d))
+        # the MJX model has fewer contact slots than `m` (no arm-capsule contacts), so the state is
+        # put on its own data, not `mjx.put_data(m, d)`
+        got = step(mjx.make_data(env.model).replace(
+            qpos=jnp.asarray(d.qpos, jnp.float32), qvel=jnp.asarray(d.qvel, jnp.float32),
+            ctrl=jnp.asarray(d.ctrl, jnp.float32), mocap_pos=jnp.asarray(d.mocap_pos, jnp.float32),
+            mocap_quat=jnp.asarray(d.mocap_quat, jnp.float32),
+            qacc_warmstart=jnp.asarray(d.qacc_warmstart, jnp.float32)))
         mujoco.mj_step(m, d)
         worst_q = max(worst_q, float(np.abs(np.asarray(got.qpos) - d.qpos).max()))
         err_v = np.abs(np.asarray(got.qvel) - d.qvel)

@@ -31,6 +31,7 @@ from benchmarks.cube_solver_caps import batched_speed
 from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_play_controls
 from hgr_mjx.envs.manipspace import arm_control, arm_ik, cube
 from hgr_mjx.envs.manipspace import model as cube_model
+from hgr_mjx.envs.registry import contact_slots
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
@@ -164,7 +165,7 @@ def main():
             pos, vel = e.cube_rows(np.asarray(qpos), np.asarray(qvel))
             first = pos if first is None else first
             row = dict(check='MJX replay', env_type=env_type, steps=args.steps, variant=name,
-                       contact_slots=int(mjx.make_data(e.model)._impl.contact.dist.shape[0]),
+                       contact_slots=contact_slots(e),
                        max_cube_err_m=round(float(np.linalg.norm(pos - ref_pos, axis=-1).max()), 5),
                        max_cube_diff_from_arm_contacts_m=float(np.linalg.norm(pos - first, axis=-1).max()),
                        max_cube_qvel=round(float(np.abs(vel).max()), 3), compile_s=round(c_s, 1), wall_s=round(wall, 1))

@@ -27,12 +27,11 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from benchmarks.cube_solver_caps import batched_speed
-from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_contact_census, mjx_replay, mjx_replay_speed, ogbench_play_controls
 from hgr_mjx.envs.manipspace import arm_control, arm_ik, cube
 from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.envs.registry import contact_slots
-from hgr_mjx.records import compile_seconds, print_table, timed, write_result
+from hgr_mjx.records import print_table, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
 STACK_TOP = 0.08  # m: the top of two stacked cubes (4 cm each)
@@ -111,22 +110,6 @@ def clearance(env: cube.CubeEnv, arms: np.ndarray) -> dict:
     return {k: dict(min_m=round(float(v), 4), closest=who) for k, (v, who) in best.items()}
 
 
-def capsule_census(env: cube.CubeEnv, ref: dict) -> tuple[int, int, list[str]]:
-    """(substeps, substeps with a capsule contact, the pairs touched) of C MuJoCo replaying `ref`."""
-    m = env.mj_model
-    capsules = set(cube_model.arm_capsules(m))
-    hits, pairs = [], set()
-
-    def census(d):
-        found = {tuple(sorted((m.geom(int(a)).name or str(a), m.geom(int(b)).name or str(b))))
-                 for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]) if a in capsules or b in capsules}
-        hits.append(bool(found))
-        pairs.update(found)
-
-    c_mujoco_replay(m, ref, env.options.substeps, census)
-    return len(hits), int(sum(hits)), sorted('-'.join(p) for p in pairs)
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--env-types', nargs='+', default=['single', 'double'], help='cube envs (default %(default)s)')
@@ -152,25 +135,26 @@ def main():
     for env_type in args.env_types:
         ref = ogbench_play_controls(env_type, args.census_steps, 0)
         envs = {'arm contacts': cube.CubeEnv(env_type, options=with_arm), 'no arm contacts': cube.CubeEnv(env_type)}
-        substeps, hit, pairs = capsule_census(envs['arm contacts'], ref)
-        rows.append(dict(check='C MuJoCo census', env_type=env_type, steps=args.census_steps, substeps=substeps,
-                         substeps_with_capsule_contacts=hit, capsule_pairs_touched=pairs))
+        e = envs['arm contacts']
+        counts, pairs, _, _ = c_contact_census(e.mj_model, ref, e.options.substeps, cube_model.arm_capsules(e.mj_model))
+        rows.append(dict(check='C MuJoCo census', env_type=env_type, steps=args.census_steps, substeps=len(counts),
+                         substeps_with_capsule_contacts=int((counts > 0).sum()), capsule_pairs_touched=sorted(pairs)))
         print(rows[-1], flush=True)
         ref = {k: v[:args.steps] if k in ('ctrl', 'qpos', 'qvel', 'plan_end') else v for k, v in ref.items()}
         first = None
         for name, e in envs.items():
             ref_pos, _ = e.cube_rows(ref['qpos'], ref['qvel'])
-            compiled, c_s = compile_seconds(jax.jit(e.replay), ref['qpos0'], ref['qvel0'], ref['ctrl'])
-            (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
-            pos, vel = e.cube_rows(np.asarray(qpos), np.asarray(qvel))
+            r = mjx_replay(e, ref)
+            pos = r['cube_pos']
             first = pos if first is None else first
             row = dict(check='MJX replay', env_type=env_type, steps=args.steps, variant=name,
                        contact_slots=contact_slots(e),
                        max_cube_err_m=round(float(np.linalg.norm(pos - ref_pos, axis=-1).max()), 5),
                        max_cube_diff_from_arm_contacts_m=float(np.linalg.norm(pos - first, axis=-1).max()),
-                       max_cube_qvel=round(float(np.abs(vel).max()), 3), compile_s=round(c_s, 1), wall_s=round(wall, 1))
+                       max_cube_qvel=round(float(np.abs(r['cube_vel']).max()), 3), compile_s=round(r['compile_s'], 1),
+                       wall_s=round(r['wall_s'], 1))
             if args.batch:
-                b_c, speed = batched_speed(e, ref, args.batch, args.batch_steps)
+                b_c, speed = mjx_replay_speed(e, ref, args.batch, args.batch_steps)
                 row.update(batch=args.batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
             rows.append(row)
             print(row, flush=True)

@@ -25,14 +25,14 @@ import argparse
 import time
 
 import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_model, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import (c_mujoco_replay, mjx_replay, mjx_replay_speed, ogbench_model,
+                                            ogbench_play_controls)
 from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.envs.manipspace import model as cube_model
-from hgr_mjx.records import compile_seconds, print_table, timed, write_result
+from hgr_mjx.records import print_table, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
 
 
@@ -51,17 +51,6 @@ def c_mujoco_solver_replay(mj: mujoco.MjModel, ref: dict, substeps: int) -> dict
     qpos, _ = c_mujoco_replay(mj, ref, substeps, count)
     pct = lambda x: {f'p{q}': float(np.percentile(x, q)) for q in (50, 99, 99.9)} | {'max': int(np.max(x))}  # noqa: E731
     return dict(qpos=qpos, niter=pct(niter), ls_evals=pct(neval))
-
-
-def batched_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
-    """(compile seconds, env steps/s) of the vmapped replay of `ref`'s first `steps` env steps at `batch`
-    (every lane the same episode: the solver does a grasp's work, not a resting arm's)."""
-    tile = lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + np.shape(x))  # noqa: E731
-    args = tile(ref['qpos0']), tile(ref['qvel0']), tile(ref['ctrl'][:steps])
-    compiled, c_s = compile_seconds(jax.jit(jax.vmap(env.replay)), *args)
-    timed(compiled, *args)
-    _, wall = timed(compiled, *args)
-    return c_s, batch * steps / wall
 
 
 def main():
@@ -100,9 +89,8 @@ def main():
                                  max_cube_err_m=round(float(np.nan_to_num(c_err, nan=np.inf).max()), 5),
                                  wall_s=round(time.perf_counter() - start, 1)))
                 print(rows[-1], flush=True)
-                compiled, c_s = compile_seconds(jax.jit(env.replay), ref['qpos0'], ref['qvel0'], ref['ctrl'])
-                (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
-                pos, vel = env.cube_rows(np.asarray(qpos), np.asarray(qvel))
+                r = mjx_replay(env, ref)
+                qpos, pos, vel = r['qpos'], r['cube_pos'], r['cube_vel']
                 err = np.linalg.norm(pos - ref_pos, axis=-1)
                 first = pos if first is None else first  # the first cap's replay: the reference for the others
                 off = ~np.asarray(jax.vmap(lambda q: env.on_table(env.reset_data().replace(qpos=q)))(qpos))
@@ -112,9 +100,10 @@ def main():
                            max_cube_diff_from_first_m=float(np.linalg.norm(pos - first, axis=-1).max()),
                            max_cube_qvel=round(float(np.abs(vel).max()), 3),
                            ogbench_max_cube_qvel=round(float(np.abs(ref_vel).max()), 3),
-                           steps_off_table=int(off.any(1).sum()), compile_s=round(c_s, 1), wall_s=round(wall, 1))
+                           steps_off_table=int(off.any(1).sum()), compile_s=round(r['compile_s'], 1),
+                           wall_s=round(r['wall_s'], 1))
                 if args.batch:
-                    b_c, speed = batched_speed(env, ref, args.batch, args.batch_steps)
+                    b_c, speed = mjx_replay_speed(env, ref, args.batch, args.batch_steps)
                     row.update(batch=args.batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
                 rows.append(row)
                 print(row, flush=True)

@@ -19,28 +19,11 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.data.oracles.reference import c_mujoco_replay, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_contact_census, ogbench_play_controls
 from hgr_mjx.envs.manipspace import cube, cube_step
 from hgr_mjx.envs.registry import solver_limits
 from hgr_mjx.records import compile_seconds, print_table, timed, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
-
-
-def c_contact_census(env: cube.CubeEnv, ref: dict) -> tuple[dict, np.ndarray, np.ndarray]:
-    """`reference.c_mujoco_replay` of `ref` on `env.mj_model`: contact counts per substep, the
-    touching geom pairs, and every env step's (qpos, qvel)."""
-    m = env.mj_model
-    counts, pairs = [], set()
-
-    def census(d):
-        counts.append(d.ncon)
-        pairs.update(tuple(sorted((m.geom(int(a)).name, m.geom(int(b)).name)))
-                     for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]))
-
-    qpos, qvel = c_mujoco_replay(m, ref, env.options.substeps, census)
-    found = dict(c_max_contacts=int(max(counts)), c_p99_contacts=float(np.percentile(counts, 99)),
-                 c_touching_pairs=sorted('-'.join(p) for p in pairs))
-    return found, qpos, qvel
 
 
 def stages(m: mjx.Model) -> dict:
@@ -74,7 +57,9 @@ def main():
     for env_type in args.env_types:
         env = cube.make_cube(env_type)
         ref = ogbench_play_controls(env_type, args.steps, seed=0)
-        census, qpos, qvel = c_contact_census(env, ref)
+        counts, pairs, qpos, qvel = c_contact_census(env.mj_model, ref, env.options.substeps)
+        census = dict(c_max_contacts=int(counts.max()), c_p99_contacts=float(np.percentile(counts, 99)),
+                      c_touching_pairs=sorted(pairs))
         d = cube_step.forward(env.model, env.reset_data().replace(qpos=jnp.asarray(qpos[args.at_step], jnp.float32),
                                                                     qvel=jnp.asarray(qvel[args.at_step], jnp.float32)))
         d = d.replace(ctrl=jnp.asarray(ref['ctrl'][args.at_step], jnp.float32))

@@ -48,7 +48,8 @@ cells:
   #    recorded, so a short probe of the env's speed at the evaluation's batch comes first: the
   #    estimates of the cells after it (their episodes, the datasets' generation) are priced with it.
   #    The first probe (env_throughput_cube_probe, OGBench's solver limits in MJX: 184 / 91 env
-  #    steps/s on an H200) prices nothing since MJX's solver caps (docs/physics.md, "Cube")
+  #    steps/s on an H200) prices nothing since MJX's solver caps (docs/physics.md, "Cube"); the caps
+  #    probe (68 / 108 contact slots, the arm capsules out): 1,918 / 714 env steps/s on an H200
   - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 --steps 20 --repeats 1,
      result: env_throughput_cube_caps_probe, estimate_s: 600}
   - {stage: 3, dataset: cube-single-play, agent: gcbc, final_eval_episodes: 0}
@@ -57,8 +58,12 @@ cells:
   - {stage: 3, dataset: cube-double-play, agent: gcbc, final_eval_episodes: 0}
   - {stage: 3, dataset: cube-double-play, agent: hiql, final_eval_episodes: 0}
   - {stage: 3, dataset: cube-double-play, agent: hiql-contrastive, final_eval_episodes: 0}
-  - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single double --cube-batches 1024 8192,
-     result: env_throughput_cube, estimate_s: 420}
+  # issue 52's speed at the evaluation's batch and at 8k, one cell per env (both at once, 100-step
+  # rollouts, held an H200 past 1,000 s without finishing: 4 compiles of 150-200 s, then 8k lanes' timing)
+  - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types single --cube-batches 1024 8192 --steps 20 --repeats 1,
+     result: env_throughput_cube_single, estimate_s: 700}
+  - {stage: 3, command: benchmarks.env_throughput --mazes --cube-types double --cube-batches 1024 8192 --steps 20 --repeats 1,
+     result: env_throughput_cube_double, estimate_s: 1100}
 
   # 4. antsoccer, on the data of the project's own experts (the record keeps their quality); evaluation
   #    dominates, so no final episodes

@@ -5,17 +5,22 @@ that the MJX collector's statistics and the task oracle's success are compared w
 `generate_manipspace.py` (play): act, step, and on a finished plan a new target and plan.
 `ogbench_task_oracle` runs the same oracle on the evaluation tasks with `task_oracle`'s choice of
 cube (`data/collectors/play.py`), so both sides of a comparison use one rule. `ogbench_play_controls` records
-the actuator controls and states of a play episode, for replaying the physics alone
-(`CubeEnv.replay`).
+the actuator controls and states of a play episode, for replaying the physics alone: on C MuJoCo
+(`c_mujoco_replay`, `c_contact_census`) and on MJX (`mjx_replay`, `mjx_replay_speed`).
 """
 
 from __future__ import annotations
 
+import collections
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from hgr_mjx.data.collectors.play import choose_task_cube
 from hgr_mjx.data.recipes import P_STACK
 from hgr_mjx.envs.manipspace import cube
+from hgr_mjx.records import compile_seconds, timed
 
 
 def _env(env_type: str, **kwargs):
@@ -50,6 +55,46 @@ def c_mujoco_replay(mj, ref: dict, substeps: int, on_substep=None) -> tuple[np.n
         qvel.append(d.qvel.copy())
     return np.asarray(qpos), np.asarray(qvel)
 
+
+
+def c_contact_census(mj, ref: dict, substeps: int,
+                     involving=None) -> tuple[np.ndarray, dict[str, int], np.ndarray, np.ndarray]:
+    """`c_mujoco_replay` of `ref` on `mj`, counting contacts: (per substep, the number of contacts, only
+    those with a geom in `involving` where given; per geom pair that touched, 'a-b' by name sorted (an
+    unnamed geom by its id), the substeps it touched in; the replay's qpos and qvel)."""
+    keep = None if involving is None else set(int(g) for g in involving)
+    name = lambda g: mj.geom(int(g)).name or str(int(g))  # noqa: E731
+    counts, pairs = [], collections.Counter()
+
+    def census(d):
+        found = [(a, b) for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon])
+                 if keep is None or int(a) in keep or int(b) in keep]
+        counts.append(len(found))
+        pairs.update({'-'.join(sorted((name(a), name(b)))) for a, b in found})
+
+    qpos, qvel = c_mujoco_replay(mj, ref, substeps, census)
+    return np.asarray(counts), dict(sorted(pairs.items())), qpos, qvel
+
+
+def mjx_replay(env: cube.CubeEnv, ref: dict) -> dict:
+    """`env.replay` of `ref`'s controls, jitted: the cubes' positions (T, n, 3) and velocities after every
+    env step, and its compile and run seconds."""
+    compiled, c_s = compile_seconds(jax.jit(env.replay), ref['qpos0'], ref['qvel0'], ref['ctrl'])
+    (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
+    pos, vel = env.cube_rows(np.asarray(qpos), np.asarray(qvel))
+    return dict(qpos=np.asarray(qpos), cube_pos=pos, cube_vel=vel, compile_s=c_s, wall_s=wall)
+
+
+def mjx_replay_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
+    """(compile seconds, env steps/s) of the vmapped replay of `ref`'s first `steps` env steps at `batch`
+    (every lane the same episode: the solver does a grasp's work, not a resting arm's); the second of two
+    timed calls."""
+    tile = lambda x: jnp.broadcast_to(jnp.asarray(x), (batch,) + np.shape(x))  # noqa: E731
+    args = tile(ref['qpos0']), tile(ref['qvel0']), tile(ref['ctrl'][:steps])
+    compiled, c_s = compile_seconds(jax.jit(jax.vmap(env.replay)), *args)
+    timed(compiled, *args)
+    _, wall = timed(compiled, *args)
+    return c_s, batch * steps / wall
 
 def _oracle(env):
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle

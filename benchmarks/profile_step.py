@@ -12,7 +12,14 @@ updates under `jax.profiler.trace` and reads the Perfetto trace it writes. Repor
     as issue 56 takes it, and its HBM3 bandwidth).
 On a CPU the trace holds no device kernels; the record says so (a check of the script, not a profile).
 
+With `--env NAME` it profiles an env's step instead (issue 52): `--env-steps` vmapped steps of `--batch`
+lanes under uniform random actions, from reset states (the reset is compiled and run apart, untraced),
+reported per env step as above (`kernels_per_update` is then per env step). A count of kernels per step
+that stays put while the batch grows, with the busy share of the wall time low, says the step is bound
+by launches, not by the work of its lanes.
+
   python -m benchmarks.profile_step --agent hiql --seeds 4 --obs-dim 29 --act-dim 8 --compute-dtype bfloat16
+  python -m benchmarks.profile_step --env cube-single-v0 --batch 1024 --env-steps 4
 """
 
 from __future__ import annotations
@@ -26,9 +33,12 @@ import tempfile
 import time
 
 import jax
+import jax.numpy as jnp
 
 from benchmarks.train_throughput import gflops_per_step, random_walk_dataset, trainer
 from hgr_mjx import pipeline
+from hgr_mjx.envs.registry import contact_slots, make_env, solver_limits
+from hgr_mjx.argtypes import positive_int
 from hgr_mjx.records import print_table, write_result
 from hgr_mjx.runtime import add_precision_flags, set_matmul_precision
 
@@ -128,6 +138,42 @@ def bytes_per_step(lowered) -> float | None:
     return None if b is None else float(b)
 
 
+def traced(compiled, args: tuple, trace_dir: str):
+    """(result, wall seconds, device kernels) of one call of `compiled` under `jax.profiler.trace`."""
+    with jax.profiler.trace(trace_dir, create_perfetto_trace=True):
+        start = time.perf_counter()
+        out = jax.block_until_ready(compiled(*args))
+        wall = time.perf_counter() - start
+    return out, wall, device_kernels(read_trace(trace_dir))
+
+
+def profile_env(args) -> dict:
+    """The `--env` mode (module docstring): one row."""
+    env = make_env(args.env)
+    lanes = jnp.arange(args.batch)
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), args.batch),
+                                         lanes % env.num_tasks + 1)
+
+    def run(state, key):
+        def body(s, k):
+            a = jax.random.uniform(k, (args.batch, env.action_size), minval=-1.0, maxval=1.0)
+            return jax.vmap(env.step)(s, a), None
+
+        return jax.lax.scan(body, state, jax.random.split(key, args.env_steps))[0]
+
+    key = jax.random.PRNGKey(1)
+    start = time.perf_counter()
+    compiled = jax.jit(run).lower(state, key).compile()
+    compile_s = time.perf_counter() - start
+    jax.block_until_ready(compiled(state, key))  # warm-up, from the same states
+    _, wall, kernels = traced(compiled, (state, key), args.trace_dir or tempfile.mkdtemp(prefix='hgr_mjx_trace_'))
+    return dict(env=args.env, batch=args.batch, env_steps=args.env_steps, solver=solver_limits(env),
+                contact_slots=contact_slots(env), compile_s=round(compile_s, 1),
+                env_steps_per_s=round(args.batch * args.env_steps / wall, 1),
+                **summarize(kernels, args.env_steps, wall),
+                note=None if kernels else 'no device kernels in the trace (no GPU): a check of the script only')
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--agent', default='hiql', help='agent to profile (a registry name, or contrastive)')
@@ -140,10 +186,21 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument('--peak-tflops', type=float, default=600.0, help='the device\'s matmul rate for the FLOP floor')
     p.add_argument('--peak-gbps', type=float, default=3350.0, help='the device\'s memory bandwidth for the byte floor')
     p.add_argument('--trace-dir', default=None, help='where the trace goes (default: a temporary folder)')
+    p.add_argument('--env', default=None,
+                   help='profile this env\'s step instead of a training step (an env name, e.g. cube-single-v0)')
+    p.add_argument('--batch', type=positive_int, default=1024, help='with --env: lanes (default %(default)s)')
+    p.add_argument('--env-steps', type=positive_int, default=4,
+                   help='with --env: env steps in the traced rollout (default %(default)s)')
     add_precision_flags(p)
     p.add_argument('--out', default=None, help='results directory (default benchmarks/results)')
     args = p.parse_args(argv)
     set_matmul_precision(args.matmul_precision)
+    if args.env:
+        row = profile_env(args)
+        write_result(f'profile_step_env_{args.env}', [row], out_dir=args.out)
+        print_table([row], ['env', 'batch', 'env_steps_per_s', 'kernels_per_update', 'busy_ms_per_update',
+                            'wall_ms_per_update', 'gap_ms_per_update', 'busy_share_of_wall'])
+        return
     from benchmarks.train_throughput import SMALL
 
     overrides = {**(SMALL if args.small else {}), 'compute_dtype': args.compute_dtype}
@@ -156,11 +213,7 @@ def main(argv: list[str] | None = None) -> None:
     compiled = lowered.compile()
     state, _ = jax.block_until_ready(compiled(state, ds))  # warm-up
     trace_dir = args.trace_dir or tempfile.mkdtemp(prefix='hgr_mjx_trace_')
-    with jax.profiler.trace(trace_dir, create_perfetto_trace=True):
-        start = time.perf_counter()
-        state, _ = jax.block_until_ready(compiled(state, ds))
-        wall = time.perf_counter() - start
-    kernels = device_kernels(read_trace(trace_dir))
+    (state, _), wall, kernels = traced(compiled, (state, ds), trace_dir)
     summary = summarize(kernels, args.scan_steps, wall)
     gflops, nbytes = gflops_per_step(lowered), bytes_per_step(lowered)
     step_s = wall / args.scan_steps

@@ -55,6 +55,19 @@ def test_profile_script_records_the_step_and_says_when_no_gpu_is_there(tmp_path,
     assert 'steps_per_s' in capsys.readouterr().out
 
 
+
+def test_profile_script_profiles_an_env_step(tmp_path):
+    profile_step.main(['--env', 'pointmaze-medium-v0', '--batch', '2', '--env-steps', '2',
+                       '--trace-dir', str(tmp_path / 'trace'), '--out', str(tmp_path)])
+    (path,) = tmp_path.glob('profile_step_env_pointmaze-medium-v0_*.json')
+    row = json.loads(path.read_text())['rows'][0]
+    assert (row['env'], row['batch'], row['env_steps']) == ('pointmaze-medium-v0', 2, 2)
+    assert row['env_steps_per_s'] > 0 and row['contact_slots'] >= 0 and row['compile_s'] > 0
+    assert row['kernels'] == 0 and 'no device kernels' in row['note']
+    with pytest.raises(SystemExit):
+        profile_step.main(['--env', 'pointmaze-medium-v0', '--batch', '0'])
+
+
 STAND_IN = {
     'agents/__init__.py': 'from agents.hiql import HIQLAgent\nagents = dict(hiql=HIQLAgent)\n',
     'agents/hiql.py': '''

@@ -24,14 +24,14 @@ LIFTED = 0.05  # m: a cube this high is in the gripper
 def replayed(request):
     env = cube.make_cube(request.param)
     ref = ogbench_play_controls(request.param, STEPS, seed=0)
-    r = mjx_replay(env, ref)
-    return env, ref, r['qpos'], r['cube_vel'], r['cube_pos']
+    return env, ref, mjx_replay(env, ref)
 
 
 def test_replayed_cubes_follow_c_mujoco_over_whole_plans(replayed):
     """Measured (2-core CPU): at most 1.3 mm apart (single) and 1.5 mm (double) over the 300 steps,
     against 17 mm and 0.41 m with `mjx.step`."""
-    env, ref, qpos, vel, pos = replayed
+    env, ref, r = replayed
+    qpos, pos, vel = r['qpos'], r['cube_pos'], r['cube_vel']
     ref_pos, ref_vel = env.cube_rows(ref['qpos'], ref['qvel'])
     assert ref['plan_end'].sum() >= 3 and ref_pos[:, :, 2].max() > LIFTED, 'the recording never lifted a cube'
     err = np.linalg.norm(pos - ref_pos, axis=-1)

@@ -55,7 +55,6 @@ def test_profile_script_records_the_step_and_says_when_no_gpu_is_there(tmp_path,
     assert 'steps_per_s' in capsys.readouterr().out
 
 
-
 def test_profile_script_profiles_an_env_step(tmp_path):
     profile_step.main(['--env', 'pointmaze-medium-v0', '--batch', '2', '--env-steps', '2',
                        '--trace-dir', str(tmp_path / 'trace'), '--out', str(tmp_path)])

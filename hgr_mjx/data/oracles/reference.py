@@ -56,7 +56,6 @@ def c_mujoco_replay(mj, ref: dict, substeps: int, on_substep=None) -> tuple[np.n
     return np.asarray(qpos), np.asarray(qvel)
 
 
-
 def c_contact_census(mj, ref: dict, substeps: int,
                      involving=None) -> tuple[np.ndarray, dict[str, int], np.ndarray, np.ndarray]:
     """`c_mujoco_replay` of `ref` on `mj`, counting contacts: (per substep, the number of contacts, only
@@ -95,6 +94,7 @@ def mjx_replay_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tu
     timed(compiled, *args)
     _, wall = timed(compiled, *args)
     return c_s, batch * steps / wall
+
 
 def _oracle(env):
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.data.oracles.reference import c_contact_census, mjx_replay, mjx_replay_speed, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_contact_census, mjx_replay_measures, ogbench_play_controls
 from hgr_mjx.envs.manipspace import arm_control, arm_ik, cube
 from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.envs.registry import contact_slots
@@ -143,19 +143,11 @@ def main():
         ref = {k: v[:args.steps] if k in ('ctrl', 'qpos', 'qvel', 'plan_end') else v for k, v in ref.items()}
         first = None
         for name, e in envs.items():
-            ref_pos, _ = e.cube_rows(ref['qpos'], ref['qvel'])
-            r = mjx_replay(e, ref)
-            pos = r['cube_pos']
-            first = pos if first is None else first
+            measured, r = mjx_replay_measures(e, ref, first, args.batch, args.batch_steps)
+            first = r['cube_pos'] if first is None else first  # the replay with the capsules' contacts
+            measured['max_cube_diff_from_arm_contacts_m'] = measured.pop('max_cube_diff_from_first_m')
             row = dict(check='MJX replay', env_type=env_type, steps=args.steps, variant=name,
-                       contact_slots=contact_slots(e),
-                       max_cube_err_m=round(float(np.linalg.norm(pos - ref_pos, axis=-1).max()), 5),
-                       max_cube_diff_from_arm_contacts_m=float(np.linalg.norm(pos - first, axis=-1).max()),
-                       max_cube_qvel=round(float(np.abs(r['cube_vel']).max()), 3), compile_s=round(r['compile_s'], 1),
-                       wall_s=round(r['wall_s'], 1))
-            if args.batch:
-                b_c, speed = mjx_replay_speed(e, ref, args.batch, args.batch_steps)
-                row.update(batch=args.batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
+                       contact_slots=contact_slots(e), **measured)
             rows.append(row)
             print(row, flush=True)
             write_result('cube_arm_clearance', rows, out_dir=args.out)  # keep what is done if killed

@@ -20,7 +20,7 @@ import jax
 import numpy as np
 from mujoco import mjx
 
-from hgr_mjx.data.oracles.reference import c_contact_census, ogbench_model, ogbench_play_controls
+from hgr_mjx.data.oracles.reference import c_contact_census, geom_pair_name, ogbench_model, ogbench_play_controls
 from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.records import print_table, write_result
 from hgr_mjx.runtime import use_cpu_xla_flags
@@ -29,9 +29,7 @@ from hgr_mjx.runtime import use_cpu_xla_flags
 def slot_pairs(env: cube.CubeEnv) -> dict[str, int]:
     """Per geom pair of the MJX model ('a-b' by name, sorted), its contact slots."""
     d = jax.jit(lambda: mjx.collision(env.model, env.reset_data()))()
-    mj = env.mj_model
-    name = lambda g: mj.geom(int(g)).name or str(int(g))  # noqa: E731
-    return dict(collections.Counter('-'.join(sorted((name(a), name(b)))) for a, b in np.asarray(d._impl.contact.geom)))
+    return dict(collections.Counter(geom_pair_name(env.mj_model, a, b) for a, b in np.asarray(d._impl.contact.geom)))
 
 
 def main():

@@ -28,8 +28,7 @@ import jax
 import mujoco
 import numpy as np
 
-from hgr_mjx.data.oracles.reference import (c_mujoco_replay, mjx_replay, mjx_replay_speed, ogbench_model,
-                                            ogbench_play_controls)
+from hgr_mjx.data.oracles.reference import c_mujoco_replay, mjx_replay_measures, ogbench_model, ogbench_play_controls
 from hgr_mjx.envs.manipspace import cube
 from hgr_mjx.envs.manipspace import model as cube_model
 from hgr_mjx.records import print_table, write_result
@@ -75,7 +74,7 @@ def main():
             for iterations, ls_iterations in caps:
                 env = cube.make_cube(env_type, options=cube_model.Options(mjx_iterations=iterations,
                                                                           mjx_ls_iterations=ls_iterations))
-                ref_pos, ref_vel = env.cube_rows(ref['qpos'], ref['qvel'])
+                ref_pos, _ = env.cube_rows(ref['qpos'], ref['qvel'])
                 # C MuJoCo on OGBench's model with the same caps (its own line search).
                 mj = ogbench_model(env_type)
                 mj.opt.iterations, mj.opt.ls_iterations = iterations, ls_iterations
@@ -89,22 +88,13 @@ def main():
                                  max_cube_err_m=round(float(np.nan_to_num(c_err, nan=np.inf).max()), 5),
                                  wall_s=round(time.perf_counter() - start, 1)))
                 print(rows[-1], flush=True)
-                r = mjx_replay(env, ref)
-                qpos, pos, vel = r['qpos'], r['cube_pos'], r['cube_vel']
-                err = np.linalg.norm(pos - ref_pos, axis=-1)
-                first = pos if first is None else first  # the first cap's replay: the reference for the others
-                off = ~np.asarray(jax.vmap(lambda q: env.on_table(env.reset_data().replace(qpos=q)))(qpos))
+                measured, r = mjx_replay_measures(env, ref, first, args.batch, args.batch_steps)
+                # the first cap's replay: the reference for the others
+                first = r['cube_pos'] if first is None else first
+                off = ~np.asarray(jax.vmap(lambda q: env.on_table(env.reset_data().replace(qpos=q)))(r['qpos']))
                 row = dict(env_type=env_type, seed=seed, steps=args.steps, variant=f'MJX ({iterations}, {ls_iterations})',
-                           iterations=iterations, ls_iterations=ls_iterations,
-                           max_cube_err_m=round(float(err.max()), 5), mean_cube_err_m=round(float(err.mean()), 5),
-                           max_cube_diff_from_first_m=float(np.linalg.norm(pos - first, axis=-1).max()),
-                           max_cube_qvel=round(float(np.abs(vel).max()), 3),
-                           ogbench_max_cube_qvel=round(float(np.abs(ref_vel).max()), 3),
-                           steps_off_table=int(off.any(1).sum()), compile_s=round(r['compile_s'], 1),
-                           wall_s=round(r['wall_s'], 1))
-                if args.batch:
-                    b_c, speed = mjx_replay_speed(env, ref, args.batch, args.batch_steps)
-                    row.update(batch=args.batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
+                           iterations=iterations, ls_iterations=ls_iterations, **measured,
+                           steps_off_table=int(off.any(1).sum()))
                 rows.append(row)
                 print(row, flush=True)
                 write_result('cube_solver_caps', rows, out_dir=args.out)  # keep what is done if killed

@@ -6,7 +6,7 @@ that the MJX collector's statistics and the task oracle's success are compared w
 `ogbench_task_oracle` runs the same oracle on the evaluation tasks with `task_oracle`'s choice of
 cube (`data/collectors/play.py`), so both sides of a comparison use one rule. `ogbench_play_controls` records
 the actuator controls and states of a play episode, for replaying the physics alone: on C MuJoCo
-(`c_mujoco_replay`, `c_contact_census`) and on MJX (`mjx_replay`, `mjx_replay_speed`).
+(`c_mujoco_replay`, `c_contact_census`) and on MJX (`mjx_replay`, `mjx_replay_measures`, `mjx_replay_speed`).
 """
 
 from __future__ import annotations
@@ -56,20 +56,25 @@ def c_mujoco_replay(mj, ref: dict, substeps: int, on_substep=None) -> tuple[np.n
     return np.asarray(qpos), np.asarray(qvel)
 
 
+def geom_pair_name(mj, a, b) -> str:
+    """Geoms `a` and `b` of model `mj` as one pair's name: 'a-b' by geom name, sorted (an unnamed geom by
+    its id), the same from either order and in any model that names its geoms alike."""
+    return '-'.join(sorted(mj.geom(int(g)).name or str(int(g)) for g in (a, b)))
+
+
 def c_contact_census(mj, ref: dict, substeps: int,
                      involving=None) -> tuple[np.ndarray, dict[str, int], np.ndarray, np.ndarray]:
     """`c_mujoco_replay` of `ref` on `mj`, counting contacts: (per substep, the number of contacts, only
     those with a geom in `involving` where given; per geom pair that touched, 'a-b' by name sorted (an
     unnamed geom by its id), the substeps it touched in; the replay's qpos and qvel)."""
     keep = None if involving is None else set(int(g) for g in involving)
-    name = lambda g: mj.geom(int(g)).name or str(int(g))  # noqa: E731
     counts, pairs = [], collections.Counter()
 
     def census(d):
         found = [(a, b) for a, b in zip(d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon])
                  if keep is None or int(a) in keep or int(b) in keep]
         counts.append(len(found))
-        pairs.update({'-'.join(sorted((name(a), name(b)))) for a, b in found})
+        pairs.update({geom_pair_name(mj, a, b) for a, b in found})
 
     qpos, qvel = c_mujoco_replay(mj, ref, substeps, census)
     return np.asarray(counts), dict(sorted(pairs.items())), qpos, qvel
@@ -82,6 +87,28 @@ def mjx_replay(env: cube.CubeEnv, ref: dict) -> dict:
     (qpos, qvel), wall = timed(compiled, ref['qpos0'], ref['qvel0'], ref['ctrl'])
     pos, vel = env.cube_rows(np.asarray(qpos), np.asarray(qvel))
     return dict(qpos=np.asarray(qpos), cube_pos=pos, cube_vel=vel, compile_s=c_s, wall_s=wall)
+
+
+def mjx_replay_measures(env: cube.CubeEnv, ref: dict, first_pos: np.ndarray | None = None, batch: int = 0,
+                        batch_steps: int = 20) -> tuple[dict, dict]:
+    """`mjx_replay` of `ref`, measured: (a result row's fields, the replay). The fields: the cubes' largest
+    and mean distance from `ref`'s (m), their largest distance from `first_pos` (another replay's cube
+    positions, None: this one's), the largest cube speed here and in `ref`, the compile and run seconds,
+    and with `batch` > 0 the vmapped replay's compile seconds and speed (`mjx_replay_speed`)."""
+    r = mjx_replay(env, ref)
+    ref_pos, ref_vel = env.cube_rows(ref['qpos'], ref['qvel'])
+    pos = r['cube_pos']
+    err = np.linalg.norm(pos - ref_pos, axis=-1)
+    first = pos if first_pos is None else first_pos
+    row = dict(max_cube_err_m=round(float(err.max()), 5), mean_cube_err_m=round(float(err.mean()), 5),
+               max_cube_diff_from_first_m=float(np.linalg.norm(pos - first, axis=-1).max()),
+               max_cube_qvel=round(float(np.abs(r['cube_vel']).max()), 3),
+               ogbench_max_cube_qvel=round(float(np.abs(ref_vel).max()), 3),
+               compile_s=round(r['compile_s'], 1), wall_s=round(r['wall_s'], 1))
+    if batch:
+        b_c, speed = mjx_replay_speed(env, ref, batch, batch_steps)
+        row.update(batch=batch, batch_compile_s=round(b_c, 1), env_steps_per_s=round(speed, 2))
+    return row, r
 
 
 def mjx_replay_speed(env: cube.CubeEnv, ref: dict, batch: int, steps: int) -> tuple[float, float]:
